@@ -1,0 +1,65 @@
+"""The `visavoid` command line: one module per command, each a thin layer over the library.
+
+Every command module holds a `Config` dataclass and `run(cfg)`, which tests call directly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from visavoid import __version__
+from visavoid.cli._args import add_arguments, config_from_args
+from visavoid.errors import VisavoidError
+
+#: command -> (module, one-line help)
+COMMANDS = {
+    "demo": ("visavoid.cli.demo", "build a world, drive it, record a dataset, draw the result"),
+    "worlds": ("visavoid.cli.worlds", "list the registered worlds"),
+    "view": ("visavoid.cli.view", "draw a world from above with each camera's view"),
+    "drive": ("visavoid.cli.drive", "drive a robot with a scripted driver, recording a dataset"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="visavoid",
+        description="Learned obstacle avoidance from camera images, in simulated worlds and "
+        "on real robots.",
+    )
+    parser.add_argument("--version", action="version", version=f"visavoid {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        mod = importlib.import_module(module)
+        p = sub.add_parser(
+            name,
+            help=help_text,
+            description=mod.__doc__.split("\n\n")[0],
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        add_arguments(p, mod.Config)
+        p.set_defaults(_module=mod)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `visavoid` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    mod = args._module
+    try:
+        cfg = config_from_args(mod.Config, args)
+        mod.run(cfg)
+    except (VisavoidError, ValueError, KeyError, FileExistsError, FileNotFoundError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"visavoid {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

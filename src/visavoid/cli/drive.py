@@ -1,0 +1,120 @@
+"""Drive a ground robot with a scripted driver through a world and record every step as a
+dataset (one HDF5 file per episode plus meta.json).
+
+Example:
+    visavoid drive --world office --robot pioneer --episodes 3 --steps 300 --out data/office
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from visavoid.cli._args import opt
+from visavoid.cli.view import world_options
+from visavoid.sim.worlds import world_names
+
+
+@dataclass
+class Config:
+    out: Path = opt(Path("visavoid-data"), "dataset folder to create or append to")
+    world: str = opt("office", "world name (see `visavoid worlds`)", choices=world_names)
+    seed: int = opt(0, "world seed; episode e starts from a pose drawn with seed*1000+e")
+    robot: str = opt("pioneer", "ground robot", choices=["pioneer", "fumebot"])
+    episodes: int = opt(2, "episodes to record")
+    steps: int = opt(300, "control steps (0.1 s each) per episode at most")
+    driver: str = opt("scripted", "driving policy", choices=["scripted"])
+    variant: str | None = opt(None, "world variant, for worlds that have one")
+    stop_on_collision: bool = opt(True, "end an episode at its first collision")
+    progress: bool = opt(True, "show a progress bar")
+
+
+@dataclass
+class DriveSummary:
+    """What a drive recorded."""
+
+    out: Path
+    episodes: list[int] = field(default_factory=list)
+    frames: int = 0
+    collisions: int = 0
+    distance_m: float = 0.0
+    paths: list[np.ndarray] = field(default_factory=list)
+    world: object = None  #: the World driven in
+    robot_config: object = None
+    last_observation: object = None  #: the final observation of the last episode
+
+
+def run(cfg: Config) -> DriveSummary:
+    """Record `cfg.episodes` episodes; return a summary (also printed)."""
+    from tqdm import tqdm
+
+    from visavoid.data import DatasetMeta, Recorder
+    from visavoid.policies import make_policy
+    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.worlds import make_world
+
+    for name in ("episodes", "steps"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"--{name} must be at least 1. Got {getattr(cfg, name)}.")
+    world = make_world(cfg.world, cfg.seed, **world_options(cfg.world, cfg.variant))
+    summary = DriveSummary(out=cfg.out, world=world)
+    with make_sim_robot(world, cfg.robot, seed=cfg.seed) as robot:
+        summary.robot_config = robot.config
+        policy = make_policy(cfg.driver, robot.config)
+        first = robot.observe()
+        laser = robot.config.laser
+        meta = DatasetMeta.from_observation(
+            first,
+            robot=cfg.robot,
+            action_names=["v_m_s", "w_rad_s"],
+            robot_config=robot.config.to_dict(),
+            laser_angles_rad=None if laser is None else laser.angles_rad.tolist(),
+            label_semantics={"action": "executed and expert commands [v_m_s, w_rad_s]"},
+        )
+        bar = tqdm(
+            total=cfg.episodes * cfg.steps,
+            unit="step",
+            disable=not cfg.progress,
+            desc=f"drive {cfg.world}",
+        )
+        with Recorder(cfg.out, meta) as rec:
+            for e in range(cfg.episodes):
+                ep_seed = cfg.seed * 1000 + e
+                obs = robot.reset(seed=ep_seed)
+                policy.reset(ep_seed)
+                path = [obs.truth.pose[:2].copy()]
+                with rec.episode(
+                    world=cfg.world,
+                    world_seed=cfg.seed,
+                    episode_seed=ep_seed,
+                    driver=cfg.driver,
+                    start=str(robot.start_pose),
+                ) as ep:
+                    for _ in range(cfg.steps):
+                        expert = policy.act(obs)
+                        executed = robot.apply(expert)
+                        ep.add(obs, executed=executed, expert=expert)
+                        obs = robot.observe()
+                        path.append(obs.truth.pose[:2].copy())
+                        bar.update(1)
+                        if obs.truth.collision:
+                            summary.collisions += 1
+                            if cfg.stop_on_collision:
+                                break
+                    summary.frames += ep.n_frames
+                    summary.episodes.append(ep.index)
+                summary.last_observation = obs
+                p = np.array(path)
+                summary.paths.append(p)
+                summary.distance_m += float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+        bar.close()
+    print(
+        f"recorded {len(summary.episodes)} episode(s), {summary.frames} frames, "
+        f"{summary.distance_m:.1f} m driven, {summary.collisions} collision(s) -> {cfg.out}"
+    )
+    return summary
+
+
+__all__ = ["Config", "DriveSummary", "run"]

@@ -1,0 +1,24 @@
+"""Error classes of visavoid; each says what went wrong and how to fix it."""
+
+
+class VisavoidError(Exception):
+    """Base class of every error raised on purpose by visavoid."""
+
+
+class UnknownNameError(VisavoidError, KeyError):
+    """A registry was asked for a name it does not hold."""
+
+    def __str__(self) -> str:  # KeyError would otherwise repr() the message
+        return str(self.args[0]) if self.args else ""
+
+
+class DatasetError(VisavoidError):
+    """A dataset file or folder is missing, corrupt, foreign or of the wrong version."""
+
+
+class NotFittedError(VisavoidError, ValueError):
+    """A model was used before `fit` was called."""
+
+
+class RenderBackendError(VisavoidError, RuntimeError):
+    """No OpenGL backend could render MuJoCo scenes; the message names the package to install."""

@@ -1,0 +1,1 @@
+"""Evaluation: maps, plots and (later) offline metrics, trials and reports."""

@@ -1,0 +1,1 @@
+"""Expert drivers: policies that may read simulator truth or the laser."""

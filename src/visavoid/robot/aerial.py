@@ -1,0 +1,163 @@
+"""The kinematic aerial robot: hover, capture, fly a manoeuvre from a fixed library.
+
+The robot is a mocap body carrying the camera. A manoeuvre is flown as straight legs
+through body-frame waypoints; every `check_step_m` along them the robot's sphere is tested
+against the world's solids (and the ground) with `mj_geomDistance`, and the flight stops at
+the first point that would touch one.
+
+>>> from visavoid.sim.worlds import make_world
+>>> robot = AerialSimRobot(make_world("poles", seed=0), AerialConfig(), seed=0)
+>>> obs = robot.observe()
+>>> obs.images["front"].shape, obs.truth.labels["front"].dtype.name
+((96, 128, 3), 'uint8')
+>>> robot.apply(Manoeuvre("up")).name
+'up'
+>>> robot.close()
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+from visavoid.robot.interfaces import Manoeuvre, Observation, Truth
+from visavoid.sim.render import import_mujoco
+from visavoid.sim.robots import AerialConfig
+from visavoid.sim.scene import ROBOT_GROUP, RobotMJCF, Sim
+from visavoid.sim.worlds.base import World
+
+
+def _aerial_mjcf(config: AerialConfig) -> RobotMJCF:
+    cam = config.camera
+    body = f"""
+    <body name="robot" mocap="true" pos="0 0 {config.start_altitude_m:.6g}">
+      {cam.mjcf()}
+      <geom name="hull" type="sphere" size="{config.radius_m:.6g}" contype="0" conaffinity="0"
+            group="{ROBOT_GROUP}" rgba="0.2 0.2 0.8 1"/>
+    </body>"""
+    return RobotMJCF(body=body, root_body="robot")
+
+
+class AerialSimRobot:
+    """The simulated aerial robot.
+
+    Args:
+        world: usually an outdoor world.
+        config: the robot.
+        seed: picks the start pose when `start` is None.
+        start: index into `world.starts`, an `(x_m, y_m, yaw_rad)` tuple, or None.
+    """
+
+    def __init__(self, world: World, config: AerialConfig, *, seed: int = 0, start=None):
+        mujoco = import_mujoco()
+        self.world, self.config = world, config
+        cam = config.camera
+        self.sim = Sim(world, _aerial_mjcf(config), offscreen=(cam.width_px, cam.height_px))
+        m = self.sim.model
+        self._hull = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "hull")
+        solid = ~self.sim.robot_geom
+        solid[self.sim.floor_geom] = False
+        self._solids = np.flatnonzero(solid[: m.ngeom])
+        self._fromto = np.zeros(6)
+        self.reset(seed=seed, start=start)
+
+    def reset(self, *, seed: int | None = None, start=None) -> Observation:
+        """Hover at a start pose at `start_altitude_m`; return the first observation."""
+        from visavoid.robot.sim_robot import _start_pose
+
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        x, y, yaw = _start_pose(self.world, start, self._rng)
+        self.start_pose = (x, y, yaw)
+        self._pos = np.array([x, y, self.config.start_altitude_m])
+        self._yaw = yaw
+        self.t_s = 0.0
+        self._collision = False
+        self._place(self._pos)
+        self._obs: Observation | None = None
+        return self.observe()
+
+    def observe(self) -> Observation:
+        """Capture one image with its per-pixel class labels (cached until the next apply)."""
+        if self._obs is None:
+            cam = self.config.camera
+            rgb, labels = self.sim.render(cam.name, cam.height_px, cam.width_px, labels=True)
+            self._obs = Observation(
+                t_s=round(self.t_s, 9),
+                images={cam.name: rgb},
+                truth=Truth(
+                    pose=np.array([self._pos[0], self._pos[1], self._yaw]),
+                    collision=self._collision,
+                    labels={cam.name: labels},
+                    clearance_m=self.clearance_m(self._pos),
+                    altitude_m=float(self._pos[2]),
+                ),
+            )
+        return self._obs
+
+    def apply(self, command: Manoeuvre) -> Manoeuvre:
+        """Fly manoeuvre `command`, stopping short of the first collision; return it."""
+        if not isinstance(command, Manoeuvre):
+            raise TypeError(
+                f"The aerial robot takes a Manoeuvre (one of forward, "
+                f"diagonal-left, diagonal-right, up). Got {type(command).__name__}."
+            )
+        c, s = math.cos(self._yaw), math.sin(self._yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        start = self._pos.copy()
+        points = [start] + [
+            start + rot @ np.asarray(wp) for wp in self.config.manoeuvres[command.name]
+        ]
+        self._collision = False
+        travelled = 0.0
+        for a, b in itertools.pairwise(points):
+            length = float(np.linalg.norm(b - a))
+            n = max(1, math.ceil(length / self.config.check_step_m))
+            for k in range(1, n + 1):
+                p = a + (b - a) * k / n
+                if self.clearance_m(p) <= 0.0:
+                    self._collision = True
+                    break
+                self._pos = p
+            travelled += float(np.linalg.norm(self._pos - a))
+            if self._collision:
+                break
+        self._place(self._pos)
+        self.t_s += travelled / self.config.speed_m_s
+        self._obs = None
+        return command
+
+    def clearance_m(self, position: np.ndarray) -> float:
+        """Gap between the robot's sphere at `position` and the nearest solid or the ground, m."""
+        mujoco = import_mujoco()
+        self._place(position)
+        m, d = self.sim.model, self.sim.data
+        reach = self.config.radius_m + 20.0
+        near = self._solids[
+            np.linalg.norm(d.geom_xpos[self._solids] - position, axis=1)
+            < reach + m.geom_rbound[self._solids]
+        ]
+        best = float(position[2] - self.config.radius_m)
+        for gid in near:
+            best = min(best, mujoco.mj_geomDistance(m, d, self._hull, int(gid), 20.0, self._fromto))
+        return best
+
+    def _place(self, position: np.ndarray) -> None:
+        mujoco = import_mujoco()
+        d = self.sim.data
+        d.mocap_pos[0] = position
+        d.mocap_quat[0] = (math.cos(self._yaw / 2), 0.0, 0.0, math.sin(self._yaw / 2))
+        mujoco.mj_kinematics(self.sim.model, d)
+        mujoco.mj_camlight(self.sim.model, d)
+
+    def close(self) -> None:
+        """Free the renderers."""
+        self.sim.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,93 @@
+"""The command line, through each command's `run(cfg)` and through `main`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from visavoid.cli import demo, drive, main, view, worlds
+from visavoid.data import Dataset
+from visavoid.sim.worlds import registry
+
+
+def _png_size(path):
+    import cv2
+
+    img = cv2.imread(str(path))
+    assert img is not None, f"{path} is not a readable image"
+    return img
+
+
+def test_worlds_lists_every_world_with_a_description(capsys):
+    names = worlds.run(worlds.Config())
+    out = capsys.readouterr().out.splitlines()
+    assert names == list(registry()) and len(out) == len(names)
+    for line, name in zip(out, names, strict=True):
+        assert line.startswith(name) and registry()[name].description in line
+    assert worlds.run(worlds.Config(kind="outdoor")) == [
+        "trees",
+        "poles",
+        "fences",
+        "buildings",
+        "mixed",
+    ]
+
+
+@pytest.mark.parametrize(
+    ("world", "robot", "variant"),
+    [("office", "pioneer", None), ("gate", "fumebot", "lying"), ("trees", "aerial", None)],
+)
+def test_view_writes_map_and_camera_views(tmp_path, world, robot, variant):
+    out = view.run(
+        view.Config(world=world, seed=2, out=tmp_path / "v.png", robot=robot, variant=variant)
+    )
+    img = _png_size(out)
+    assert img.shape[1] > 1000 and img.std() > 20
+
+
+def test_view_rejects_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match=r"\.png"):
+        view.run(view.Config(out=tmp_path / "v.jpg"))
+    with pytest.raises(ValueError, match="has no variants"):
+        view.run(view.Config(world="office", variant="a", out=tmp_path / "v.png"))
+
+
+def test_drive_records_a_readable_dataset(tmp_path):
+    cfg = drive.Config(out=tmp_path / "ds", world="corridor", episodes=2, steps=25, progress=False)
+    summary = drive.run(cfg)
+    ds = Dataset(tmp_path / "ds")
+    assert len(ds) == 2 and summary.frames == 50 == sum(e.n_frames for e in ds.episodes)
+    assert ds.meta.robot == "pioneer" and set(ds.meta.cameras) == {"left", "right"}
+    with ds.episode(ds.episodes[1].index) as ep:
+        frame = ep.frame(10)
+        assert frame["images/left"].shape == (96, 128, 3)
+        executed, expert = frame["action_executed"], frame["action_expert"]
+        np.testing.assert_allclose(executed, expert, atol=1e-6)  # within the robot's limits
+        assert ep.attrs["world"] == "corridor" and ep.attrs["episode_seed"] == 1
+    # the same config again appends two more episodes, numbered after the first two
+    drive.run(cfg)
+    assert [e.index for e in Dataset(tmp_path / "ds").episodes] == [0, 1, 2, 3]
+
+
+def test_main_reports_errors_without_a_traceback(capsys, tmp_path):
+    assert main(["view", "office", "--out", str(tmp_path / "x.txt")]) == 2
+    assert "error: --out must name a .png file" in capsys.readouterr().err
+    assert main(["drive", "--episodes", "0", "--out", str(tmp_path / "d")]) == 2
+    assert "--episodes must be at least 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["view", "coridor"])
+    assert "invalid choice: 'coridor'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_demo_end_to_end(tmp_path):
+    summary = demo.run(demo.Config(out=tmp_path, steps=120, progress=False))
+    assert summary["steps"] == 120 and summary["collisions"] == 0
+    assert 1.5 < summary["distance_m"] < 0.2 * 12.0 + 0.1
+    assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    _png_size(tmp_path / "demo.png")
+    assert len(Dataset(tmp_path / "dataset")) == 1
+    with pytest.raises(FileExistsError, match="already exists"):
+        demo.run(demo.Config(out=tmp_path, steps=10, progress=False))
