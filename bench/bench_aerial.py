@@ -1,9 +1,11 @@
 """Aerial capture: one 128x96 image plus its per-pixel class labels, per second.
 
-Moves the aerial robot to a new hover pose and captures, against a bare MuJoCo loop that sets
-the same mocap pose and renders the RGB image only (target: at least 400 captures/s).
+The robot hovers at each of the `mixed` world's start poses in turn (a small offset each
+capture) and captures; the baseline does the same two renders (RGB, then segmentation) with
+a stock `mujoco.Renderer` on the same model, in the same process. Target: at least 400
+captures per second.
 
-    python bench/bench_aerial.py [--n 300] [--rounds 5]
+    python bench/bench_aerial.py [--n 320] [--rounds 5]
 """
 
 from __future__ import annotations
@@ -20,29 +22,36 @@ from _timing import pin_one_core, rates
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--n", type=int, default=300)
+    parser.add_argument("--n", type=int, default=320)
     parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     pin_one_core()
 
     from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.render import import_mujoco
     from visavoid.sim.worlds import make_world
 
-    robot = make_sim_robot(make_world("mixed", 0), "aerial", seed=0, start=0)
-    sim, cam = robot.sim, robot.config.camera
-    d = sim.data
-    renderer = sim.renderer(cam.height_px, cam.width_px)
+    mujoco = import_mujoco()
+    world = make_world("mixed", 0)
+    robot = make_sim_robot(world, "aerial", seed=0, start=0)
+    cam = robot.config.camera
+    stock = mujoco.Renderer(robot.sim.model, cam.height_px, cam.width_px)
     k = [0]
 
     def move():
         k[0] += 1
-        robot._pos = robot._pos + np.array([0.001 * np.sin(k[0]), 0.001, 0.0])
+        x, y, yaw = world.starts[k[0] % len(world.starts)]
+        robot._yaw = yaw
+        robot._pos = np.array([x, y, robot.config.start_altitude_m + 0.01 * (k[0] % 7)])
         robot._place(robot._pos)
 
-    def bare_rgb():
+    def bare():
         move()
-        renderer.update_scene(d, camera=cam.name)
-        renderer.render()
+        stock.update_scene(robot.sim.data, camera=cam.name)
+        stock.render()
+        stock.enable_segmentation_rendering()
+        stock.render()
+        stock.disable_segmentation_rendering()
 
     def capture():
         move()
@@ -50,16 +59,18 @@ def main() -> None:
         robot.observe()
 
     r = rates(
-        {"bare rgb render": bare_rgb, "visavoid capture+labels": capture},
+        {"stock Renderer rgb+seg": bare, "visavoid capture+labels": capture},
         n=args.n,
         rounds=args.rounds,
     )
     for name, rate in r.items():
         print(f"{name:<26} {rate:7.1f} per s")
+    ratio = r["visavoid capture+labels"] / r["stock Renderer rgb+seg"]
     print(
-        f"capture+labels: {r['visavoid capture+labels']:.0f}/s (target >= 400); ratio to a "
-        f"bare rgb-only render {r['visavoid capture+labels'] / r['bare rgb render']:.3f}"
+        f"capture+labels: {r['visavoid capture+labels']:.0f}/s (target >= 400); "
+        f"ratio to the stock renderer doing the same renders: {ratio:.3f}"
     )
+    stock.close()
     robot.close()
 
 

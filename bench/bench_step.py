@@ -36,17 +36,32 @@ def main() -> None:
     robot = make_sim_robot(make_world("office", 0), "pioneer", seed=0, start=0)
     sim, cfg = robot.sim, robot.config
     m, d = sim.model, sim.data
-    renderer = sim.renderer(96, 128)
+    renderer = mujoco.Renderer(m, 96, 128)  # the stock renderer, for a bare MuJoCo loop
     angles = cfg.laser.angles_rad
     dirs = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], 1).ravel()
     geomid, dist = np.empty(len(angles), np.int32), np.empty(len(angles))
     group = np.array([1, 1, 1, 0, 1, 1], np.uint8)
-    pnt = d.xpos[sim.root_body] + np.array([0.2, 0.0, 0.3])
-    d.ctrl[:] = 2.0
     nstep = round(cfg.control_period_s / m.opt.timestep)
+    # Both loops drive the same slow circle (0.2 m/s, 0.5 rad/s) from the same start, each
+    # round, so that they render the same views.
+    command = Command(0.2, 0.5)
+    wheels = (
+        np.array(
+            [
+                command.v_m_s - command.w_rad_s * cfg.half_axle_m,
+                command.v_m_s + command.w_rad_s * cfg.half_axle_m,
+            ]
+        )
+        / cfg.wheel_radius_m
+    )
+
+    def setup():
+        robot.reset(start=0)
 
     def bare():
+        d.ctrl[:2] = wheels
         mujoco.mj_step(m, d, nstep=nstep)
+        pnt = d.xpos[sim.root_body] + d.xmat[sim.root_body].reshape(3, 3) @ [0.2, 0.0, 0.3]
         for cam in ("left", "right"):
             renderer.update_scene(d, camera=cam)
             renderer.render()

@@ -78,9 +78,9 @@ def expected_arrays(frames: list[tuple[Observation, Command, Command | None]]) -
     return {k: np.array(v, dtype=meta.features[k]["dtype"]) for k, v in out.items()}
 
 
-def record_dataset(root: Path, lengths: list[int]) -> Path:
+def record_dataset(root: Path, lengths: list[int], *, durable: bool = False) -> Path:
     """Record one episode of `synthetic_frames(i, lengths[i])` per entry; return `root`."""
-    with Recorder(root, make_meta()) as rec:
+    with Recorder(root, make_meta(), durable=durable) as rec:
         for seed, n in enumerate(lengths):
             with rec.episode(world="office", seed=seed) as ep:
                 for frame in synthetic_frames(seed, n):

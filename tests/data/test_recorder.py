@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -272,3 +273,16 @@ def test_commands_round_trip_as_float32(tmp_path):
     np.testing.assert_array_equal(frame["action_executed"], np.float32([0.1, -0.2]))
     np.testing.assert_array_equal(frame["action_expert"], [1, 2])
     np.testing.assert_array_equal(frame["gyro_rad_s"], [0, 0, 0])
+
+
+@pytest.mark.parametrize("durable", [False, True])
+def test_durable_recorder_fsyncs_each_finished_episode(tmp_path, monkeypatch, durable):
+    import visavoid.data.recorder as recorder_module
+
+    synced = []
+    monkeypatch.setattr(recorder_module, "_fsync", lambda path: synced.append(Path(path).name))
+    record_dataset(tmp_path / "ds", [3, 2], durable=durable)
+    episodes = [n for n in synced if n.startswith("episode_")]
+    assert episodes == (
+        ["episode_000000.h5.partial", "episode_000001.h5.partial"] if durable else []
+    )

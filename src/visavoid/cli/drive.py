@@ -28,6 +28,7 @@ class Config:
     driver: str = opt("scripted", "driving policy", choices=["scripted"])
     variant: str | None = opt(None, "world variant, for worlds that have one")
     stop_on_collision: bool = opt(True, "end an episode at its first collision")
+    durable: bool = opt(False, "fsync each finished episode (survives a power cut; slower)")
     progress: bool = opt(True, "show a progress bar")
 
 
@@ -79,7 +80,7 @@ def run(cfg: Config) -> DriveSummary:
             disable=not cfg.progress,
             desc=f"drive {cfg.world}",
         )
-        with Recorder(cfg.out, meta) as rec:
+        with Recorder(cfg.out, meta, durable=cfg.durable) as rec:
             for e in range(cfg.episodes):
                 ep_seed = cfg.seed * 1000 + e
                 obs = robot.reset(seed=ep_seed)

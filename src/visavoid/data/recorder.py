@@ -78,7 +78,15 @@ class EpisodeWriter:
     >>> tmp.cleanup()
     """
 
-    def __init__(self, root: Path, index: int, meta: DatasetMeta, attrs: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        root: Path,
+        index: int,
+        meta: DatasetMeta,
+        attrs: dict[str, Any],
+        durable: bool = False,
+    ) -> None:
+        self._durable = durable
         for key, value in attrs.items():
             if key in _RESERVED_ATTRS:
                 raise ValueError(f"Episode attr {key!r} is reserved; rename it.")
@@ -185,7 +193,8 @@ class EpisodeWriter:
         finally:
             self._file.close()
             self._file = None
-        _fsync(self._partial)
+        if self._durable:
+            _fsync(self._partial)
         os.replace(self._partial, self.path)
 
     @property
@@ -213,6 +222,9 @@ class Recorder:
             meta.json (robot, cameras, action names, features, laser angles, label
             semantics); new episodes are numbered after the highest existing one,
             `.partial` files included.
+        durable: also `fsync` every finished episode before renaming it, so that it
+            survives a power cut, not only a crash or kill of the recording process. Costs
+            about 5 % of a Pioneer step with 256-step episodes (`bench/bench_record.py`).
 
     Raises:
         DatasetError: `root` holds a different dataset, or files but no meta.json.
@@ -232,9 +244,12 @@ class Recorder:
     >>> tmp.cleanup()
     """
 
-    def __init__(self, root: str | os.PathLike, meta: DatasetMeta) -> None:
+    def __init__(
+        self, root: str | os.PathLike, meta: DatasetMeta, *, durable: bool = False
+    ) -> None:
         self.root = Path(root)
         self.meta = meta
+        self.durable = durable
         meta_path = self.root / "meta.json"
         if meta_path.exists():
             stored = read_meta(self.root)
@@ -275,7 +290,7 @@ class Recorder:
                 f"{self._episode.path} is still open; close it (leave its `with` block) "
                 f"before starting another episode."
             )
-        self._episode = EpisodeWriter(self.root, self._next_index, self.meta, attrs)
+        self._episode = EpisodeWriter(self.root, self._next_index, self.meta, attrs, self.durable)
         self._next_index += 1
         return self._episode
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 import sys
 
+import numpy as np
+
 from visavoid.errors import RenderBackendError
 
 _FIX = {
@@ -32,20 +34,114 @@ def import_mujoco():
     return mujoco
 
 
-def make_renderer(model, height: int, width: int):
-    """A `mujoco.Renderer`, or a `RenderBackendError` that names the package to install."""
-    mujoco = import_mujoco()
-    try:
-        return mujoco.Renderer(model, height, width)
-    except Exception as exc:  # the backends raise assorted types
-        backend = os.environ.get("MUJOCO_GL", "egl")
-        if not _CHOSEN_BEFORE_IMPORT:
-            raise RenderBackendError(
-                f"MuJoCo could not render ({exc}): it was imported before visavoid chose a "
-                f"headless backend. Fix: set MUJOCO_GL=egl in the environment, or import "
-                f"visavoid.sim before mujoco."
-            ) from exc
-        raise RenderBackendError(
-            f"MuJoCo could not render with MUJOCO_GL={backend!r} ({exc}). "
-            f"Fix: {_FIX.get(backend, 'set MUJOCO_GL to egl or osmesa')}."
-        ) from exc
+class CameraRenderer:
+    """Renders a model's fixed cameras into RGB and segmentation images of one size.
+
+    A lean version of `mujoco.Renderer`: one scene update serves both passes, and the
+    segmentation pass maps colours straight to geom ids through a cached table, which cuts
+    the Python overhead around each small render.
+
+    Raises:
+        RenderBackendError: when no OpenGL context can be made (names the fix).
+    """
+
+    def __init__(self, model, height: int, width: int):
+        mujoco = import_mujoco()
+        vis = model.vis.global_
+        if width > vis.offwidth or height > vis.offheight:
+            raise ValueError(
+                f"A {width}x{height} image does not fit the model's {vis.offwidth}x"
+                f"{vis.offheight} offscreen buffer; raise <global offwidth/offheight>."
+            )
+        self.model, self.height, self.width = model, height, width
+        try:
+            from mujoco import gl_context
+
+            self._gl = gl_context.GLContext(width, height)
+            self._gl.make_current()
+            self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        except Exception as exc:  # the backends raise assorted types
+            raise _backend_error(exc) from exc
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
+        self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom))
+        self._option = mujoco.MjvOption()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._buf = np.empty((height, width, 3), np.uint8)
+        self._seg_flags = (mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR)
+        self._segid_to_geom: np.ndarray | None = None
+
+    def _draw(self, data, camera_id: int) -> None:
+        mujoco = import_mujoco()
+        self._gl.make_current()  # another renderer may have been used since
+        self._camera.fixedcamid = camera_id
+        mujoco.mjv_updateScene(
+            self.model,
+            data,
+            self._option,
+            None,
+            self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL.value,
+            self._scene,
+        )
+
+    def _read(self) -> np.ndarray:
+        mujoco = import_mujoco()
+        mujoco.mjr_render(self._rect, self._scene, self._con)
+        mujoco.mjr_readPixels(self._buf, None, self._rect, self._con)
+        return self._buf[::-1]  # OpenGL rows run bottom-up
+
+    def render(self, data, camera_id: int, *, segmentation: bool = False):
+        """(H, W, 3) uint8 RGB of camera `camera_id`; with `segmentation` also (H, W) int32
+        geom ids (-1 where no geom is seen)."""
+        self._draw(data, camera_id)
+        rgb = self._read().copy()
+        if not segmentation:
+            return rgb, None
+        flags = self._scene.flags
+        for f in self._seg_flags:
+            flags[f] = 1
+        try:
+            colours = self._read().astype(np.int32)
+        finally:
+            for f in self._seg_flags:
+                flags[f] = 0
+        segid = colours[..., 0] + (colours[..., 1] << 8) + (colours[..., 2] << 16)
+        lookup = self._geom_lookup()
+        return rgb, lookup[np.minimum(segid, len(lookup) - 1)]
+
+    def _geom_lookup(self) -> np.ndarray:
+        """segmentation colour -> geom id (-1 for background and non-geoms)."""
+        n = self._scene.ngeom
+        if self._segid_to_geom is None or len(self._segid_to_geom) != n + 2:
+            import mujoco
+
+            lookup = np.full(n + 2, -1, np.int32)
+            for g in self._scene.geoms[:n]:
+                if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                    lookup[g.segid + 1] = g.objid
+            self._segid_to_geom = lookup
+        return self._segid_to_geom
+
+    def close(self) -> None:
+        """Free the GL resources."""
+        if getattr(self, "_con", None) is not None:
+            self._gl.make_current()
+            self._con.free()
+            self._gl.free()
+            self._con = None
+
+
+def _backend_error(exc: Exception) -> RenderBackendError:
+    backend = os.environ.get("MUJOCO_GL", "egl")
+    if not _CHOSEN_BEFORE_IMPORT:
+        return RenderBackendError(
+            f"MuJoCo could not render ({exc}): it was imported before visavoid chose a "
+            f"headless backend. Fix: set MUJOCO_GL=egl in the environment, or import "
+            f"visavoid before mujoco."
+        )
+    return RenderBackendError(
+        f"MuJoCo could not render with MUJOCO_GL={backend!r} ({exc}). "
+        f"Fix: {_FIX.get(backend, 'set MUJOCO_GL to egl or osmesa')}."
+    )

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from visavoid.sim.render import import_mujoco, make_renderer
+from visavoid.sim.render import CameraRenderer, import_mujoco
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass, World
 
 ROBOT_GROUP = 3  #: geom group of robot parts: invisible to cameras and lasers
@@ -167,7 +167,8 @@ class Sim:
                 self.geom_class[gid] = world.obstacles[int(name[2:])].klass
             elif name.startswith("wall"):
                 self.geom_class[gid] = ObstacleClass.WALL
-        self._renderers: dict[tuple[int, int], object] = {}
+        self._renderers: dict[tuple[int, int], CameraRenderer] = {}
+        self._camera_ids: dict[str, int] = {}
         self._ray_group = np.ones(6, np.uint8)
         self._ray_group[ROBOT_GROUP] = 0
         mujoco.mj_forward(m, self.data)
@@ -177,24 +178,23 @@ class Sim:
         """The shared renderer of this size (made on first use)."""
         key = (height, width)
         if key not in self._renderers:
-            self._renderers[key] = make_renderer(self.model, height, width)
+            self._renderers[key] = CameraRenderer(self.model, height, width)
         return self._renderers[key]
 
     def render(self, camera: str, height: int, width: int, *, labels: bool = False):
         """Render `camera`: (H, W, 3) uint8 RGB, and with `labels` also (H, W) uint8 classes."""
-        r = self.renderer(height, width)
-        r.update_scene(self.data, camera=camera)
-        rgb = r.render()
-        if not labels:
-            return rgb, None
-        r.enable_segmentation_rendering()
-        try:
-            seg = r.render()
-        finally:
-            r.disable_segmentation_rendering()
-        # seg[..., 0] is the object id and seg[..., 1] its type; only geoms (type 5) count.
-        ids = np.where(seg[..., 1] == 5, seg[..., 0], -1)
-        return rgb, self.geom_class[ids]
+        if camera not in self._camera_ids:
+            import mujoco
+
+            self._camera_ids[camera] = mujoco.mj_name2id(
+                self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera
+            )
+            if self._camera_ids[camera] < 0:
+                raise ValueError(f"The scene has no camera {camera!r}.")
+        rgb, geoms = self.renderer(height, width).render(
+            self.data, self._camera_ids[camera], segmentation=labels
+        )
+        return rgb, None if geoms is None else self.geom_class[geoms]
 
     # ------------------------------------------------------------------ sensing
     def ray_scan(self, origin: np.ndarray, directions: np.ndarray, max_range_m: float):
