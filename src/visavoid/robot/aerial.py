@@ -117,7 +117,7 @@ class AerialSimRobot:
             n = max(1, math.ceil(length / self.config.check_step_m))
             for k in range(1, n + 1):
                 p = a + (b - a) * k / n
-                if self.clearance_m(p) <= 0.0:
+                if self.clearance_m(p, reach_m=self.config.check_step_m) <= 0.0:
                     self._collision = True
                     break
                 self._pos = p
@@ -129,19 +129,21 @@ class AerialSimRobot:
         self._obs = None
         return command
 
-    def clearance_m(self, position: np.ndarray) -> float:
-        """Gap between the robot's sphere at `position` and the nearest solid or the ground, m."""
+    def clearance_m(self, position: np.ndarray, *, reach_m: float = 10.0) -> float:
+        """Gap between the robot's sphere at `position` and the nearest solid or the ground, m.
+
+        Solids farther than `reach_m` are not looked at: the answer is capped at `reach_m`.
+        """
         mujoco = import_mujoco()
         self._place(position)
         m, d = self.sim.model, self.sim.data
-        reach = self.config.radius_m + 20.0
-        near = self._solids[
-            np.linalg.norm(d.geom_xpos[self._solids] - position, axis=1)
-            < reach + m.geom_rbound[self._solids]
-        ]
-        best = float(position[2] - self.config.radius_m)
+        reach = self.config.radius_m + reach_m
+        dist = np.linalg.norm(d.geom_xpos[self._solids] - position, axis=1)
+        near = self._solids[dist < reach + m.geom_rbound[self._solids]]
+        best = min(float(position[2] - self.config.radius_m), reach_m)
         for gid in near:
-            best = min(best, mujoco.mj_geomDistance(m, d, self._hull, int(gid), 20.0, self._fromto))
+            gap = mujoco.mj_geomDistance(m, d, self._hull, int(gid), reach_m, self._fromto)
+            best = min(best, gap)
         return best
 
     def _place(self, position: np.ndarray) -> None:

@@ -23,15 +23,20 @@ _FIX = {
 _CHOSEN_BEFORE_IMPORT = "mujoco" not in sys.modules
 
 
+_MUJOCO: list = []
+
+
 def import_mujoco():
     """Import MuJoCo with a headless backend chosen (EGL unless `MUJOCO_GL` says otherwise)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
-    # llvmpipe's worker threads cost more than they give for 128x96 renders.
-    os.environ.setdefault("LP_NUM_THREADS", "0")
-    import mujoco
+    if not _MUJOCO:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+        # llvmpipe's worker threads cost more than they give for 128x96 renders.
+        os.environ.setdefault("LP_NUM_THREADS", "0")
+        import mujoco
 
-    return mujoco
+        _MUJOCO.append(mujoco)
+    return _MUJOCO[0]
 
 
 class CameraRenderer:
@@ -71,6 +76,7 @@ class CameraRenderer:
         self._buf = np.empty((height, width, 3), np.uint8)
         self._seg_flags = (mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR)
         self._segid_to_geom: np.ndarray | None = None
+        self._lookup_ngeom = -1
 
     def _draw(self, data, camera_id: int) -> None:
         mujoco = import_mujoco()
@@ -103,21 +109,25 @@ class CameraRenderer:
         for f in self._seg_flags:
             flags[f] = 1
         try:
-            colours = self._read().astype(np.int32)
+            colours = self._read()
         finally:
             for f in self._seg_flags:
                 flags[f] = 0
-        segid = colours[..., 0] + (colours[..., 1] << 8) + (colours[..., 2] << 16)
         lookup = self._geom_lookup()
+        if len(lookup) == 256:  # every id fits the red channel: one table look-up
+            return rgb, lookup[colours[..., 0]]
+        c = colours.astype(np.int32)
+        segid = c[..., 0] + (c[..., 1] << 8) + (c[..., 2] << 16)
         return rgb, lookup[np.minimum(segid, len(lookup) - 1)]
 
     def _geom_lookup(self) -> np.ndarray:
         """segmentation colour -> geom id (-1 for background and non-geoms)."""
         n = self._scene.ngeom
-        if self._segid_to_geom is None or len(self._segid_to_geom) != n + 2:
+        if self._segid_to_geom is None or self._lookup_ngeom != n:
+            self._lookup_ngeom = n
             import mujoco
 
-            lookup = np.full(n + 2, -1, np.int32)
+            lookup = np.full(max(n + 2, 256), -1, np.int32)
             for g in self._scene.geoms[:n]:
                 if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
                     lookup[g.segid + 1] = g.objid

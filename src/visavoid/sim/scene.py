@@ -119,7 +119,7 @@ def world_mjcf(world: World, robot: RobotMJCF, *, offscreen: tuple[int, int] = (
           noslip_iterations="3"/>
   <statistic extent="10" center="{cx:.6g} {cy:.6g} 0"/>
   <visual>
-    <quality offsamples="0" shadowsize="0" numslices="16" numstacks="3" numquads="1"/>
+    <quality offsamples="0" shadowsize="0" numslices="10" numstacks="3" numquads="1"/>
     <global offwidth="{w}" offheight="{h}"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0 0 0"/>
     <map znear="0.002" zfar="20"/>
