@@ -10,35 +10,15 @@ import math
 
 import numpy as np
 
-from visavoid.sim.textures import TextureBank, TextureStyle
+from visavoid.sim.textures import TextureStyle
 from visavoid.sim.worlds import parts
-from visavoid.sim.worlds.base import World, place_obstacles, rect_room
+from visavoid.sim.worlds.base import World, place_obstacles
 from visavoid.sim.worlds.parts import ObstacleClass as C
 
 _ROBOT_CLEAR_M = 0.45  # start poses keep this far from anything (FumeBot is 0.4 m long)
 _CYL_R = 0.065  # the paper cylinders: ~130 mm diameter
 _GAP_M = 0.7  # free space kept between scattered course obstacles
 _COLOURS = (parts.ORANGE, parts.MAGENTA, parts.BLUE, parts.GREEN, parts.PLASTIC_WHITE)
-
-
-def _course(rng, randomize, size_x, size_y, floor_style, wall_style, wall_name="wall") -> World:
-    """An empty rectangular room (0, 0)-(size_x, size_y) with textured floor and walls."""
-    bank = TextureBank()
-    floor = parts.add_texture(bank, "floor", floor_style, rng, randomize, per_m=2.0)
-    wall = parts.add_texture(bank, wall_name, wall_style, rng, randomize, per_m=1.0)
-    light_dir, diffuse = parts.light(rng, randomize)
-    return World(
-        name="",
-        seed=0,
-        options={},
-        description="",
-        bounds_m=(0.0, 0.0, size_x, size_y),
-        textures=bank,
-        floor_material=floor,
-        walls=rect_room(0.0, 0.0, size_x, size_y, 2.5, wall),
-        light_dir=light_dir,
-        light_diffuse=diffuse,
-    )
 
 
 def _materials(world, rng, randomize, styles: tuple[TextureStyle, ...]) -> list[str]:
@@ -79,7 +59,7 @@ def _carton(rng, world, material, x, offset_of):
 def _corridor(rng, randomize, length_m, wall_style, wall_name="wall"):
     """A 1.8-2.2 m wide corridor of length `length_m` with carpet and a cardboard material."""
     width = rng.uniform(1.8, 2.2)
-    world = _course(rng, randomize, length_m, width, parts.CARPET, wall_style, wall_name)
+    world = parts.room(rng, randomize, length_m, width, parts.CARPET, wall_style, wall_name)
     card = parts.add_texture(world.textures, "cardboard", parts.CARDBOARD, rng, randomize)
     world.goal_m = (length_m - 0.6, width / 2)
     return world, width, card
@@ -122,7 +102,7 @@ def cylinder_course(rng: np.random.Generator, randomize: bool, variant: str) -> 
             magenta, blue, green, white); "boxes" small cardboard and white boxes instead.
     """
     sx, sy = rng.uniform(5.5, 6.5), rng.uniform(4.5, 5.5)
-    world = _course(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
+    world = parts.room(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
     cy, half_w, height = sy / 2, rng.uniform(1.3, 1.5), rng.uniform(0.3, 0.5)
     if variant == "boxes":
         mats = [
@@ -167,7 +147,7 @@ def gate(rng: np.random.Generator, randomize: bool, variant: str) -> World:
             0.70 m gap; "lying" orange cylinders lying end to end with a 0.90 m gap.
     """
     sx, sy = rng.uniform(5, 6), rng.uniform(4, 5)
-    world = _course(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
+    world = parts.room(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
     boxes = variant == "standing" and rng.random() < 0.5
     mat = (
         parts.add_texture(world.textures, "cardboard", parts.CARDBOARD, rng, randomize)
@@ -211,7 +191,7 @@ def hallway(rng: np.random.Generator, randomize: bool, variant: str) -> World:
     """
     lane_w = rng.uniform(2.0, 2.5)
     sx, sy = rng.uniform(6.5, 7.5), lane_w + 2 * rng.uniform(0.8, 1.2)
-    world = _course(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
+    world = parts.room(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
     mats = _materials(world, rng, randomize, _COLOURS)
     cy, height, x0, x1 = sy / 2, rng.uniform(0.3, 0.5), 1.2, sx - 1.0
     for x in np.arange(x0, x1, 0.6):

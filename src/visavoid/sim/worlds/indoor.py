@@ -6,38 +6,18 @@ import math
 
 import numpy as np
 
-from visavoid.sim.textures import TextureBank
 from visavoid.sim.worlds import parts
-from visavoid.sim.worlds.base import World, pick_starts, place_obstacles, rect_room
+from visavoid.sim.worlds.base import World, pick_starts, place_obstacles
 from visavoid.sim.worlds.parts import ObstacleClass as C
 
 _ROBOT_CLEAR_M = 0.45  # start poses keep this far from anything (a Pioneer is ~0.45 m long)
 _GAP_M = 0.9  # free space kept between furniture so a robot can pass
 
 
-def _room(rng, randomize, floor_style, wall_style, size_x, size_y, name_hint):
-    bank = TextureBank()
-    floor = parts.add_texture(bank, "floor", floor_style, rng, randomize, per_m=2.0)
-    walls = parts.add_texture(bank, "wall", wall_style, rng, randomize, per_m=1.0)
-    light_dir, diffuse = parts.light(rng, randomize)
-    return World(
-        name=name_hint,
-        seed=0,
-        options={},
-        description="",
-        bounds_m=(0.0, 0.0, size_x, size_y),
-        textures=bank,
-        floor_material=floor,
-        walls=rect_room(0.0, 0.0, size_x, size_y, 2.5, walls),
-        light_dir=light_dir,
-        light_diffuse=diffuse,
-    )
-
-
 def office(rng: np.random.Generator, randomize: bool) -> World:
     """A 9-12 x 7-9 m office: desks, cabinets and cardboard boxes on carpet."""
     sx, sy = rng.uniform(9, 12), rng.uniform(7, 9)
-    world = _room(rng, randomize, parts.CARPET, parts.PAINT, sx, sy, "office")
+    world = parts.room(rng, randomize, sx, sy, parts.CARPET, parts.PAINT)
     wood = parts.add_texture(world.textures, "wood", parts.WOOD, rng, randomize)
     metal = parts.add_texture(world.textures, "metal", parts.METAL, rng, randomize)
     card = parts.add_texture(world.textures, "cardboard", parts.CARDBOARD, rng, randomize)
@@ -80,7 +60,7 @@ def office(rng: np.random.Generator, randomize: bool) -> World:
 def lab(rng: np.random.Generator, randomize: bool) -> World:
     """A 9-12 x 7-9 m laboratory: benches, shelves, round bins and carts on vinyl."""
     sx, sy = rng.uniform(9, 12), rng.uniform(7, 9)
-    world = _room(rng, randomize, parts.VINYL, parts.LAB_PAINT, sx, sy, "lab")
+    world = parts.room(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
     white = parts.add_texture(world.textures, "bench", parts.PLASTIC_WHITE, rng, randomize)
     metal = parts.add_texture(world.textures, "steel", parts.METAL, rng, randomize)
     bin_ = parts.add_texture(
@@ -122,7 +102,7 @@ def lab(rng: np.random.Generator, randomize: bool) -> World:
 def corridor(rng: np.random.Generator, randomize: bool) -> World:
     """A 2.2-2.8 m wide, 18-24 m long corridor with a few boxes against the walls."""
     width, length = rng.uniform(2.2, 2.8), rng.uniform(18, 24)
-    world = _room(rng, randomize, parts.CARPET, parts.PAINT, length, width, "corridor")
+    world = parts.room(rng, randomize, length, width, parts.CARPET, parts.PAINT)
     card = parts.add_texture(world.textures, "cardboard", parts.CARDBOARD, rng, randomize)
     for i in range(4):
         x = (i + 1) * length / 5 + rng.uniform(-1, 1)

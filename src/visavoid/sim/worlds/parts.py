@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from visavoid.sim.textures import TextureBank, TextureStyle, jitter_style
-from visavoid.sim.worlds.base import Obstacle, ObstacleClass
+from visavoid.sim.worlds.base import Obstacle, ObstacleClass, World, rect_room
 
 # Palettes (base RGB, mark spread, mark count, mark size): carpet and vinyl are the seen and
 # unseen indoor floors of the optical-flow experiments.
@@ -84,6 +84,34 @@ def lying_cylinder(x, y, radius, length, yaw, klass, material) -> Obstacle:
     )
 
 
+def room(
+    rng: np.random.Generator,
+    randomize: bool,
+    size_x: float,
+    size_y: float,
+    floor_style: TextureStyle,
+    wall_style: TextureStyle,
+    wall_name: str = "wall",
+) -> World:
+    """An empty rectangular room (0, 0)-(size_x, size_y): textured floor, 2.5 m walls, light."""
+    bank = TextureBank()
+    floor = add_texture(bank, "floor", floor_style, rng, randomize, per_m=2.0)
+    wall = add_texture(bank, wall_name, wall_style, rng, randomize, per_m=1.0)
+    light_dir, diffuse = light(rng, randomize)
+    return World(
+        name="",
+        seed=0,
+        options={},
+        description="",
+        bounds_m=(0.0, 0.0, size_x, size_y),
+        textures=bank,
+        floor_material=floor,
+        walls=rect_room(0.0, 0.0, size_x, size_y, 2.5, wall),
+        light_dir=light_dir,
+        light_diffuse=diffuse,
+    )
+
+
 def light(rng: np.random.Generator, randomize: bool) -> tuple[tuple[float, float, float], float]:
     """Direction and brightness of the main light; random within a range when `randomize`."""
     if not randomize:
@@ -92,4 +120,4 @@ def light(rng: np.random.Generator, randomize: bool) -> tuple[tuple[float, float
     return d, float(rng.uniform(0.45, 0.95))
 
 
-__all__ = ["ObstacleClass", "add_texture", "box", "cylinder", "light", "lying_cylinder"]
+__all__ = ["ObstacleClass", "add_texture", "box", "cylinder", "light", "lying_cylinder", "room"]
