@@ -91,3 +91,30 @@ def test_demo_end_to_end(tmp_path):
     assert len(Dataset(tmp_path / "dataset")) == 1
     with pytest.raises(FileExistsError, match="already exists"):
         demo.run(demo.Config(out=tmp_path, steps=10, progress=False))
+
+
+def test_evaluate_runs_every_policy_from_the_same_starts(tmp_path, capsys):
+    from visavoid.cli import evaluate
+
+    cfg = evaluate.Config(
+        policies="scripted,constant",
+        world="corridor",
+        trials=2,
+        seconds=4.0,
+        workers=1,
+        maps=1,
+        out=tmp_path,
+        progress=False,
+        starts_per_world=2,
+    )
+    table = evaluate.run(cfg)
+    assert set(table) == {"scripted", "constant"}
+    saved = json.loads((tmp_path / "results.json").read_text())
+    starts = {}
+    for trial in saved["trials"]:
+        starts.setdefault(trial["policy"], []).append(trial["start"])
+    assert starts["scripted"] == starts["constant"]  # like for like
+    assert (tmp_path / "paths_00.png").exists()
+    assert "collision-free" in capsys.readouterr().out
+    with pytest.raises(KeyError, match="Did you mean: `scripted`"):
+        evaluate.run(evaluate.Config(policies="scriptd", out=tmp_path))

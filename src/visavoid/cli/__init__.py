@@ -19,6 +19,7 @@ COMMANDS = {
     "worlds": ("visavoid.cli.worlds", "list the registered worlds"),
     "view": ("visavoid.cli.view", "draw a world from above with each camera's view"),
     "drive": ("visavoid.cli.drive", "drive a robot with a scripted driver, recording a dataset"),
+    "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
 }
 
 

@@ -135,3 +135,37 @@ def save_view(
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def save_paths(
+    path: str | Path,
+    world: World,
+    paths: dict[str, np.ndarray],
+    *,
+    title: str | None = None,
+    collisions: dict[str, bool] | None = None,
+) -> Path:
+    """Write a PNG of several policies' paths on one top-down map (the papers' path figures).
+
+    Args:
+        paths: label -> (N, 2+) positions, m; all usually from the same start.
+        collisions: label -> whether that run ended in a collision (marked with a cross).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 6), dpi=110)
+    draw_map(ax, world, paths=paths, starts=False)
+    for label, hit in (collisions or {}).items():
+        if hit:
+            end = np.asarray(paths[label])[-1]
+            ax.plot(end[0], end[1], "x", color="red", ms=10, mew=2.5)
+    ax.set_title(title or f"{world.name} (seed {world.seed})")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

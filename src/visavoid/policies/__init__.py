@@ -59,4 +59,22 @@ def _scripted(robot_config, **options):
     return ScriptedDriver(laser.angles_rad, **options)
 
 
+class ConstantPolicy:
+    """Always the same command: a baseline, and a way to drive into things on purpose."""
+
+    name = "constant"
+    expert = False
+
+    def __init__(self, v_m_s: float = 0.2, w_rad_s: float = 0.0):
+        self.command = Command(v_m_s, w_rad_s)
+        self.info: dict = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        self.info = {}
+
+    def act(self, obs: Observation) -> Command:
+        return self.command
+
+
 register_policy("scripted", _scripted)
+register_policy("constant", lambda robot_config, **options: ConstantPolicy(**options))

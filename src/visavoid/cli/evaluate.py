@@ -1,0 +1,126 @@
+"""Run closed-loop trials of one or more policies from the same random free starts, and
+write the numbers (JSON), a table, and top-down maps with every policy's path.
+
+Example:
+    visavoid evaluate --policies scripted,constant --world office --trials 10 --seconds 60
+    visavoid evaluate --policies vff,vff-nofailsafe --world lab --trials 50 --out eval/lab
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from visavoid.cli._args import opt
+from visavoid.sim.worlds import world_names
+
+
+@dataclass
+class Config:
+    policies: str = opt("scripted", "comma-separated policy names (see the policy registry)")
+    world: str = opt("office", "world to run in", choices=world_names)
+    world_seed: int = opt(0, "first world seed; trial i runs in world seed + i // starts_per_world")
+    starts_per_world: int = opt(10, "trials per world seed before moving to the next seed")
+    trials: int = opt(10, "trials per policy")
+    seconds: float = opt(60.0, "simulated seconds per trial")
+    seed: int = opt(0, "seed of the random start poses and of the policies")
+    robot: str = opt("pioneer", "ground robot", choices=["pioneer", "fumebot"])
+    model: Path | None = opt(None, "model file for learned policies (passed as model=...)")
+    workers: int = opt(2, "worker processes")
+    maps: int = opt(3, "how many starts get a map with every policy's path")
+    out: Path = opt(Path("visavoid-eval"), "folder for results.json and the maps")
+    progress: bool = opt(True, "show a progress bar")
+
+
+def build_specs(cfg: Config) -> list:
+    """The trials: for every policy the same worlds, starts and seeds."""
+    from visavoid.evaluation.trials import TrialSpec, random_starts
+    from visavoid.policies import make_policy, policy_names
+    from visavoid.sim.robots import robot_config
+
+    names = [p.strip() for p in cfg.policies.split(",") if p.strip()]
+    if not names:
+        raise ValueError("--policies is empty; name at least one policy.")
+    for name in names:
+        if name not in policy_names():
+            make_policy(name, robot_config(cfg.robot))  # raises the did-you-mean error
+    for name in ("trials", "starts_per_world", "workers"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(
+                f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
+            )
+    options = {} if cfg.model is None else {"model": str(cfg.model)}
+    per_world = cfg.starts_per_world
+    starts: dict[int, list] = {}
+    specs = []
+    for i in range(cfg.trials):
+        w_seed = cfg.world_seed + i // per_world
+        if w_seed not in starts:
+            starts[w_seed] = random_starts(
+                cfg.world, per_world, seed=cfg.seed + w_seed, world_seed=w_seed
+            )
+        for name in names:
+            specs.append(
+                TrialSpec(
+                    policy=name,
+                    world=cfg.world,
+                    world_seed=w_seed,
+                    start=starts[w_seed][i % per_world],
+                    duration_s=cfg.seconds,
+                    seed=cfg.seed + i,
+                    robot=cfg.robot,
+                    policy_options=options if cfg.model else {},
+                )
+            )
+    return specs
+
+
+def run(cfg: Config) -> dict:
+    """Run the trials; write `results.json` and maps; print and return the summary table."""
+    from visavoid.evaluation.plots import save_paths
+    from visavoid.evaluation.trials import run_trials, summarize
+    from visavoid.sim.worlds import make_world
+
+    specs = build_specs(cfg)
+    results = run_trials(specs, workers=cfg.workers, progress=cfg.progress)
+    table = summarize(results)
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    (cfg.out / "results.json").write_text(
+        json.dumps(
+            {
+                "config": {k: str(v) for k, v in vars(cfg).items()},
+                "summary": table,
+                "trials": [r.summary() for r in results],
+            },
+            indent=1,
+        )
+        + "\n"
+    )
+    n_policies = len(table)
+    for k in range(min(cfg.maps, cfg.trials)):
+        group = results[k * n_policies : (k + 1) * n_policies]
+        spec = group[0].spec
+        world = make_world(spec.world, spec.world_seed)
+        save_paths(
+            cfg.out / f"paths_{k:02d}.png",
+            world,
+            {r.spec.name: r.path for r in group},
+            collisions={r.spec.name: r.collided for r in group},
+            title=f"{spec.world} (seed {spec.world_seed}), trial {k}: "
+            + ", ".join(f"{r.spec.name} {'hit' if r.collided else 'clear'}" for r in group),
+        )
+    header = (
+        f"{'policy':<18} {'trials':>6} {'collision-free':>14} {'distance m':>10} "
+        f"{'clearance m':>11} {'step ms':>8}"
+    )
+    print(f"{cfg.world}, {cfg.trials} trials of {cfg.seconds:g} s")
+    print(header)
+    for name, row in table.items():
+        print(
+            f"{name:<18} {row['trials']:>6} {row['collision_free']:>14.2f} "
+            f"{row['mean_distance_m']:>10.2f} {row['median_min_clearance_m']:>11.3f} "
+            f"{row['step_ms']:>8.2f}"
+        )
+    print(f"wrote {cfg.out / 'results.json'} and {min(cfg.maps, cfg.trials)} map(s)")
+    return table
