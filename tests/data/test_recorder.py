@@ -233,7 +233,7 @@ def test_bad_action_and_attrs(tmp_path):
     ("change", "match"),
     [
         ({"robot": ""}, "robot must be a non-empty str"),
-        ({"cameras": {}}, "cameras must map at least one camera"),
+        ({"cameras": {"a/b": {"height": 2, "width": 2}}}, "cameras must map camera names"),
         ({"action_names": []}, "action_names must be a non-empty list"),
         ({"laser_angles_rad": [0.0]}, r"features\['laser_m'\] must be float32 of shape \[1\]"),
         ({"laser_angles_rad": None}, "unknown field 'laser_m' \\(set laser_angles_rad\\)"),
@@ -286,3 +286,22 @@ def test_durable_recorder_fsyncs_each_finished_episode(tmp_path, monkeypatch, du
     assert episodes == (
         ["episode_000000.h5.partial", "episode_000001.h5.partial"] if durable else []
     )
+
+
+def test_extras_and_camera_free_frames_round_trip(tmp_path):
+    obs = Observation(t_s=0.5, images={}, gyro_rad_s=np.zeros(3, np.float32))
+    flow = np.arange(1536, dtype=np.float32)
+    meta = DatasetMeta.from_observation(
+        obs,
+        robot="pioneer",
+        action_names=["v", "w"],
+        extras={"flow": flow, "unmatched": np.int32(3)},
+    )
+    assert meta.features["extra/flow"] == {"dtype": "float32", "shape": [1536]}
+    with Recorder(tmp_path, meta) as rec, rec.episode() as ep:
+        ep.add(obs, executed=Command(0.2, 0.0), extras={"flow": flow, "unmatched": 7})
+        with pytest.raises(ValueError, match="missing"):
+            ep.add(obs, executed=Command(0.2, 0.0))
+    with Dataset(tmp_path).episode(0) as ep:
+        np.testing.assert_array_equal(ep["extra/flow"][0], flow)
+        assert ep["extra/unmatched"][0] == 7

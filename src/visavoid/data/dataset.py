@@ -39,6 +39,7 @@ DATASET_FORMAT = "visavoid-dataset"
 EPISODE_FORMAT = "visavoid-episode"
 FORMAT_VERSION = 1  # the newest version this code reads and the one it writes
 EPISODE_RE = re.compile(r"episode_(\d+)\.h5(\.partial)?")
+EXTRA_PREFIX = "extra/"  # features under this prefix are free-form: any dtype and shape
 BLOCK_FRAMES = 128  # frames per write (Recorder) and per read (Dataset.iter_frames)
 _HINT = "delete or move it, or re-record it with `visavoid drive`"
 _INTERRUPTED = "interrupted recording (the recorder was killed before closing it); delete it"
@@ -99,9 +100,9 @@ class DatasetMeta:
             }
         except (AttributeError, TypeError, KeyError, ValueError):
             self.cameras = {}
-        if len(self.cameras) != len(cameras) or not cameras:
+        if len(self.cameras) != len(cameras):
             raise ValueError(
-                f"DatasetMeta.cameras must map at least one camera name (without '/') to "
+                f"DatasetMeta.cameras must map camera names (without '/') to "
                 f"{{'height': int, 'width': int}}. Got {cameras!r}."
             )
         if not self.action_names or not all(isinstance(a, str) for a in self.action_names):
@@ -140,6 +141,8 @@ class DatasetMeta:
             rules[f"images/{cam}"] = ("uint8", [size["height"], size["width"], 3], True)
             rules[f"labels/{cam}"] = ("uint8", [size["height"], size["width"]], False)
         for name, spec in self.features.items():
+            if name.startswith(EXTRA_PREFIX) and len(name) > len(EXTRA_PREFIX):
+                continue  # free-form per-frame values (flow features, labels, flags...)
             if name not in rules:
                 hint = " (set laser_angles_rad)" if name == "laser_m" else ""
                 raise ValueError(
@@ -168,11 +171,14 @@ class DatasetMeta:
         robot_config: dict[str, Any] | None = None,
         laser_angles_rad: list[float] | None = None,
         label_semantics: dict[str, Any] | None = None,
+        extras: dict[str, Any] | None = None,
     ) -> DatasetMeta:
         """Build the meta of a dataset whose frames all look like `obs`.
 
-        The cameras and their sizes come from `obs.images`; `laser_m`, `odometry`, `pose` and
-        `collision`, and `labels/<camera>` are stored when `obs` has them.
+        The cameras and their sizes come from `obs.images` (none is fine: a dataset of flow
+        samples stores no images); `laser_m`, `odometry`, `pose` and `collision`, and
+        `labels/<camera>` are stored when `obs` has them. `extras` holds one example value of
+        each free-form per-frame field, stored as `extra/<name>` with its dtype and shape.
 
         Raises:
             ValueError: `obs` has a laser but `laser_angles_rad` does not match its rays.
@@ -196,6 +202,9 @@ class DatasetMeta:
             shapes |= {"pose": ("float64", (3,)), "collision": ("bool", ())}
             shapes |= {f"labels/{c}": ("uint8", np.shape(m)) for c, m in obs.truth.labels.items()}
         shapes |= {"action_executed": ("float32", (a,)), "action_expert": ("float32", (a,))}
+        for name, value in (extras or {}).items():
+            arr = np.asarray(value)
+            shapes[f"{EXTRA_PREFIX}{name}"] = (arr.dtype.name, arr.shape)
         return cls(
             robot=robot,
             cameras={c: {"height": m.shape[0], "width": m.shape[1]} for c, m in obs.images.items()},

@@ -19,6 +19,7 @@ from visavoid.data.dataset import (
     BLOCK_FRAMES,
     EPISODE_FORMAT,
     EPISODE_RE,
+    EXTRA_PREFIX,
     FORMAT_VERSION,
     DatasetMeta,
     episode_name,
@@ -125,6 +126,7 @@ class EpisodeWriter:
         obs: Observation,
         executed: Command | Manoeuvre,
         expert: Command | Manoeuvre | None = None,
+        extras: dict[str, Any] | None = None,
     ) -> None:
         """Append one frame.
 
@@ -134,6 +136,8 @@ class EpisodeWriter:
                 as `action_executed`: [v_m_s, w_rad_s] for a `Command`, [index] for a
                 `Manoeuvre`.
             expert: the expert's action for `obs`, or None (stored as a NaN row).
+            extras: free-form values stored as `extra/<name>`; the dataset's meta must
+                declare each of them (`DatasetMeta.from_observation(..., extras=...)`).
 
         Raises:
             ValueError: a field is missing, unexpected, or of the wrong shape or dtype; the
@@ -155,6 +159,8 @@ class EpisodeWriter:
             values |= {f"labels/{c}": m for c, m in obs.truth.labels.items()}
         values["action_executed"] = _action(executed)
         values["action_expert"] = self._no_expert if expert is None else _action(expert)
+        for name, value in (extras or {}).items():
+            values[f"{EXTRA_PREFIX}{name}"] = value
         if values.keys() != self._buf.keys():
             missing = [k for k in self._buf if k not in values]
             extra = [k for k in values if k not in self._buf]
