@@ -165,3 +165,15 @@ def test_config_validation_names_the_problem():
         FumeBotConfig(turn_speed_deg_s=120.0)
     with pytest.raises(ValueError, match="start index 99 is out of range"):
         SimRobot(hand_world(), PioneerConfig(cameras=()), start=99)
+
+
+def test_observe_without_rendering_skips_the_cameras_only():
+    robot = make_sim_robot(make_world("office", 0), "pioneer", seed=0, start=0)
+    robot.apply(Command(0.2, 0.1))
+    quick = robot.observe(render=False)
+    full = robot.observe()
+    assert quick.images == {} and set(full.images) == {"left", "right"}
+    np.testing.assert_array_equal(quick.laser_m, full.laser_m)
+    np.testing.assert_array_equal(quick.truth.pose, full.truth.pose)
+    assert robot.observe(render=False) is full  # a full observation serves both
+    robot.close()

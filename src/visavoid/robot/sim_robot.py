@@ -115,13 +115,18 @@ class SimRobot:
         self._obs = None
         return Command(v, w)
 
-    def observe(self) -> Observation:
-        """Render the cameras, scan, read gyro and encoders (cached until the next apply)."""
-        if self._obs is not None:
+    def observe(self, *, render: bool = True) -> Observation:
+        """Render the cameras, scan, read gyro and encoders (cached until the next apply).
+
+        Args:
+            render: False skips the cameras (`images` and `truth.labels` are empty), for
+                experts and data collectors that need the laser only on most steps.
+        """
+        if self._obs is not None and (self._obs.images or not render or not self.config.cameras):
             return self._obs
         cfg, sim = self.config, self.sim
         images, labels = {}, {}
-        for cam in cfg.cameras:
+        for cam in cfg.cameras if render else ():
             rgb, lab = sim.render(cam.name, cam.height_px, cam.width_px, labels=cfg.render_labels)
             images[cam.name] = rgb
             if lab is not None:
