@@ -19,6 +19,8 @@ COMMANDS = {
     "worlds": ("visavoid.cli.worlds", "list the registered worlds"),
     "view": ("visavoid.cli.view", "draw a world from above with each camera's view"),
     "drive": ("visavoid.cli.drive", "drive a robot with a scripted driver, recording a dataset"),
+    "collect": ("visavoid.cli.collect", "collect optical-flow samples with the VFF expert"),
+    "train": ("visavoid.cli.train", "train a model (nnoa) on collected samples"),
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
 }
 

@@ -36,7 +36,7 @@ class Config:
 def build_specs(cfg: Config) -> list:
     """The trials: for every policy the same worlds, starts and seeds."""
     from visavoid.evaluation.trials import TrialSpec, random_starts
-    from visavoid.policies import make_policy, policy_names
+    from visavoid.policies import is_learned, make_policy, policy_names
     from visavoid.sim.robots import robot_config
 
     names = [p.strip() for p in cfg.policies.split(",") if p.strip()]
@@ -50,6 +50,9 @@ def build_specs(cfg: Config) -> list:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
             )
+    learned = [n for n in names if is_learned(n)]
+    if learned and cfg.model is None:
+        raise ValueError(f"{', '.join(learned)} need(s) a trained model: pass --model PATH.")
     options = {} if cfg.model is None else {"model": str(cfg.model)}
     per_world = cfg.starts_per_world
     starts: dict[int, list] = {}
@@ -70,7 +73,7 @@ def build_specs(cfg: Config) -> list:
                     duration_s=cfg.seconds,
                     seed=cfg.seed + i,
                     robot=cfg.robot,
-                    policy_options=options if cfg.model else {},
+                    policy_options=options if is_learned(name) else {},
                 )
             )
     return specs

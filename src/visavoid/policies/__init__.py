@@ -32,13 +32,22 @@ class Policy(Protocol):
 
 
 _FACTORIES: dict[str, Callable[..., Policy]] = {}
+_LEARNED: set[str] = set()
 
 
-def register_policy(name: str, factory: Callable[..., Policy]) -> None:
-    """Register `factory(robot_config, **options) -> Policy` under `name`."""
+def register_policy(name: str, factory: Callable[..., Policy], *, learned: bool = False) -> None:
+    """Register `factory(robot_config, **options) -> Policy` under `name`; a `learned` policy
+    takes a `model=PATH` option."""
     if name in _FACTORIES:
         raise ValueError(f"Policy {name!r} is registered twice.")
     _FACTORIES[name] = factory
+    if learned:
+        _LEARNED.add(name)
+
+
+def is_learned(name: str) -> bool:
+    """True for policies that load a trained model (`model=PATH`)."""
+    return name in _LEARNED
 
 
 def policy_names() -> list[str]:
@@ -76,5 +85,25 @@ class ConstantPolicy:
         return self.command
 
 
+def _vff(robot_config, **options):
+    from visavoid.experts.vff import VFFNavigator
+
+    return VFFNavigator.for_robot(robot_config, **options)
+
+
+def _nnoa(robot_config, **options):
+    from visavoid.policies.nnoa import NNOAPolicy
+
+    if "model" not in options:
+        raise ValueError(
+            "The nnoa policy needs a trained model: pass model=PATH "
+            "(on the command line: --model PATH)."
+        )
+    return NNOAPolicy(robot_config, **options)
+
+
 register_policy("scripted", _scripted)
+register_policy("vff", _vff)
+register_policy("vff-nofailsafe", lambda robot_config, **o: _vff(robot_config, failsafe=False, **o))
+register_policy("nnoa", _nnoa, learned=True)
 register_policy("constant", lambda robot_config, **options: ConstantPolicy(**options))

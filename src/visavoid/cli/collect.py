@@ -1,0 +1,126 @@
+"""Collect optical-flow training samples: the VFF laser expert drives `office` worlds with the
+12 wall-following perturbations while the flow of both cameras is paired with its heading.
+
+The paper's scale (about 90,000 training samples after filtering and mirroring, and a
+separate test set of about 17,000 from other world seeds and perturbation draws) is the
+default: it writes `OUT/train` and `OUT/test`.
+
+Example:
+    visavoid collect --out data/flow
+    visavoid collect --out /tmp/small --train-samples 2000 --test-samples 500 --seconds 30
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from visavoid.cli._args import opt
+
+TEST_WORLD_SEED = 1000  #: the test set's worlds start here, far from the training seeds
+
+
+@dataclass
+class Config:
+    out: Path = opt(Path("visavoid-flow"), "folder for the train/ and test/ datasets")
+    train_samples: int = opt(90000, "usable training samples wanted (mirrored ones included)")
+    test_samples: int = opt(17000, "usable test samples wanted (mirrored ones included)")
+    world: str = opt("office", "world to collect in (keep `lab` unseen)")
+    seconds: float = opt(60.0, "simulated seconds per episode")
+    sample_hz: float = opt(3.0, "samples per simulated second")
+    backend: str = opt("lk", "flow backend", choices=["lk", "dis"])
+    workers: int = opt(2, "worker processes")
+    seed: int = opt(0, "seed of the perturbation draws")
+    progress: bool = opt(True, "show a progress bar")
+
+
+def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: int, bar) -> dict:
+    from visavoid.data import Recorder
+    from visavoid.data.flow_samples import (
+        collect,
+        plan_episodes,
+        sample_meta,
+        usable,
+        write_episode,
+    )
+    from visavoid.perception.optical_flow import FlowConfig
+    from visavoid.sim.robots import PioneerConfig
+
+    flow = FlowConfig(backend=cfg.backend)
+    rec = Recorder(root, sample_meta(PioneerConfig(), flow, cfg.sample_hz))
+    got = recorded = episodes = collided = 0
+    # usable samples per episode are not known in advance: plan in batches until enough
+    batch, offset = max(2 * cfg.workers, 8), 0
+    with rec:
+        while got < target:
+            specs = plan_episodes(
+                offset + batch,
+                world=cfg.world,
+                world_seed=world_seed,
+                seconds=cfg.seconds,
+                sample_hz=cfg.sample_hz,
+                seed=seed,
+                flow=flow,
+            )[offset:]
+            offset += batch
+            for spec, samples in collect(specs, workers=cfg.workers):
+                write_episode(rec, spec, samples)
+                n = 2 * int(usable(samples).sum())  # each usable field also mirrored
+                got += n
+                recorded += len(samples["t_s"])
+                episodes += 1
+                collided += bool(samples["collided"][0])
+                bar.update(min(n, max(0, target - (got - n))))
+                if got >= target:
+                    break
+    return {
+        "episodes": episodes,
+        "recorded": recorded,
+        "usable_mirrored": got,
+        "collided_episodes": collided,
+        "path": str(root),
+    }
+
+
+def run(cfg: Config) -> dict:
+    """Collect the train and test sets; return (and write `OUT/collect.json`) their counts."""
+    from tqdm import tqdm
+
+    for name in ("train_samples", "test_samples", "workers"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(
+                f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
+            )
+    if cfg.world == "lab":
+        print("note: `lab` is the unseen environment of the paper's evaluation")
+    for part in ("train", "test"):
+        if (cfg.out / part).exists():
+            raise FileExistsError(f"{cfg.out / part} already exists; pass another --out.")
+    t0 = time.perf_counter()
+    summary = {}
+    bar = tqdm(
+        total=cfg.train_samples + cfg.test_samples,
+        unit="sample",
+        desc="collect",
+        disable=not cfg.progress,
+    )
+    try:
+        summary["train"] = _collect_set(cfg, cfg.out / "train", cfg.train_samples, 0, cfg.seed, bar)
+        summary["test"] = _collect_set(
+            cfg, cfg.out / "test", cfg.test_samples, TEST_WORLD_SEED, cfg.seed + 1, bar
+        )
+    finally:
+        bar.close()
+    summary["seconds"] = round(time.perf_counter() - t0, 1)
+    summary["config"] = {k: str(v) for k, v in vars(cfg).items()}
+    (cfg.out / "collect.json").write_text(json.dumps(summary, indent=1) + "\n")
+    for part in ("train", "test"):
+        s = summary[part]
+        print(
+            f"{part}: {s['usable_mirrored']} usable samples (mirrored included) from "
+            f"{s['recorded']} recorded in {s['episodes']} episodes -> {s['path']}"
+        )
+    print(f"collected in {summary['seconds']} s with {cfg.workers} worker(s)")
+    return summary

@@ -1,0 +1,111 @@
+"""Train a model on collected samples. `nnoa`: the optical-flow paper's 1536-8-31 tanh
+network with RPROP and early stopping, on `OUT/train` from `visavoid collect`, tested on
+`OUT/test`; writes the model, its report (MSE per epoch, within ±5 °/s on train and test)
+and the error histogram of the paper's Figure 5.
+
+Example:
+    visavoid train nnoa --data data/flow --out models/nnoa
+    visavoid train nnoa --data data/flow --out models/nnoa-recovery --recovery
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from visavoid.cli._args import opt
+
+
+@dataclass
+class Config:
+    model: str = opt("nnoa", "what to train", positional=True, choices=["nnoa"])
+    data: Path = opt(Path("visavoid-flow"), "folder holding train/ and test/ (visavoid collect)")
+    out: Path = opt(Path("visavoid-models/nnoa"), "model path: writes OUT.json and OUT.npz")
+    recovery: bool = opt(False, "add the recovery outputs (stop and turn left or right)")
+    n_hidden: int = opt(8, "hidden neurons")
+    max_epochs: int = opt(500, "RPROP epochs at most")
+    patience: int = opt(30, "early-stopping patience, epochs")
+    seed: int = opt(0, "initialisation seed")
+
+
+def run(cfg: Config) -> dict:
+    """Train, test and save; return the report (also written to `OUT.report.json`)."""
+    from visavoid.data.dataset import Dataset
+    from visavoid.data.flow_samples import load_flow_samples
+    from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance
+
+    train = load_flow_samples(cfg.data / "train", recovery=cfg.recovery)
+    test = load_flow_samples(cfg.data / "test", recovery=cfg.recovery)
+    model = NNOA(
+        n_hidden=cfg.n_hidden,
+        recovery=cfg.recovery,
+        max_epochs=cfg.max_epochs,
+        patience=cfg.patience,
+        seed=cfg.seed,
+    )
+    t0 = time.perf_counter()
+    # validation: the last 15 % of the training episodes' samples (before mirroring), as
+    # NNOA's val_fraction takes the end of X; mirrored halves are kept together by episode
+    order = train.episode.argsort(kind="stable")
+    model.fit(
+        train.X[order], train.y[order], recovery=train.recovery[order] if cfg.recovery else None
+    )
+    seconds = time.perf_counter() - t0
+    json_path, _ = model.save(cfg.out)
+    flow_meta = Dataset(cfg.data / "train").meta.label_semantics
+    sidecar = json_path.with_name(json_path.stem + ".flow.json")
+    sidecar.write_text(
+        json.dumps(
+            {"flow_config": flow_meta["flow_config"], "sample_hz": flow_meta["sample_hz"]}, indent=1
+        )
+        + "\n"
+    )
+    report = {
+        "train_samples": len(train.y),
+        "test_samples": len(test.y),
+        "train_counts": train.counts,
+        "test_counts": test.counts,
+        "epochs": len(model.history_),
+        "best_epoch": model.best_epoch_,
+        "seconds": round(seconds, 1),
+    }
+    sets = {}
+    for name, s in (("train", train), ("test", test)):
+        heading, rec = model.predict_action(s.X)
+        drive = s.recovery == 0
+        report[f"{name}_within_5"] = round(within_tolerance(s.y[drive], heading[drive]), 4)
+        if cfg.recovery:
+            report[f"{name}_recovery_accuracy"] = round(float((rec == s.recovery).mean()), 4)
+        sets[name] = (s.y[drive], heading[drive])
+    report["final_train_mse"] = model.history_[model.best_epoch_ - 1]["train_mse"]
+    report["final_val_mse"] = model.history_[model.best_epoch_ - 1]["val_mse"]
+    figure = plot_error_histogram(json_path.with_name(json_path.stem + ".errors.png"), sets)
+    _plot_mse(json_path.with_name(json_path.stem + ".mse.png"), model.history_)
+    report["figures"] = [str(figure), str(json_path.with_name(json_path.stem + ".mse.png"))]
+    json_path.with_name(json_path.stem + ".report.json").write_text(
+        json.dumps(report, indent=1) + "\n"
+    )
+    print(
+        f"nnoa: {report['epochs']} epochs in {report['seconds']} s (best {model.best_epoch_});"
+        f" within ±5 °/s: train {report['train_within_5']:.3f}, test "
+        f"{report['test_within_5']:.3f} -> {json_path}"
+    )
+    return report
+
+
+def _plot_mse(path: Path, history: list[dict]) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 3.5), dpi=110)
+    ax = fig.add_subplot()
+    epochs = [h["epoch"] for h in history]
+    ax.plot(epochs, [h["train_mse"] for h in history], label="train")
+    ax.plot(epochs, [h["val_mse"] for h in history], label="validation")
+    ax.set_xlabel("epoch (one RPROP step)")
+    ax.set_ylabel("MSE")
+    ax.set_yscale("log")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)

@@ -1,0 +1,97 @@
+"""The `nnoa` policy: optical flow of both cameras -> NNOA heading, at the training speed.
+
+With a recovery model, a recovery output stops the robot and turns it on the spot by a fixed
+angle (flow vanishes when the robot stops, so the turn is executed blind), then flow restarts.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from visavoid.robot.interfaces import Command, Observation
+
+
+class NNOAPolicy:
+    """Drive at `speed_m_s`, steering with the network's heading.
+
+    Args:
+        robot_config: the robot (its cameras feed the flow pipeline).
+        model: path of a model written by `visavoid train nnoa` (`.json`/`.npz` pair and the
+            `.flow.json` flow settings beside them).
+        speed_m_s: forward speed; the paper drives at the training speed, 0.2 m/s.
+        recovery_turn_deg: on-the-spot turn of a recovery action, degrees.
+        recovery_rate_deg_s: its turn rate, °/s.
+
+    Raises:
+        CheckpointError: the model files are missing or invalid.
+    """
+
+    name = "nnoa"
+    expert = False
+
+    def __init__(
+        self,
+        robot_config,
+        model: str | Path,
+        *,
+        speed_m_s: float = 0.2,
+        recovery_turn_deg: float = 45.0,
+        recovery_rate_deg_s: float = 15.0,
+    ):
+        from visavoid.models.nnoa import NNOA, CheckpointError
+        from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
+
+        self.model = NNOA.load(model)
+        base = Path(model)
+        base = base.with_suffix("") if base.suffix in (".json", ".npz") else base
+        sidecar = base.with_name(base.name + ".flow.json")
+        try:
+            settings = json.loads(sidecar.read_text())
+            flow = {k: (math.inf if v is None else v) for k, v in settings["flow_config"].items()}
+            self.flow = FlowPipeline(robot_config.cameras, FlowConfig(**flow))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise CheckpointError(
+                f"{sidecar}: cannot read the flow settings of the model "
+                f"({exc}); retrain it with `visavoid train nnoa`."
+            ) from exc
+        self.period_s = robot_config.control_period_s
+        self.speed_m_s = speed_m_s
+        self.turn_steps = max(1, round(recovery_turn_deg / recovery_rate_deg_s / self.period_s))
+        self.turn_rate = math.radians(recovery_rate_deg_s)
+        self.info: dict = {}
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.flow.reset()
+        self._turning = 0
+        self._turn_sign = 0.0
+        self._gyro = 0.0
+
+    def act(self, obs: Observation) -> Command:
+        if self._turning > 0:
+            self._turning -= 1
+            self.info = {"mode": "recovery", "heading_deg_s": 0.0}
+            if self._turning == 0:
+                self.flow.reset()
+            return Command(0.0, self._turn_sign * self.turn_rate)
+        gyro = float(obs.gyro_rad_s[2])
+        field = self.flow.step(obs.images, (gyro + self._gyro) / 2, self.period_s)
+        self._gyro = gyro
+        if field is None:
+            self.info = {"mode": "start", "heading_deg_s": 0.0}
+            return Command(self.speed_m_s, 0.0)
+        heading, recovery = self.model.predict_action(field.features()[None])
+        if recovery[0]:
+            self._turn_sign = 1.0 if recovery[0] == 1 else -1.0
+            self._turning = self.turn_steps - 1
+            self.info = {"mode": "recovery", "heading_deg_s": 0.0, "unmatched": field.unmatched}
+            return Command(0.0, self._turn_sign * self.turn_rate)
+        self.info = {
+            "mode": "drive",
+            "heading_deg_s": float(heading[0]),
+            "unmatched": field.unmatched,
+            "vectors": field.vectors,
+        }
+        return Command(self.speed_m_s, math.radians(float(heading[0])))

@@ -1,0 +1,69 @@
+"""The optical-flow pipeline end to end at toy scale: collect -> train nnoa -> evaluate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from visavoid.cli import collect, evaluate, train
+from visavoid.policies import make_policy
+from visavoid.sim.robots import PioneerConfig
+
+
+@pytest.mark.slow
+def test_collect_train_evaluate(tmp_path):
+    data = tmp_path / "flow"
+    summary = collect.run(
+        collect.Config(
+            out=data,
+            train_samples=120,
+            test_samples=40,
+            seconds=8.0,
+            backend="dis",
+            workers=2,
+            progress=False,
+        )
+    )
+    assert summary["train"]["usable_mirrored"] >= 120
+    assert summary["test"]["usable_mirrored"] >= 40
+    saved = json.loads((data / "collect.json").read_text())
+    assert saved["train"]["episodes"] == summary["train"]["episodes"]
+    with pytest.raises(FileExistsError, match="already exists"):
+        collect.run(collect.Config(out=data, train_samples=10, test_samples=10))
+
+    model = tmp_path / "models" / "nnoa"
+    report = train.run(train.Config(data=data, out=model, max_epochs=30, patience=10))
+    assert report["train_samples"] == summary["train"]["usable_mirrored"]
+    assert 0.0 <= report["test_within_5"] <= 1.0 and report["epochs"] <= 30
+    for suffix in (".json", ".npz", ".flow.json", ".errors.png", ".mse.png", ".report.json"):
+        assert model.with_name("nnoa" + suffix).exists(), suffix
+
+    policy = make_policy("nnoa", PioneerConfig(), model=str(model))
+    assert policy.model.n_features_in_ == 1536
+    table = evaluate.run(
+        evaluate.Config(
+            policies="vff,nnoa",
+            model=model,
+            world="lab",
+            trials=1,
+            seconds=3.0,
+            workers=1,
+            out=tmp_path / "eval",
+            progress=False,
+        )
+    )
+    assert set(table) == {"vff", "nnoa"}
+    trials = json.loads((tmp_path / "eval" / "results.json").read_text())["trials"]
+    assert {t["policy"] for t in trials} == {"vff", "nnoa"}
+    with pytest.raises(ValueError, match=r"need.*a trained model"):
+        evaluate.run(evaluate.Config(policies="nnoa", out=tmp_path / "e2"))
+
+
+def test_nnoa_policy_needs_a_valid_model(tmp_path):
+    with pytest.raises(ValueError, match="needs a trained model"):
+        make_policy("nnoa", PioneerConfig())
+    from visavoid.models.nnoa import CheckpointError
+
+    with pytest.raises(CheckpointError, match=r"nnoa\.json"):
+        make_policy("nnoa", PioneerConfig(), model=str(tmp_path / "nnoa"))
