@@ -22,3 +22,11 @@ class NotFittedError(VisavoidError, ValueError):
 
 class RenderBackendError(VisavoidError, RuntimeError):
     """No OpenGL backend could render MuJoCo scenes; the message names the package to install."""
+
+
+class CheckpointError(VisavoidError, ValueError):
+    """A model checkpoint is missing, corrupt, foreign, of the wrong version or inconsistent."""
+
+
+class ConvergenceWarning(UserWarning):
+    """Training stopped at its epoch limit before early stopping ended it."""

@@ -63,7 +63,7 @@ def test_collect_train_evaluate(tmp_path):
 def test_nnoa_policy_needs_a_valid_model(tmp_path):
     with pytest.raises(ValueError, match="needs a trained model"):
         make_policy("nnoa", PioneerConfig())
-    from visavoid.models.nnoa import CheckpointError
+    from visavoid.errors import CheckpointError
 
     with pytest.raises(CheckpointError, match=r"nnoa\.json"):
         make_policy("nnoa", PioneerConfig(), model=str(tmp_path / "nnoa"))

@@ -46,20 +46,12 @@ import numpy as np
 
 import visavoid
 from visavoid._validation import check_range
-from visavoid.errors import NotFittedError, VisavoidError
+from visavoid.errors import CheckpointError, ConvergenceWarning, NotFittedError
 
 FORMAT = "visavoid.nnoa"
 FORMAT_VERSION = 1  # the version this code writes and the only one it reads
 TOLERANCE_DEG_S = 5.0  # the paper's accuracy band: chosen heading within ±5 °/s
 _ARRAYS = ("W1", "b1", "W2", "b2")
-
-
-class ConvergenceWarning(UserWarning):
-    """Training stopped at its epoch limit before early stopping ended it."""
-
-
-class CheckpointError(VisavoidError, ValueError):
-    """A model checkpoint is missing, corrupt, foreign, of the wrong version or inconsistent."""
 
 
 def nguyen_widrow(n_in: int, n_out: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:

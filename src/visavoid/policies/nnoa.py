@@ -40,7 +40,8 @@ class NNOAPolicy:
         recovery_turn_deg: float = 45.0,
         recovery_rate_deg_s: float = 15.0,
     ):
-        from visavoid.models.nnoa import NNOA, CheckpointError
+        from visavoid.errors import CheckpointError
+        from visavoid.models.nnoa import NNOA
         from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
 
         self.model = NNOA.load(model)
