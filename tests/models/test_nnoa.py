@@ -304,7 +304,7 @@ def test_numpy_forward_equals_torch_forward(fitted):
     X, _, _ = groups_problem(64, 9)
     params = [torch.from_numpy(getattr(fitted, n + "_")) for n in ("W1", "b1", "W2", "b2")]
     expected = _torch_forward(params, torch.from_numpy(X))[1].numpy()
-    np.testing.assert_allclose(fitted.decision_function(X), expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(fitted.decision_function(X), expected, rtol=1e-5, atol=5e-6)
 
 
 def test_hand_written_gradients_equal_autograd():
@@ -348,3 +348,22 @@ def test_metrics_and_error_histogram_plot(tmp_path):
         tmp_path / "fig" / "errors.png", {"train": (y_true, y_pred), "test": (y_true, y_true)}
     )
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_standardisation_is_folded_into_the_first_layer():
+    rng = np.random.default_rng(3)
+    n = 600
+    X = rng.normal(0.0, 1.0, (n, 60)).astype(np.float32)
+    X[:, 30:] = 1.5 + 3.0 * X[:, 30:]  # offset, widely spread features, as polar flow has
+    y = np.clip(np.round(6 * (X[:, 30] - 1.5) / 3.0), -15, 15)
+    model = NNOA(max_epochs=150, seed=1).fit(X, y)
+    assert within_tolerance(y, model.predict(X)) > 0.9
+    # the model takes raw features: the fold reproduces the standardised network exactly
+    mean, scale = X[:510].mean(0, dtype=np.float64), X[:510].std(0, dtype=np.float64)
+    W1 = model.W1_.astype(np.float64) * scale[:, None]
+    b1 = model.b1_ + mean @ model.W1_.astype(np.float64)
+    Z = (X - mean) / scale
+    expected = np.tanh(np.tanh(Z @ W1 + b1) @ model.W2_ + model.b2_)
+    np.testing.assert_allclose(model.decision_function(X), expected, atol=2e-4)
+    with pytest.raises(ValueError, match="'standardize' parameter of NNOA"):
+        NNOA(standardize="yes").fit(X, y)

@@ -13,6 +13,7 @@ Example:
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,30 +51,34 @@ def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: in
 
     flow = FlowConfig(backend=cfg.backend)
     rec = Recorder(root, sample_meta(PioneerConfig(), flow, cfg.sample_hz))
-    got = recorded = episodes = collided = 0
-    # usable samples per episode are not known in advance: plan in batches until enough
-    batch, offset = max(2 * cfg.workers, 8), 0
+    got = recorded = episodes = collided = planned = 0
     with rec:
         while got < target:
+            # usable samples per episode are not known in advance: plan for the target at
+            # half of the samples usable, and plan again if that was not enough
+            per_episode = max(1.0, 2 * 0.5 * cfg.seconds * cfg.sample_hz)
+            n = planned + max(2 * cfg.workers, math.ceil((target - got) / per_episode))
             specs = plan_episodes(
-                offset + batch,
+                n,
                 world=cfg.world,
                 world_seed=world_seed,
                 seconds=cfg.seconds,
                 sample_hz=cfg.sample_hz,
                 seed=seed,
                 flow=flow,
-            )[offset:]
-            offset += batch
-            for spec, samples in collect(specs, workers=cfg.workers):
+            )[planned:]
+            planned = n
+            results = collect(specs, workers=cfg.workers)
+            for spec, samples in results:
                 write_episode(rec, spec, samples)
-                n = 2 * int(usable(samples).sum())  # each usable field also mirrored
-                got += n
+                usable_n = 2 * int(usable(samples).sum())  # each usable field also mirrored
+                got += usable_n
                 recorded += len(samples["t_s"])
                 episodes += 1
                 collided += bool(samples["collided"][0])
-                bar.update(min(n, max(0, target - (got - n))))
+                bar.update(min(usable_n, max(0, target - (got - usable_n))))
                 if got >= target:
+                    results.close()  # cancels the episodes not started
                     break
     return {
         "episodes": episodes,

@@ -227,25 +227,38 @@ def _run_group(specs: Sequence[EpisodeSpec]) -> list[dict[str, np.ndarray]]:
         return [collect_episode(s, robot) for s in specs]
 
 
-def collect(specs: Sequence[EpisodeSpec], *, workers: int = 2) -> Iterator[tuple]:
-    """Run `specs` in worker processes, yielding `(spec, samples)` in spec order as they end."""
+def collect(
+    specs: Sequence[EpisodeSpec], *, workers: int = 2, episodes_per_task: int = 2
+) -> Iterator[tuple]:
+    """Run `specs` in worker processes, yielding `(spec, samples)` in spec order.
+
+    Consecutive episodes of one world go to a worker together (at most
+    `episodes_per_task`), sharing its robot. Closing the generator early cancels the episodes
+    not yet started.
+    """
     check_range("collect", "workers", workers, 1, kind=int)
     groups: list[list[EpisodeSpec]] = []
     for spec in specs:
-        if groups and (groups[-1][0].world, groups[-1][0].world_seed) == (
-            spec.world,
-            spec.world_seed,
+        last = groups[-1] if groups else None
+        if (
+            last
+            and len(last) < episodes_per_task
+            and (last[0].world, last[0].world_seed) == (spec.world, spec.world_seed)
         ):
-            groups[-1].append(spec)
+            last.append(spec)
         else:
             groups.append([spec])
     if workers == 1:
         for group in groups:
             yield from zip(group, _run_group(group), strict=True)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for group, results in zip(groups, pool.map(_run_group, groups), strict=True):
-            yield from zip(group, results, strict=True)
+    pool = ProcessPoolExecutor(max_workers=workers)
+    futures = [pool.submit(_run_group, group) for group in groups]
+    try:
+        for group, future in zip(groups, futures, strict=True):
+            yield from zip(group, future.result(), strict=True)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def usable(

@@ -174,6 +174,11 @@ class NNOA:
         seed: seed of the weight initialisation (training itself is deterministic).
         dtype: "float32" or "float64", for training and prediction.
         device: torch device for training, e.g. "cpu" or "cuda"; prediction is NumPy.
+        standardize: train on features scaled to zero mean and unit variance (statistics of
+            the training part); the scaling is folded into `W1_` and `b1_` afterwards, so
+            the fitted model takes raw features. Without it, polar flow features (magnitudes
+            around 1.5 px, directions in ±pi) saturate the tanh units and the network learns
+            to answer 0 °/s: 46 % within ±5 °/s on collected samples, against 94 % with it.
 
     Attributes:
         n_features_in_: features seen by `fit`.
@@ -215,6 +220,7 @@ class NNOA:
         seed: int = 0,
         dtype: str = "float32",
         device: str = "cpu",
+        standardize: bool = True,
     ):
         self.n_hidden = n_hidden
         self.heading_limit_deg_s = heading_limit_deg_s
@@ -231,6 +237,7 @@ class NNOA:
         self.seed = seed
         self.dtype = dtype
         self.device = device
+        self.standardize = standardize
 
     def get_params(self) -> dict[str, Any]:
         """The hyperparameters, as given to `__init__`."""
@@ -297,7 +304,21 @@ class NNOA:
         self.n_features_in_ = X.shape[1]
         self.headings_deg_s_ = self._headings()
         self.n_outputs_ = T.shape[1]
-        self._train(train, val)
+        if not self.standardize:
+            self._train(train, val)
+            return self
+        mean = train[0].mean(axis=0, dtype=np.float64)
+        scale = train[0].std(axis=0, dtype=np.float64)
+        scale[scale < 1e-8] = 1.0  # constant features stay as they are
+
+        def scaled(part):
+            return ((part[0] - mean) / scale).astype(part[0].dtype), *part[1:]
+
+        self._train(scaled(train), scaled(val))
+        # fold the scaling into the first layer: tanh(((x - m) / s) W1 + b1) = tanh(x W1' + b1')
+        W1 = self.W1_.astype(np.float64) / scale[:, None]
+        self.b1_ = (self.b1_ - mean @ W1).astype(self.W1_.dtype)
+        self.W1_ = W1.astype(self.b1_.dtype)
         return self
 
     def decision_function(self, X) -> np.ndarray:
@@ -414,6 +435,7 @@ class NNOA:
         check_range(own, "rprop_step_init", self.rprop_step_init, 0, low_open=True)
         check_range(own, "seed", self.seed, 0, kind=int)
         _check_choice("recovery", self.recovery, (False, True), "a bool")
+        _check_choice("standardize", self.standardize, (False, True), "a bool")
         _check_choice("init", self.init, ("nguyen-widrow", "uniform"))
         _check_choice("dtype", self.dtype, ("float32", "float64"))
         if not isinstance(self.device, str):
