@@ -2,8 +2,9 @@
 headings (the optical-flow paper's data collection, Sections 2.2 and 4.2).
 
 Episodes run the expert with one of the 12 wall-following strengths on the left or right
-wall. Every `1 / sample_hz` s of simulated time the flow over the last control step (0.1 s) is
-computed and stored with the expert's heading for that moment, unfiltered and unmirrored, as
+wall. Every `1 / sample_hz` s of simulated time, and at every moment the expert's fail-safe
+fires, the flow over the last control step (0.1 s) is computed and stored with the expert's
+heading (or fail-safe decision) for that moment, unfiltered and unmirrored, as
 a dataset of the foundation's format (one HDF5 file per episode, no images, the flow features
 and flags under `extra/`). `load_flow_samples` applies the paper's filters and mirroring:
 
@@ -126,34 +127,38 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
             )
         }
         command = vff.act(obs)
+        mode = vff.info["mode"]
         collided = False
         next_sample = 1
+        before = robot.observe()  # the frame at the start of the next flow interval
         for step in range(1, n_steps + 1):
-            sample = math.floor(step * period * spec.sample_hz + 1e-9) >= next_sample
-            if sample:  # the frame at the start of the flow interval
-                pipe.reset()
-                pipe.step(robot.observe().images, 0.0, period)
-                gyro_before = float(robot.observe().gyro_rad_s[2])
+            periodic = math.floor(step * period * spec.sample_hz + 1e-9) >= next_sample
             executed = robot.apply(command)
-            obs = robot.observe(render=sample)
+            obs = robot.observe()
             if obs.truth.collision:
                 collided = True
                 break
-            command = vff.act(obs)
-            if not sample:
-                continue
-            next_sample += 1
-            yaw_rate = (gyro_before + float(obs.gyro_rad_s[2])) / 2
-            flow = pipe.step(obs.images, yaw_rate, period)
-            rows["features"].append(flow.features())
-            rows["heading_deg_s"].append(math.degrees(command.w_rad_s))
-            rows["mode"].append(MODE_FAILSAFE if vff.info["mode"] == "failsafe" else MODE_DRIVE)
-            rows["turn_side"].append(_SIDES[vff.info["turn_side"]])
-            rows["speed_m_s"].append(executed.v_m_s)
-            rows["rotation_deg_s"].append(math.degrees(yaw_rate))
-            rows["unmatched"].append(flow.unmatched)
-            rows["t_s"].append(obs.t_s)
-            rows["pose"].append(obs.truth.pose)
+            command, was = vff.act(obs), mode
+            mode = vff.info["mode"]
+            # the moment the fail-safe fires is a sample too: the recovery variant learns it,
+            # and a 3 Hz clock alone would catch only about a third of these moments
+            onset = mode == "failsafe" and was == "drive"
+            if periodic or onset:
+                next_sample += periodic
+                yaw_rate = (float(before.gyro_rad_s[2]) + float(obs.gyro_rad_s[2])) / 2
+                pipe.reset()
+                pipe.step(before.images, 0.0, period)
+                flow = pipe.step(obs.images, yaw_rate, period)
+                rows["features"].append(flow.features())
+                rows["heading_deg_s"].append(math.degrees(command.w_rad_s))
+                rows["mode"].append(MODE_FAILSAFE if mode == "failsafe" else MODE_DRIVE)
+                rows["turn_side"].append(_SIDES[vff.info["turn_side"]])
+                rows["speed_m_s"].append(executed.v_m_s)
+                rows["rotation_deg_s"].append(math.degrees(yaw_rate))
+                rows["unmatched"].append(flow.unmatched)
+                rows["t_s"].append(obs.t_s)
+                rows["pose"].append(obs.truth.pose)
+            before = obs
         dtypes = {
             "features": np.float32,
             "mode": np.uint8,
