@@ -254,7 +254,7 @@ def test_navigator_errors():
         VFFNavigator(ANGLES, VFFConfig(n_regions=200))
     with pytest.raises(TypeError, match=r"VFFConfig has no field\(s\) \['speed'\]"):
         nav(speed=0.3)
-    with pytest.raises(ValueError, match="Scan has 10 beams, but the navigator was made for 181"):
+    with pytest.raises(ValueError, match="Scan has 10 beams, but VFFNavigator was made for 181"):
         nav().act(obs(np.ones(10)))
     with pytest.raises(ValueError, match="needs a laser scan"):
         nav().act(Observation(0.0, {}))

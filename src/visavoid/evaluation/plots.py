@@ -129,12 +129,7 @@ def save_view(
             f"camera '{name}' {obs.images[name].shape[1]}x{obs.images[name].shape[0]}", fontsize=9
         )
         cax.axis("off")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def save_paths(
@@ -163,6 +158,13 @@ def save_paths(
             end = np.asarray(paths[label])[-1]
             ax.plot(end[0], end[1], "x", color="red", ms=10, mew=2.5)
     ax.set_title(title or f"{world.name} (seed {world.seed})")
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:
+    """Lay out, write and close a figure; missing folders are made."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.experts import read_scan
 from visavoid.robot.interfaces import Command, Observation
 
 
@@ -65,18 +66,7 @@ class ScriptedDriver:
         self._drift = 0.0
 
     def act(self, obs: Observation) -> Command:
-        scan = obs.laser_m if obs.laser_m is not None else (obs.truth.scan_m if obs.truth else None)
-        if scan is None:
-            raise ValueError(
-                "ScriptedDriver needs a laser scan (obs.laser_m) or simulator truth "
-                "(obs.truth.scan_m); this observation has neither."
-            )
-        scan = np.asarray(scan, np.float64)
-        if scan.shape != self.angles_rad.shape:
-            raise ValueError(
-                f"Scan has {scan.shape[0]} beams, but the driver was made for "
-                f"{self.angles_rad.shape[0]}."
-            )
+        scan = read_scan(obs, self.angles_rad, "ScriptedDriver")
         w_max = math.radians(self.yaw_rate_max_deg_s)
         front = np.abs(self.angles_rad) < math.radians(35)
         if scan[front].min() < self.stop_m:

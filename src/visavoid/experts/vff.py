@@ -40,6 +40,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.experts import read_scan
 from visavoid.robot.interfaces import Command, Observation
 
 #: The 12 wall-following strengths of the paper's data collection (Section 5.2), as fractions
@@ -266,19 +267,7 @@ class VFFNavigator:
 
     # ----------------------------------------------------------------- helpers
     def _read_scan(self, obs: Observation) -> np.ndarray:
-        scan = obs.laser_m if obs.laser_m is not None else (obs.truth.scan_m if obs.truth else None)
-        if scan is None:
-            raise ValueError(
-                "VFFNavigator needs a laser scan (obs.laser_m) or simulator truth "
-                "(obs.truth.scan_m); this observation has neither."
-            )
-        scan = np.asarray(scan, np.float64)
-        if scan.shape != self.angles_rad.shape:
-            raise ValueError(
-                f"Scan has {scan.shape[0]} beams, but the navigator was made for "
-                f"{self.angles_rad.shape[0]}."
-            )
-        return scan
+        return read_scan(obs, self.angles_rad, "VFFNavigator")
 
     @staticmethod
     def _freer_side(pot: np.ndarray) -> int:
