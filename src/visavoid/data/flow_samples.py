@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -425,8 +425,3 @@ def load_flow_samples(
         )
     out.counts = {"recorded": total, "kept": kept, "samples": len(out.y)}
     return out
-
-
-def with_flow(spec: EpisodeSpec, flow) -> EpisodeSpec:
-    """`spec` with another flow config."""
-    return replace(spec, flow=flow)

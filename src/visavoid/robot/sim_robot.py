@@ -19,9 +19,9 @@ import math
 
 import numpy as np
 
-from visavoid.robot.interfaces import Command, Manoeuvre, Observation, Odometry, Truth
+from visavoid.robot.interfaces import Command, Observation, Odometry, Truth
 from visavoid.sim.robots import AerialConfig, DiffDriveConfig, robot_config
-from visavoid.sim.scene import RobotMJCF, Sim
+from visavoid.sim.scene import Sim
 from visavoid.sim.worlds.base import World
 
 
@@ -202,4 +202,4 @@ def make_sim_robot(
     return SimRobot(world, config, seed=seed, start=start)
 
 
-__all__ = ["Manoeuvre", "RobotMJCF", "SimRobot", "make_sim_robot"]
+__all__ = ["SimRobot", "make_sim_robot"]
