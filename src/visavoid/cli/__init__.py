@@ -22,6 +22,7 @@ COMMANDS = {
     "collect": ("visavoid.cli.collect", "collect optical-flow samples with the VFF expert"),
     "train": ("visavoid.cli.train", "train a model (nnoa) on collected samples"),
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
+    "analyze": ("visavoid.cli.analyze", "weights analysis of a trained model (nnoa)"),
 }
 
 
