@@ -29,4 +29,5 @@ class CheckpointError(VisavoidError, ValueError):
 
 
 class ConvergenceWarning(UserWarning):
-    """Training stopped at its epoch limit before early stopping ended it."""
+    """An iterative fit or inference (NNOA training, loopy belief propagation) stopped at
+    its iteration limit before it converged."""

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from visavoid.cli import demo, drive, main, view, worlds
+from visavoid.cli import drive, main, view, worlds
 from visavoid.data import Dataset
 from visavoid.sim.worlds import registry
 
@@ -79,18 +79,6 @@ def test_main_reports_errors_without_a_traceback(capsys, tmp_path):
     with pytest.raises(SystemExit):
         main(["view", "coridor"])
     assert "invalid choice: 'coridor'" in capsys.readouterr().err
-
-
-@pytest.mark.slow
-def test_demo_end_to_end(tmp_path):
-    summary = demo.run(demo.Config(out=tmp_path, steps=120, progress=False))
-    assert summary["steps"] == 120 and summary["collisions"] == 0
-    assert 1.5 < summary["distance_m"] < 0.2 * 12.0 + 0.1
-    assert json.loads((tmp_path / "summary.json").read_text()) == summary
-    _png_size(tmp_path / "demo.png")
-    assert len(Dataset(tmp_path / "dataset")) == 1
-    with pytest.raises(FileExistsError, match="already exists"):
-        demo.run(demo.Config(out=tmp_path, steps=10, progress=False))
 
 
 def test_evaluate_runs_every_policy_from_the_same_starts(tmp_path, capsys):

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from visavoid.cli import collect, evaluate, train
+from visavoid.data import Dataset
 from visavoid.policies import make_policy
 from visavoid.sim.robots import PioneerConfig
 
@@ -38,6 +39,32 @@ def test_collect_train_evaluate(tmp_path):
     assert 0.0 <= report["test_within_5"] <= 1.0 and report["epochs"] <= 30
     for suffix in (".json", ".npz", ".flow.json", ".errors.png", ".mse.png", ".report.json"):
         assert model.with_name("nnoa" + suffix).exists(), suffix
+
+    # dataset aggregation: the network drives, the expert labels; train on both sets
+    dagger = tmp_path / "dagger"
+    more = collect.run(
+        collect.Config(
+            out=dagger,
+            train_samples=60,
+            test_samples=0,
+            seconds=8.0,
+            backend="dis",
+            workers=2,
+            driver=model,
+            progress=False,
+        )
+    )
+    assert "test" not in more and not (dagger / "test").exists()
+    assert {e.attrs["driver"] for e in Dataset(dagger / "train").episodes} == {str(model)}
+    assert {e.attrs["driver"] for e in Dataset(data / "train").episodes} == {"expert"}
+    both = train.run(
+        train.Config(data=data, extra=str(dagger), out=tmp_path / "models" / "both", max_epochs=5)
+    )
+    n_both = summary["train"]["usable_mirrored"] + more["train"]["usable_mirrored"]
+    assert both["train_samples"] == n_both
+    assert both["train_sets"] == [str(data), str(dagger)]
+    with pytest.raises(ValueError, match=r"--recovery-share must be in \[0, 1\)"):
+        train.run(train.Config(data=data, out=tmp_path / "x", recovery=True, recovery_share=1))
 
     policy = make_policy("nnoa", PioneerConfig(), model=str(model))
     assert policy.model.n_features_in_ == 1536

@@ -12,9 +12,11 @@ from visavoid.data.flow_samples import (
     RECOVERY_NONE,
     RECOVERY_RIGHT,
     EpisodeSpec,
+    FlowSamples,
     SampleFilter,
     collect,
     collect_episode,
+    concat_samples,
     load_flow_samples,
     plan_episodes,
     sample_meta,
@@ -106,3 +108,23 @@ def test_plan_covers_the_twelve_strengths_on_both_walls():
     assert [s.world_seed for s in specs[::8]] == [0, 1, 2, 3]
     assert plan_episodes(25, seed=3) == specs
     assert plan_episodes(25, seed=4) != specs
+
+
+def test_concatenated_sets_keep_their_episodes_apart():
+    def part(episodes, value):
+        n = len(episodes)
+        s = FlowSamples(
+            np.full((n, 1536), value, np.float32),
+            np.full(n, value, np.float32),
+            np.zeros(n, np.uint8),
+            np.asarray(episodes, np.int32),
+        )
+        s.counts = {"recorded": n, "kept": n, "samples": n}
+        return s
+
+    one = part([0, 0, 3], 1.0)
+    both = concat_samples([one, part([0, 1], 2.0)])
+    np.testing.assert_array_equal(both.episode, [0, 0, 3, 4, 5])  # offset past episode 3
+    np.testing.assert_array_equal(both.y, [1, 1, 1, 2, 2])
+    assert both.X.shape == (5, 1536) and both.counts["samples"] == 5
+    assert concat_samples([one]) is one

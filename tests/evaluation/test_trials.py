@@ -67,6 +67,7 @@ def test_summary_counts_and_random_starts(tmp_path):
     assert set(table) == {"straight", "scripted"}
     assert table["straight"]["collision_free"] == 0.0  # 9 m straight ahead hits something
     assert table["scripted"]["collision_free"] == 1.0
+    assert table["scripted"]["modes"] == results[1].modes  # one trial: its own shares
     out = save_paths(
         tmp_path / "paths.png",
         world,

@@ -138,6 +138,18 @@ def test_blocked_front_stops_and_turns_until_free():
         assert off.info["mode"] == "drive"
 
 
+def test_label_judges_the_state_afresh_where_act_holds_the_failsafe():
+    held, fresh = nav(), nav()
+    for n in (held, fresh):
+        n.act(obs(walls(front=0.4, right=0.7)))  # the fail-safe fires
+    assert held.act(obs(walls(front=0.9))).v_m_s == 0.0  # held until the front is 1 m away
+    cmd = fresh.label(obs(walls(front=0.9)))  # this state alone does not fire it
+    assert fresh.info["mode"] == "drive" and cmd.v_m_s == 0.2
+    assert cmd.w_rad_s == pytest.approx(LIMIT)  # the kept side (left) and the bias
+    cmd = fresh.label(obs(walls(front=0.4, right=0.7)))
+    assert fresh.info["mode"] == "failsafe" and cmd.v_m_s == 0.0
+
+
 def test_failsafe_when_it_cannot_turn_away_in_time():
     # 0.9 m from the axle: beyond failsafe_front_m, but a 90° turn on the 0.76 m radius needs
     # about 1.1 m with the wheels and margin

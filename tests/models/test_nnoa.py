@@ -367,3 +367,43 @@ def test_standardisation_is_folded_into_the_first_layer():
     np.testing.assert_allclose(model.decision_function(X), expected, atol=2e-4)
     with pytest.raises(ValueError, match="'standardize' parameter of NNOA"):
         NNOA(standardize="yes").fit(X, y)
+
+
+@pytest.mark.filterwarnings("ignore::visavoid.models.ConvergenceWarning")
+def test_sample_weights_of_one_change_nothing_and_weighting_lifts_a_rare_class():
+    X, y, rec = groups_problem(800, 0, recovery=True)
+    rare = rec.copy()
+    rare[rare != 0] = np.where(np.arange((rare != 0).sum()) % 6 == 0, rare[rare != 0], 0)
+    y = np.where(rare == 0, np.nan_to_num(y), np.nan)  # rare recovery: about 1 in 15 samples
+    plain = NNOA(recovery=True, max_epochs=40).fit(X, y, recovery=rare)
+    ones = NNOA(recovery=True, max_epochs=40).fit(X, y, recovery=rare, sample_weight=np.ones(800))
+    np.testing.assert_array_equal(plain.W1_, ones.W1_)
+    w = np.where(rare > 0, 10.0, 1.0)
+    weighted = NNOA(recovery=True, max_epochs=40).fit(X, y, recovery=rare, sample_weight=w)
+
+    def recall(model):
+        return float(np.mean(model.predict_action(X)[1][rare > 0] == rare[rare > 0]))
+
+    assert recall(weighted) > recall(plain) + 0.2
+    with pytest.raises(ValueError, match=r"sample_weight must be 800 finite non-negative"):
+        NNOA().fit(X, np.nan_to_num(y), sample_weight=-np.ones(800))
+    with pytest.raises(ValueError, match=r"got shape \(3,\)"):
+        NNOA().fit(X, np.nan_to_num(y), sample_weight=np.ones(3))
+
+
+def test_weighted_gradients_equal_autograd():
+    import torch
+
+    gen = torch.Generator().manual_seed(1)
+    X, T = torch.randn(30, 10, generator=gen).double(), torch.rand(30, 5, generator=gen).double()
+    w = torch.rand(30, 1, generator=gen).double() * 3
+    params = [
+        torch.randn(s, generator=gen, dtype=torch.float64) for s in [(10, 3), (3,), (3, 5), (5,)]
+    ]
+    _, mse = _loss_and_grads(params, X, T, w)
+    leaves = [p.clone().requires_grad_() for p in params]
+    loss = ((_torch_forward(leaves, X)[1] - T).square() * w).mean()
+    loss.backward()
+    assert mse == pytest.approx(loss.item(), rel=1e-12)
+    for p, leaf in zip(params, leaves, strict=True):
+        np.testing.assert_allclose(p.grad.numpy(), leaf.grad.numpy(), rtol=1e-10, atol=1e-14)

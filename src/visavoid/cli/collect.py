@@ -34,6 +34,15 @@ class Config:
     backend: str = opt("lk", "flow backend", choices=["lk", "dis"])
     workers: int = opt(2, "worker processes")
     seed: int = opt(0, "seed of the perturbation draws")
+    driver: Path | None = opt(
+        None,
+        "an NNOA model that drives while the expert only labels (dataset aggregation, "
+        "DAgger: collect where the network goes, then train on both sets with "
+        "`visavoid train nnoa --extra`)",
+    )
+    driver_options: str = opt(
+        "", "JSON object of the driver policy's options, e.g. '{\"recovery_votes\": 3}'"
+    )
     progress: bool = opt(True, "show a progress bar")
 
 
@@ -66,6 +75,8 @@ def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: in
                 sample_hz=cfg.sample_hz,
                 seed=seed,
                 flow=flow,
+                driver=None if cfg.driver is None else str(cfg.driver),
+                driver_options=_driver_options(cfg),
             )[planned:]
             planned = n
             results = collect(specs, workers=cfg.workers)
@@ -89,18 +100,35 @@ def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: in
     }
 
 
+def _driver_options(cfg: Config) -> dict:
+    try:
+        options = json.loads(cfg.driver_options) if cfg.driver_options.strip() else {}
+    except ValueError as exc:
+        raise ValueError(f"--driver-options is not valid JSON ({exc}).") from exc
+    if not isinstance(options, dict):
+        raise ValueError("--driver-options must be a JSON object, e.g. '{\"recovery_votes\": 3}'.")
+    return options
+
+
 def run(cfg: Config) -> dict:
     """Collect the train and test sets; return (and write `OUT/collect.json`) their counts."""
     from tqdm import tqdm
 
-    for name in ("train_samples", "test_samples", "workers"):
-        if getattr(cfg, name) < 1:
+    for name, least in (("train_samples", 1), ("test_samples", 0), ("workers", 1)):
+        if getattr(cfg, name) < least:
             raise ValueError(
-                f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
+                f"--{name.replace('_', '-')} must be at least {least}. Got {getattr(cfg, name)}."
             )
+    if cfg.driver is not None:
+        from visavoid.policies.nnoa import NNOAPolicy
+        from visavoid.sim.robots import PioneerConfig
+
+        # a bad model or option fails here, not in every worker
+        NNOAPolicy(PioneerConfig(), cfg.driver, **_driver_options(cfg))
     if cfg.world == "lab":
         print("note: `lab` is the unseen environment of the paper's evaluation")
-    for part in ("train", "test"):
+    parts = ("train", "test") if cfg.test_samples else ("train",)
+    for part in parts:
         if (cfg.out / part).exists():
             raise FileExistsError(f"{cfg.out / part} already exists; pass another --out.")
     t0 = time.perf_counter()
@@ -113,15 +141,16 @@ def run(cfg: Config) -> dict:
     )
     try:
         summary["train"] = _collect_set(cfg, cfg.out / "train", cfg.train_samples, 0, cfg.seed, bar)
-        summary["test"] = _collect_set(
-            cfg, cfg.out / "test", cfg.test_samples, TEST_WORLD_SEED, cfg.seed + 1, bar
-        )
+        if cfg.test_samples:
+            summary["test"] = _collect_set(
+                cfg, cfg.out / "test", cfg.test_samples, TEST_WORLD_SEED, cfg.seed + 1, bar
+            )
     finally:
         bar.close()
     summary["seconds"] = round(time.perf_counter() - t0, 1)
     summary["config"] = {k: str(v) for k, v in vars(cfg).items()}
     (cfg.out / "collect.json").write_text(json.dumps(summary, indent=1) + "\n")
-    for part in ("train", "test"):
+    for part in parts:
         s = summary[part]
         print(
             f"{part}: {s['usable_mirrored']} usable samples (mirrored included) from "

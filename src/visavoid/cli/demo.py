@@ -1,40 +1,158 @@
-"""The main job, end to end on an embedded default world: build the `office` world, drive the
-Pioneer robot with the scripted driver, record the run as a dataset, and draw the world map
-with the path and both cameras' views.
+"""The main job, end to end at a small scale: record a scripted drive, collect optical-flow
+samples with the VFF laser expert in `office`, train the NNOA network (and its recovery
+variant), run closed-loop trials in `office` and the unseen `lab`, analyse the network's
+weights, and write a video of one closed-loop `lab` run and a summary of every number.
+
+What it writes under OUT: `dataset/` and `demo.png` (the scripted drive, recorded and read
+back), `flow/` (train and test samples), `models/` (the networks, their reports and error
+histograms), `eval/office` and `eval/lab` (results.json and path maps), `analysis/` (Hinton
+diagrams, contours, neurons.json), `demo-lab.mp4`, `summary.json` and `summary.md`.
+`--quick` shrinks every stage that is left at its default to a smoke-test scale.
 
 Example:
     visavoid demo
-    visavoid demo --out /tmp/demo --steps 600 --seed 2
+    visavoid demo --out /tmp/demo --quick
+    visavoid demo --out /tmp/demo --train-samples 20000 --test-samples 4000 --trials 10
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from visavoid.cli._args import opt
+from visavoid.sim.worlds import world_names
+
+#: trial worlds: the collection's world (in layouts it did not collect in) and the unseen one
+TRIAL_WORLDS = ("office", "lab")
+#: policies of the trials, besides the recovery NNOA
+TRIAL_POLICIES = ("vff", "vff-nofailsafe", "nnoa")
+VIDEO_NAME = "demo-lab.mp4"
+#: what `--quick` sets, for options left at their defaults
+QUICK = {
+    "steps": 100,
+    "train_samples": 1000,
+    "test_samples": 300,
+    "collect_seconds": 30.0,
+    "max_epochs": 100,
+    "trials": 1,
+    "trial_seconds": 10.0,
+    "video_seconds": 10.0,
+}
 
 
 @dataclass
 class Config:
-    out: Path = opt(Path("visavoid-demo"), "folder for the dataset, picture and summary")
-    world: str = opt("office", "world to drive in")
-    seed: int = opt(0, "world and episode seed")
-    steps: int = opt(300, "control steps of 0.1 s")
-    progress: bool = opt(True, "show a progress bar")
+    out: Path = opt(Path("visavoid-demo"), "folder for everything the demo writes")
+    world: str = opt("office", "world of the scripted-driver recording", choices=world_names)
+    seed: int = opt(
+        0,
+        "seed of the recording's world and episode, the collection, the training "
+        "and the trial starts",
+    )
+    steps: int = opt(300, "control steps of 0.1 s of the scripted-driver recording")
+    train_samples: int = opt(6000, "usable training samples to collect (mirrored included)")
+    test_samples: int = opt(1500, "usable test samples to collect (mirrored included)")
+    backend: str = opt(
+        "dis", "flow backend of the collection and the models", choices=["lk", "dis"]
+    )
+    collect_seconds: float = opt(60.0, "simulated seconds per collection episode")
+    max_epochs: int = opt(500, "RPROP epochs at most per network")
+    recovery: bool = opt(True, "also train and run the recovery variant (the video then shows it)")
+    trials: int = opt(4, "closed-loop trials per policy and world")
+    trial_seconds: float = opt(30.0, "simulated seconds per trial")
+    world_seed: int = opt(500, "first world seed of the trials (layouts the collection never saw)")
+    video_seconds: float = opt(30.0, "simulated seconds of the lab video")
+    workers: int = opt(2, "worker processes for the collection and the trials")
+    quick: bool = opt(False, "smoke-test scale for the stage options left at their defaults")
+    progress: bool = opt(True, "show progress bars")
+
+
+def _apply_quick(cfg: Config) -> Config:
+    """`cfg` with the `QUICK` sizes where `--quick` is on and the option is at its default."""
+    if not cfg.quick:
+        return cfg
+    defaults = {f.name: f.default for f in dataclasses.fields(Config)}
+    changes = {k: v for k, v in QUICK.items() if getattr(cfg, k) == defaults[k]}
+    return dataclasses.replace(cfg, **changes)
+
+
+def _check(cfg: Config) -> None:
+    for name in ("steps", "train_samples", "test_samples", "max_epochs", "trials", "workers"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(
+                f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
+            )
+    for name in ("collect_seconds", "trial_seconds", "video_seconds"):
+        if not getattr(cfg, name) > 0:
+            raise ValueError(
+                f"--{name.replace('_', '-')} must be above 0 s. Got {getattr(cfg, name)}."
+            )
+    for part in ("dataset", "flow", "models", "eval", "analysis", VIDEO_NAME, "summary.json"):
+        if (cfg.out / part).exists():
+            raise FileExistsError(
+                f"{cfg.out / part} already exists; pass another --out or remove it."
+            )
 
 
 def run(cfg: Config) -> dict:
-    """Run the demo; return the summary that is also written to `out/summary.json`."""
+    """Run the demo; return the summary that is also written to `out/summary.json` (and, for
+    reading, `out/summary.md`).
+
+    Raises:
+        ValueError: for a size below 1 or a duration not above 0.
+        FileExistsError: when OUT already holds a demo's results.
+    """
+    cfg = _apply_quick(cfg)
+    _check(cfg)
+    t_start = time.perf_counter()
+    seconds: dict[str, float] = {}
+    summary = _record(cfg)
+    seconds["record"] = time.perf_counter() - t_start
+
+    t0 = time.perf_counter()
+    summary["flow"] = _collect(cfg)
+    seconds["collect"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    summary["models"] = _train(cfg)
+    seconds["train"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    summary["trials"], lab_results = _trials(cfg, summary["models"])
+    seconds["trials"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    summary["analysis"] = _analyze(cfg)
+    seconds["analysis"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    summary["video"] = _video(cfg, summary["models"], lab_results)
+    seconds["video"] = time.perf_counter() - t0
+
+    summary["stage_seconds"] = {k: round(v, 1) for k, v in seconds.items()}
+    summary["seconds"] = round(time.perf_counter() - t_start, 1)
+    summary["summary_md"] = str(cfg.out / "summary.md")
+    summary["config"] = {k: str(v) for k, v in vars(cfg).items()}
+    text = json.dumps(summary, indent=1) + "\n"
+    (cfg.out / "summary.json").write_text(text)
+    summary = json.loads(text)  # what was written (tuples as lists)
+    (cfg.out / "summary.md").write_text(summary_markdown(summary))
+    _print_summary(summary)
+    return summary
+
+
+# --------------------------------------------------------------------- stages
+def _record(cfg: Config) -> dict:
+    """The scripted driver's recording, read back, and its picture (the foundation demo)."""
     from visavoid.cli import drive
     from visavoid.data import Dataset
     from visavoid.evaluation.plots import save_view
 
     dataset_dir = cfg.out / "dataset"
-    if dataset_dir.exists():
-        raise FileExistsError(f"{dataset_dir} already exists; pass another --out or remove it.")
     t0 = time.perf_counter()
     result = drive.run(
         drive.Config(
@@ -59,7 +177,7 @@ def run(cfg: Config) -> dict:
         title=f"{cfg.world} (seed {cfg.seed}): {n_recorded} steps recorded, "
         f"robot at its final pose",
     )
-    summary = {
+    return {
         "world": cfg.world,
         "seed": cfg.seed,
         "steps": n_recorded,
@@ -69,10 +187,344 @@ def run(cfg: Config) -> dict:
         "dataset": str(dataset_dir),
         "picture": str(picture),
     }
-    (cfg.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(
-        f"demo: {summary['steps']} steps, {summary['distance_m']} m, "
-        f"{summary['collisions']} collision(s), {summary['steps_per_s']} steps/s "
-        f"(rendering, laser, physics and recording) -> {picture}"
+
+
+def _collect(cfg: Config) -> dict:
+    from visavoid.cli import collect
+
+    result = collect.run(
+        collect.Config(
+            out=cfg.out / "flow",
+            train_samples=cfg.train_samples,
+            test_samples=cfg.test_samples,
+            world="office",
+            seconds=cfg.collect_seconds,
+            backend=cfg.backend,
+            workers=cfg.workers,
+            seed=cfg.seed,
+            progress=cfg.progress,
+        )
     )
-    return summary
+    out = {k: v for k, v in result.items() if k != "config"}
+    out["path"] = str(cfg.out / "flow")
+    out["backend"] = cfg.backend
+    return out
+
+
+def _train(cfg: Config) -> dict:
+    """The faithful network and, with `recovery`, the recovery variant; each entry holds the
+    model path and its report (as `OUT.report.json`)."""
+    from visavoid.cli import train
+
+    models = {}
+    variants = [("nnoa", False)] + ([("nnoa-recovery", True)] if cfg.recovery else [])
+    for name, recovery in variants:
+        path = cfg.out / "models" / name
+        try:
+            report = train.run(
+                train.Config(
+                    model="nnoa",
+                    data=cfg.out / "flow",
+                    out=path,
+                    recovery=recovery,
+                    max_epochs=cfg.max_epochs,
+                    seed=cfg.seed,
+                )
+            )
+        except ValueError as exc:  # e.g. too few fail-safe samples for the recovery outputs
+            if not recovery:
+                raise
+            print(f"nnoa-recovery: not trained ({exc}); the demo goes on without it")
+            models[name] = {"error": str(exc)}
+            continue
+        models[name] = {"model": str(path), **report}
+    return models
+
+
+def _trial_specs(cfg: Config, world: str, models: dict) -> list:
+    """For each trial the same start for every policy, grouped by trial."""
+    from visavoid.cli import evaluate
+
+    specs = evaluate.build_specs(
+        evaluate.Config(
+            policies=",".join(TRIAL_POLICIES),
+            world=world,
+            world_seed=cfg.world_seed,
+            starts_per_world=2,  # two starts a layout: more layouts for the same trials
+            trials=cfg.trials,
+            seconds=cfg.trial_seconds,
+            seed=cfg.seed,
+            model=Path(models["nnoa"]["model"]),
+            workers=cfg.workers,
+        )
+    )
+    recovery = models.get("nnoa-recovery", {}).get("model")
+    if recovery is None:
+        return specs
+    out = []
+    for spec in specs:
+        out.append(spec)
+        if spec.policy == "nnoa":
+            out.append(
+                dataclasses.replace(spec, label="nnoa-recovery", policy_options={"model": recovery})
+            )
+    return out
+
+
+def _trials(cfg: Config, models: dict) -> tuple[dict, list]:
+    """Trials in both worlds (one pool); results.json and maps per world. Returns the
+    summary per world and the lab results."""
+    from visavoid.evaluation.plots import save_paths
+    from visavoid.evaluation.trials import run_trials, summarize
+    from visavoid.sim.worlds import make_world
+
+    specs = {w: _trial_specs(cfg, w, models) for w in TRIAL_WORLDS}
+    flat = [s for w in TRIAL_WORLDS for s in specs[w]]
+    results = run_trials(flat, workers=cfg.workers, progress=cfg.progress)
+    out, lab = {}, []
+    start = 0
+    for world in TRIAL_WORLDS:
+        rs = results[start : start + len(specs[world])]
+        start += len(specs[world])
+        folder = cfg.out / "eval" / world
+        folder.mkdir(parents=True, exist_ok=True)
+        table = summarize(rs)
+        (folder / "results.json").write_text(
+            json.dumps(
+                {
+                    "world": world,
+                    "world_seed": cfg.world_seed,
+                    "trials": cfg.trials,
+                    "seconds": cfg.trial_seconds,
+                    "summary": table,
+                    "results": [r.summary() for r in rs],
+                },
+                indent=1,
+            )
+            + "\n"
+        )
+        n_pol = len(table)
+        maps = []
+        for k in range(min(3, cfg.trials)):
+            group = rs[k * n_pol : (k + 1) * n_pol]
+            spec = group[0].spec
+            maps.append(
+                str(
+                    save_paths(
+                        folder / f"paths_{k:02d}.png",
+                        make_world(spec.world, spec.world_seed),
+                        {r.spec.name: r.path for r in group},
+                        collisions={r.spec.name: r.collided for r in group},
+                        title=f"{world} (seed {spec.world_seed}), trial {k}: "
+                        + ", ".join(
+                            f"{r.spec.name} {'hit' if r.collided else 'clear'}" for r in group
+                        ),
+                    )
+                )
+            )
+        out[world] = {
+            "world_seed": cfg.world_seed,
+            "trials": cfg.trials,
+            "seconds": cfg.trial_seconds,
+            "summary": table,
+            "modes": (
+                {n: row["modes"] for n, row in table.items()}
+                if all("modes" in row for row in table.values())
+                else _mode_shares(rs)
+            ),
+            "results": str(folder / "results.json"),
+            "maps": maps,
+        }
+        if world == "lab":
+            lab = rs
+    return out, lab
+
+
+def _analyze(cfg: Config) -> dict:
+    from visavoid.cli import analyze
+
+    folder = cfg.out / "analysis"
+    result = analyze.run(analyze.Config(model=cfg.out / "models" / "nnoa", out=folder))
+    figures = sorted(str(p) for p in folder.glob("*.png"))
+    return {**result, "path": str(folder), "figures": figures}
+
+
+def _mode_shares(results) -> dict[str, dict[str, float]]:
+    """Per policy label: the mean share of steps in each `info["mode"]` over its trials (a
+    policy that avoids collisions by turning on the spot shows it here)."""
+    sums: dict[str, dict[str, float]] = {}
+    counts: dict[str, int] = {}
+    for r in results:
+        shares = sums.setdefault(r.spec.name, {})
+        counts[r.spec.name] = counts.get(r.spec.name, 0) + 1
+        for mode, share in r.modes.items():
+            shares[mode] = shares.get(mode, 0.0) + share
+    return {
+        name: {m: round(v / counts[name], 4) for m, v in sorted(shares.items())}
+        for name, shares in sums.items()
+    }
+
+
+def _video(cfg: Config, models: dict, lab_results: list) -> dict:
+    """The video of one lab trial of the recovery NNOA (the faithful one without it): the
+    trial that drove farthest without a collision or, when every trial collided, the one
+    that drove farthest."""
+    from visavoid.evaluation.video import record_trial
+
+    name = "nnoa-recovery" if "model" in models.get("nnoa-recovery", {}) else "nnoa"
+    runs = [r for r in lab_results if r.spec.name == name]
+    index = max(range(len(runs)), key=lambda i: (not runs[i].collided, runs[i].distance_m))
+    clear = not runs[index].collided
+    why = f"lab trial {index} of {len(runs)}, the one of {name} that drove farthest " + (
+        "without a collision" if clear else "(every trial collided)"
+    )
+    spec = dataclasses.replace(runs[index].spec, duration_s=cfg.video_seconds)
+    result = record_trial(spec, cfg.out / VIDEO_NAME, progress=cfg.progress)
+    print(
+        f"video: {result.frames} frames of {name} in lab ({why}), "
+        f"{'collided' if result.collided else 'no collision'} -> {result.path}"
+    )
+    return {**result.summary(), "trial_index": index, "chosen": why}
+
+
+# --------------------------------------------------------------------- reports
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def summary_markdown(s: dict) -> str:
+    """The summary for reading: every number and file of `s` (the demo's summary)."""
+    out = s.get("config", {}).get("out", "")
+    lines = [
+        "# visavoid demo",
+        "",
+        f"Everything below was written to `{out}` in {s['seconds']} s "
+        f"({', '.join(f'{k} {v} s' for k, v in s['stage_seconds'].items())}).",
+        "",
+        "## 1. Scripted drive, recorded and read back",
+        "",
+        f"- world `{s['world']}` (seed {s['seed']}): {s['steps']} steps, {s['distance_m']} m, "
+        f"{s['collisions']} collision(s), {s['steps_per_s']} steps/s "
+        "(physics, renders, laser, driver, recording)",
+        f"- dataset: `{s['dataset']}`; picture: `{s['picture']}`",
+        "",
+        "## 2. Optical-flow samples (VFF laser expert in `office`)",
+        "",
+    ]
+    flow = s["flow"]
+    for part in ("train", "test"):
+        f = flow[part]
+        lines.append(
+            f"- {part}: {f['usable_mirrored']} usable samples (mirrored included) from "
+            f"{f['recorded']} recorded in {f['episodes']} episodes "
+            f"({f['collided_episodes']} with a collision): `{f['path']}`"
+        )
+    lines += [
+        f"- {flow['backend']} flow, collected in {flow['seconds']} s; counts in "
+        f"`{flow['path']}/collect.json`",
+        "",
+    ]
+    lines += [
+        "## 3. Networks (1536-8-31 tanh, RPROP)",
+        "",
+        "Within ±5 °/s of the expert's heading (the paper: 71.5 % train, 79.6 % test).",
+        "",
+        "| model | train samples | test samples | epochs (best) | train ±5 °/s | "
+        "test ±5 °/s | recovery accuracy train / test | s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in s["models"].items():
+        if "error" in m:
+            lines.append(f"| {name} | not trained: {m['error']} | | | | | | |")
+            continue
+        rec = (
+            f"{_pct(m['train_recovery_accuracy'])} / {_pct(m['test_recovery_accuracy'])}"
+            if "train_recovery_accuracy" in m
+            else "-"
+        )
+        lines.append(
+            f"| {name} | {m['train_samples']} | {m['test_samples']} | {m['epochs']} "
+            f"({m['best_epoch']}) | {_pct(m['train_within_5'])} | {_pct(m['test_within_5'])} | "
+            f"{rec} | {m['seconds']} |"
+        )
+    lines.append("")
+    for name, m in s["models"].items():
+        if "model" in m:
+            files = ", ".join(f"`{f}`" for f in m["figures"])
+            lines.append(
+                f"- {name}: `{m['model']}.json` / `.npz` / `.flow.json` / `.report.json`; {files}"
+            )
+    lines += ["", "## 4. Closed-loop trials", ""]
+    for world, t in s["trials"].items():
+        unseen = " (unseen)" if world == "lab" else " (layouts not collected in)"
+        lines += [
+            f"`{world}`{unseen}, world seeds from {t['world_seed']}, {t['trials']} trial(s) "
+            f"of {t['seconds']:g} s per policy, the same starts for every policy:",
+            "",
+            "| policy | trials | collision-free | mean time to collision s | distance m | "
+            "median min. clearance m | switch rate Hz | step ms | steps per mode |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for name, row in t["summary"].items():
+            ttc = row["mean_time_to_collision_s"]
+            modes = ", ".join(f"{m} {_pct(v)}" for m, v in t["modes"].get(name, {}).items())
+            lines.append(
+                f"| {name} | {row['trials']} | {_pct(row['collision_free'])} | "
+                f"{'-' if ttc is None else ttc} | {row['mean_distance_m']} | "
+                f"{row['median_min_clearance_m']} | {row['switch_rate_hz']} | {row['step_ms']} | "
+                f"{modes or '-'} |"
+            )
+        maps = ", ".join(f"`{m}`" for m in t["maps"])
+        lines += ["", f"Numbers: `{t['results']}`; path maps: {maps}", ""]
+    a = s["analysis"]
+    table1 = ", ".join(f"{k} {v}" for k, v in a["table1"].items())
+    lines += [
+        "## 5. Weights analysis of `nnoa` (the paper's Section 7)",
+        "",
+        f"- Table 1 classes: {table1} (paper: forward 2, strong left/right 2, weak "
+        "left/right 3, scattered 1)",
+        f"- direction / magnitude weight size: {a['direction_to_magnitude_weight_ratio']} "
+        "(paper: about 0.5)",
+        f"- figures in `{a['path']}`: "
+        + ", ".join(f"`{Path(f).name}`" for f in a["figures"])
+        + ", and `neurons.json`",
+        "",
+    ]
+    v = s["video"]
+    outcome = f"collided at {v['time_to_collision_s']} s" if v["collided"] else "no collision"
+    lines += [
+        "## 6. Video of a closed-loop `lab` run",
+        "",
+        f"- `{v['video']}`: {v['frames']} frames of {v['size_px'][0]}x{v['size_px'][1]} at "
+        f"{v['fps']:g} fps ({v['video_s']} s), written in {v['wall_s']} s",
+        f"- {v['policy']}, world seed {v['world_seed']}, {v['chosen']}: {outcome}"
+        f", {v['steps']} steps, {v['distance_m']} m, min. clearance {v['min_clearance_m']} m, "
+        "steps per mode: " + ", ".join(f"{m} {_pct(x)}" for m, x in v["modes"].items()),
+        "",
+        f"Numbers: `{out}/summary.json`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _print_summary(s: dict) -> None:
+    m = s["models"]["nnoa"]
+    print("")
+    print(
+        f"demo: scripted drive {s['steps']} steps, {s['distance_m']} m, "
+        f"{s['collisions']} collision(s), {s['steps_per_s']} steps/s -> {s['picture']}"
+    )
+    print(
+        f"  samples: {s['flow']['train']['usable_mirrored']} train, "
+        f"{s['flow']['test']['usable_mirrored']} test; nnoa within ±5 °/s: train "
+        f"{_pct(m['train_within_5'])}, test {_pct(m['test_within_5'])}"
+    )
+    for world, t in s["trials"].items():
+        row = ", ".join(
+            f"{name} {round(r['collision_free'] * r['trials'])}/{r['trials']}"
+            for name, r in t["summary"].items()
+        )
+        print(f"  {world}: collision-free {row}")
+    v = s["video"]
+    print(f"  video: {v['video']} ({v['frames']} frames, {v['policy']})")
+    print(f"  in {s['seconds']} s; every number and file: {s['summary_md']}")

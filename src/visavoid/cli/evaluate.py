@@ -4,6 +4,12 @@ write the numbers (JSON), a table, and top-down maps with every policy's path.
 Example:
     visavoid evaluate --policies scripted,constant --world office --trials 10 --seconds 60
     visavoid evaluate --policies vff,vff-nofailsafe --world lab --trials 50 --out eval/lab
+    visavoid evaluate --policies vff-nofailsafe,nnoa,rec=nnoa --model models/nnoa \
+        --options '{"rec": {"model": "models/nnoa-rec", "recovery_votes": 3}}'
+
+A policy entry `label=name` runs policy `name` under its own label, so one policy can run
+with several models or options side by side; `--options` gives each label's keyword
+options (over `--model`).
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ class Config:
     seed: int = opt(0, "seed of the random start poses and of the policies")
     robot: str = opt("pioneer", "ground robot", choices=["pioneer", "fumebot"])
     model: Path | None = opt(None, "model file for learned policies (passed as model=...)")
+    options: str = opt(
+        "", 'JSON object of policy options per label, e.g. \'{"nnoa": {"recovery_votes": 3}}\''
+    )
     workers: int = opt(2, "worker processes")
     maps: int = opt(3, "how many starts get a map with every policy's path")
     out: Path = opt(Path("visavoid-eval"), "folder for results.json and the maps")
@@ -39,21 +48,45 @@ def build_specs(cfg: Config) -> list:
     from visavoid.policies import is_learned, make_policy, policy_names
     from visavoid.sim.robots import robot_config
 
-    names = [p.strip() for p in cfg.policies.split(",") if p.strip()]
-    if not names:
+    entries = [p.strip() for p in cfg.policies.split(",") if p.strip()]
+    if not entries:
         raise ValueError("--policies is empty; name at least one policy.")
-    for name in names:
+    policy_of = {}
+    for entry in entries:
+        label, _, name = entry.rpartition("=")
+        label, name = (label or name).strip(), name.strip()
+        if label in policy_of:
+            raise ValueError(f"--policies names {label!r} twice; give one a label=name entry.")
         if name not in policy_names():
             make_policy(name, robot_config(cfg.robot))  # raises the did-you-mean error
+        policy_of[label] = name
+    try:
+        per_label = json.loads(cfg.options) if cfg.options.strip() else {}
+    except ValueError as exc:
+        raise ValueError(f"--options is not valid JSON ({exc}).") from exc
+    if not isinstance(per_label, dict) or not all(isinstance(v, dict) for v in per_label.values()):
+        raise ValueError(
+            '--options must be a JSON object of objects, e.g. \'{"nnoa": {"recovery_votes": 3}}\'.'
+        )
+    unknown = set(per_label) - set(policy_of)
+    if unknown:
+        raise ValueError(
+            f"--options names {sorted(unknown)}, which --policies does not; labels: "
+            f"{sorted(policy_of)}."
+        )
     for name in ("trials", "starts_per_world", "workers"):
         if getattr(cfg, name) < 1:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
             )
-    learned = [n for n in names if is_learned(n)]
-    if learned and cfg.model is None:
-        raise ValueError(f"{', '.join(learned)} need(s) a trained model: pass --model PATH.")
-    options = {} if cfg.model is None else {"model": str(cfg.model)}
+    options = {}
+    for label, name in policy_of.items():
+        options[label] = dict(per_label.get(label, {}))
+        if is_learned(name):
+            if cfg.model is not None:
+                options[label].setdefault("model", str(cfg.model))
+            if "model" not in options[label]:
+                raise ValueError(f"{label} needs a trained model: pass --model PATH.")
     per_world = cfg.starts_per_world
     starts: dict[int, list] = {}
     specs = []
@@ -63,7 +96,7 @@ def build_specs(cfg: Config) -> list:
             starts[w_seed] = random_starts(
                 cfg.world, per_world, seed=cfg.seed + w_seed, world_seed=w_seed
             )
-        for name in names:
+        for label, name in policy_of.items():
             specs.append(
                 TrialSpec(
                     policy=name,
@@ -73,7 +106,8 @@ def build_specs(cfg: Config) -> list:
                     duration_s=cfg.seconds,
                     seed=cfg.seed + i,
                     robot=cfg.robot,
-                    policy_options=options if is_learned(name) else {},
+                    policy_options=options[label],
+                    label=label,
                 )
             )
     return specs
@@ -115,7 +149,7 @@ def run(cfg: Config) -> dict:
         )
     header = (
         f"{'policy':<18} {'trials':>6} {'collision-free':>14} {'distance m':>10} "
-        f"{'clearance m':>11} {'step ms':>8}"
+        f"{'clearance m':>11} {'step ms':>8}  modes"
     )
     print(f"{cfg.world}, {cfg.trials} trials of {cfg.seconds:g} s")
     print(header)
@@ -123,7 +157,8 @@ def run(cfg: Config) -> dict:
         print(
             f"{name:<18} {row['trials']:>6} {row['collision_free']:>14.2f} "
             f"{row['mean_distance_m']:>10.2f} {row['median_min_clearance_m']:>11.3f} "
-            f"{row['step_ms']:>8.2f}"
+            f"{row['step_ms']:>8.2f}  "
+            + ", ".join(f"{m} {share:.2f}" for m, share in row["modes"].items())
         )
     print(f"wrote {cfg.out / 'results.json'} and {min(cfg.maps, cfg.trials)} map(s)")
     return table

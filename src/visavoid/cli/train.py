@@ -15,6 +15,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from visavoid.cli._args import opt
 
 
@@ -24,6 +26,16 @@ class Config:
     data: Path = opt(Path("visavoid-flow"), "folder holding train/ and test/ (visavoid collect)")
     out: Path = opt(Path("visavoid-models/nnoa"), "model path: writes OUT.json and OUT.npz")
     recovery: bool = opt(False, "add the recovery outputs (stop and turn left or right)")
+    recovery_share: float = opt(
+        0.25,
+        "with --recovery: share of the training loss carried by the (rare) recovery samples, "
+        "by weighting them; 0 weights every sample alike",
+    )
+    extra: str = opt(
+        "",
+        "more training sets to add, comma-separated folders holding train/ (the rounds of "
+        "`visavoid collect --driver`)",
+    )
     n_hidden: int = opt(8, "hidden neurons")
     max_epochs: int = opt(500, "RPROP epochs at most")
     patience: int = opt(30, "early-stopping patience, epochs")
@@ -33,10 +45,15 @@ class Config:
 def run(cfg: Config) -> dict:
     """Train, test and save; return the report (also written to `OUT.report.json`)."""
     from visavoid.data.dataset import Dataset
-    from visavoid.data.flow_samples import load_flow_samples
+    from visavoid.data.flow_samples import concat_samples, load_flow_samples
     from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance
 
-    train = load_flow_samples(cfg.data / "train", recovery=cfg.recovery)
+    if not 0 <= cfg.recovery_share < 1:
+        raise ValueError(f"--recovery-share must be in [0, 1). Got {cfg.recovery_share}.")
+    roots = [cfg.data] + [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
+    train = concat_samples(
+        [load_flow_samples(root / "train", recovery=cfg.recovery) for root in roots]
+    )
     test = load_flow_samples(cfg.data / "test", recovery=cfg.recovery)
     model = NNOA(
         n_hidden=cfg.n_hidden,
@@ -46,11 +63,23 @@ def run(cfg: Config) -> dict:
         seed=cfg.seed,
     )
     t0 = time.perf_counter()
-    # validation: the last 15 % of the training episodes' samples (before mirroring), as
-    # NNOA's val_fraction takes the end of X; mirrored halves are kept together by episode
-    order = train.episode.argsort(kind="stable")
+    # validation: the last 15 % of the samples, as NNOA's val_fraction takes the end of X,
+    # with the episodes in a seeded random order, so that the validation part holds whole
+    # episodes (mirrored halves included) from every training set
+    rank = np.random.default_rng(cfg.seed).permutation(int(train.episode.max()) + 1)
+    order = rank[train.episode].argsort(kind="stable")
+    weight = None
+    n_rec = int((train.recovery > 0).sum())
+    if cfg.recovery and cfg.recovery_share > 0 and 0 < n_rec < len(train.y):
+        # every recovery sample weighs w, every driving sample 1: n_rec w / (n_rec w + rest)
+        # is the recovery share of the loss
+        w = cfg.recovery_share * (len(train.y) - n_rec) / ((1 - cfg.recovery_share) * n_rec)
+        weight = np.where(train.recovery[order] > 0, max(w, 1.0), 1.0)
     model.fit(
-        train.X[order], train.y[order], recovery=train.recovery[order] if cfg.recovery else None
+        train.X[order],
+        train.y[order],
+        recovery=train.recovery[order] if cfg.recovery else None,
+        sample_weight=weight,
     )
     seconds = time.perf_counter() - t0
     json_path, _ = model.save(cfg.out)
@@ -63,6 +92,8 @@ def run(cfg: Config) -> dict:
         + "\n"
     )
     report = {
+        "train_sets": [str(r) for r in roots],
+        "recovery_weight": None if weight is None else round(float(weight.max()), 3),
         "train_samples": len(train.y),
         "test_samples": len(test.y),
         "train_counts": train.counts,

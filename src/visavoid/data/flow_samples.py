@@ -65,6 +65,10 @@ class EpisodeSpec:
         sample_hz: samples per simulated second.
         seed: robot seed.
         flow: the flow pipeline's config (`FlowConfig`; None for the default).
+        driver: path of an NNOA model (`visavoid train nnoa`) that drives the robot while the
+            expert only labels (dataset aggregation, DAgger); None: the expert drives.
+        driver_options: keyword options of the driver's `NNOAPolicy` (e.g.
+            `{"recovery_votes": 3}`).
     """
 
     world: str = "office"
@@ -76,6 +80,8 @@ class EpisodeSpec:
     sample_hz: float = 3.0
     seed: int = 0
     flow: object = None
+    driver: str | None = None
+    driver_options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         check_range("EpisodeSpec", "seconds", self.seconds, 0.0, low_open=True)
@@ -83,7 +89,8 @@ class EpisodeSpec:
 
 
 def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
-    """Drive one episode with the VFF expert and return its samples.
+    """Drive one episode with the VFF expert (or `spec.driver`, the expert labelling) and
+    return its samples.
 
     Args:
         spec: the episode.
@@ -110,6 +117,13 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
         cfg = robot.config
         vff = VFFNavigator.for_robot(cfg, wall_follow_gain=spec.strength, wall_side=spec.side)
         pipe = FlowPipeline(cfg.cameras, spec.flow or FlowConfig())
+        driver = None
+        if spec.driver is not None:
+            from visavoid.policies.nnoa import NNOAPolicy
+
+            options = {"speed_m_s": vff.config.speed_m_s, **spec.driver_options}
+            driver = NNOAPolicy(cfg, spec.driver, **options)
+            driver.reset(spec.seed)
         period = cfg.control_period_s
         n_steps = round(spec.seconds / period)
         rows: dict[str, list] = {
@@ -126,7 +140,9 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
                 "pose",
             )
         }
-        command = vff.act(obs)
+        expert = vff.act if driver is None else vff.label
+        label = expert(obs)
+        command = label if driver is None else driver.act(obs)
         mode = vff.info["mode"]
         collided = False
         next_sample = 1
@@ -138,7 +154,8 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
             if obs.truth.collision:
                 collided = True
                 break
-            command, was = vff.act(obs), mode
+            label, was = expert(obs), mode
+            command = label if driver is None else driver.act(obs)
             mode = vff.info["mode"]
             # the moment the fail-safe fires is a sample too: the recovery variant learns it,
             # and a 3 Hz clock alone would catch only about a third of these moments
@@ -150,7 +167,7 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
                 pipe.step(before.images, 0.0, period)
                 flow = pipe.step(obs.images, yaw_rate, period)
                 rows["features"].append(flow.features())
-                rows["heading_deg_s"].append(math.degrees(command.w_rad_s))
+                rows["heading_deg_s"].append(math.degrees(label.w_rad_s))
                 rows["mode"].append(MODE_FAILSAFE if mode == "failsafe" else MODE_DRIVE)
                 rows["turn_side"].append(_SIDES[vff.info["turn_side"]])
                 rows["speed_m_s"].append(executed.v_m_s)
@@ -188,6 +205,8 @@ def plan_episodes(
     sample_hz: float = 3.0,
     seed: int = 0,
     flow=None,
+    driver: str | None = None,
+    driver_options: dict | None = None,
 ) -> list[EpisodeSpec]:
     """`n` episodes cycling through the 12 wall-following strengths and both walls (plus plain
     VFF every 25th episode), over world seeds `world_seed, world_seed + 1, ...` with
@@ -215,6 +234,8 @@ def plan_episodes(
                 sample_hz=sample_hz,
                 seed=seed * 100_003 + i,
                 flow=flow,
+                driver=driver,
+                driver_options=dict(driver_options or {}),
             )
         )
     return specs
@@ -335,6 +356,7 @@ def write_episode(rec, spec: EpisodeSpec, samples: dict[str, np.ndarray]) -> int
         "strength": spec.strength,
         "side": str(spec.side),
         "seed": spec.seed,
+        "driver": str(spec.driver or "expert"),
         "collided": bool(samples["collided"][0]),
     }
     with rec.episode(**attrs) as ep:
@@ -424,4 +446,19 @@ def load_flow_samples(
             np.concatenate([out.episode, out.episode]),
         )
     out.counts = {"recorded": total, "kept": kept, "samples": len(out.y)}
+    return out
+
+
+def concat_samples(parts: Sequence[FlowSamples]) -> FlowSamples:
+    """Several sample sets as one; episode numbers are offset so that they stay distinct."""
+    if len(parts) == 1:
+        return parts[0]
+    offsets = np.cumsum([0] + [int(p.episode.max()) + 1 for p in parts[:-1]])
+    out = FlowSamples(
+        np.concatenate([p.X for p in parts]),
+        np.concatenate([p.y for p in parts]),
+        np.concatenate([p.recovery for p in parts]),
+        np.concatenate([p.episode + o for p, o in zip(parts, offsets, strict=True)]),
+    )
+    out.counts = {k: sum(p.counts.get(k, 0) for p in parts) for k in parts[0].counts}
     return out

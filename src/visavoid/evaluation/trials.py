@@ -219,7 +219,9 @@ def random_starts(
 
 def summarize(results: Sequence[TrialResult]) -> dict[str, dict]:
     """Per policy label: trials, collision-free share, mean time to collision (of those that
-    collided), mean distance, median of the trials' minimum clearances, switch rate, step time."""
+    collided), mean distance, median of the trials' minimum clearances, switch rate, step time,
+    and the mean share of steps in each `info["mode"]` (e.g. how long a policy spent in its
+    stop-and-turn)."""
     groups: dict[str, list[TrialResult]] = {}
     for r in results:
         groups.setdefault(r.spec.name, []).append(r)
@@ -234,5 +236,9 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, dict]:
             "median_min_clearance_m": round(float(np.median([r.min_clearance_m for r in rs])), 3),
             "switch_rate_hz": round(float(np.mean([r.switch_rate_hz for r in rs])), 3),
             "step_ms": round(float(np.median([r.step_ms for r in rs])), 3),
+            "modes": {
+                m: round(float(np.mean([r.modes.get(m, 0.0) for r in rs])), 4)
+                for m in sorted({m for r in rs for m in r.modes})
+            },
         }
     return out

@@ -265,6 +265,14 @@ class VFFNavigator:
         }
         return Command(v, w)
 
+    def label(self, obs: Observation) -> Command:
+        """The expert's decision for a state it did not drive into (labelling another
+        driver's steps, DAgger): `act` with the fail-safe disengaged first, so the label is
+        the stop-and-turn only where the fail-safe would fire now, not where an earlier
+        firing still holds it (it holds until the front is clear by `failsafe_free_m`)."""
+        self._mode = "drive"
+        return self.act(obs)
+
     # ----------------------------------------------------------------- helpers
     def _read_scan(self, obs: Observation) -> np.ndarray:
         return read_scan(obs, self.angles_rad, "VFFNavigator")

@@ -265,7 +265,7 @@ class NNOA:
         self._validate_params()
         return self._targets(*self._check_labels(y, recovery))
 
-    def fit(self, X, y, *, recovery=None, validation_data=None) -> NNOA:
+    def fit(self, X, y, *, recovery=None, sample_weight=None, validation_data=None) -> NNOA:
         """Train with full-batch RPROP on the MSE to `encode_targets(y, recovery)`.
 
         Args:
@@ -273,6 +273,9 @@ class NNOA:
                 for Nguyen–Widrow to fit).
             y: (n,) headings, °/s.
             recovery: (n,) recovery labels {0, 1, 2}, or None.
+            sample_weight: (n,) non-negative weight of each sample in the MSE (scaled to a
+                mean of 1), e.g. to let rare recovery samples count; None: all equal. The
+                default validation part is weighted alike; `validation_data` is not.
             validation_data: (X_val, y_val) or (X_val, y_val, recovery_val) for early
                 stopping; by default the last `val_fraction` of the samples.
 
@@ -287,6 +290,7 @@ class NNOA:
         """
         self._validate_params()
         X, T, y, rec = self._check_data(X, y, recovery, n_features=None)
+        w = self._check_weights(sample_weight, len(X))
         if validation_data is None:
             cut = len(X) - max(1, round(self.val_fraction * len(X)))
             if cut < 1:
@@ -294,13 +298,14 @@ class NNOA:
                     f"X has {len(X)} sample; NNOA needs at least 2 (to train on and to "
                     "validate on), or validation_data."
                 )
-            train = X[:cut], T[:cut], y[:cut], rec[:cut]
-            val = X[cut:], T[cut:], y[cut:], rec[cut:]
+            train = X[:cut], T[:cut], y[:cut], rec[:cut], w[:cut]
+            val = X[cut:], T[cut:], y[cut:], rec[cut:], w[cut:]
         else:
             X_val, y_val, *rec_val = validation_data
-            train = X, T, y, rec
+            train = X, T, y, rec, w
             rec_val = rec_val[0] if rec_val else None
             val = self._check_data(X_val, y_val, rec_val, n_features=X.shape[1])
+            val = (*val, np.ones(len(val[0]), self.dtype))
         self.n_features_in_ = X.shape[1]
         self.headings_deg_s_ = self._headings()
         self.n_outputs_ = T.shape[1]
@@ -475,6 +480,17 @@ class NNOA:
         y, rec = self._check_labels(y, recovery, n=len(X))
         return X, self._targets(y, rec), y, rec
 
+    def _check_weights(self, sample_weight, n: int) -> np.ndarray:
+        if sample_weight is None:
+            return np.ones(n, self.dtype)
+        w = np.asarray(sample_weight, dtype=np.float64)
+        if w.shape != (n,) or not np.isfinite(w).all() or (w < 0).any() or w.sum() <= 0:
+            raise ValueError(
+                f"sample_weight must be {n} finite non-negative numbers, not all 0; got shape "
+                f"{w.shape}" + (f", min {w.min()!r}" if w.size else "") + "."
+            )
+        return w.astype(self.dtype)
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "W1_"):
             raise NotFittedError("This NNOA instance is not fitted yet. Call 'fit' first.")
@@ -561,6 +577,8 @@ class NNOA:
         device, dtype = torch.device(self.device), getattr(torch, self.dtype)
         Xt, Tt = (torch.as_tensor(a, device=device) for a in train[:2])
         Xv, Tv = (torch.as_tensor(a, device=device) for a in val[:2])
+        # weights scaled to a mean of 1 per part, as a column that multiplies the errors
+        wt, wv = (torch.as_tensor(p[4] / p[4].mean(), device=device)[:, None] for p in (train, val))
         params = [torch.tensor(a, dtype=dtype, device=device) for a in self._init_weights()]
         opt = torch.optim.Rprop(
             params,
@@ -570,18 +588,18 @@ class NNOA:
         )
         history, best_mse, best_epoch, best_params = [], math.inf, 0, params
         for epoch in range(1, self.max_epochs + 1):
-            out, train_mse = _loss_and_grads(params, Xt, Tt)
-            train_acc = self._action_accuracy(out.cpu().numpy(), *train[2:])
+            out, train_mse = _loss_and_grads(params, Xt, Tt, wt)
+            train_acc = self._action_accuracy(out.cpu().numpy(), *train[2:4])
             opt.step()
             out_val = _torch_forward(params, Xv)[1]
-            val_mse = float((out_val - Tv).square().mean())
+            val_mse = float((out_val - Tv).square().mul_(wv).mean())
             history.append(
                 {
                     "epoch": epoch,
                     "train_mse": train_mse,
                     "val_mse": val_mse,
                     "train_within_5": train_acc,
-                    "val_within_5": self._action_accuracy(out_val.cpu().numpy(), *val[2:]),
+                    "val_within_5": self._action_accuracy(out_val.cpu().numpy(), *val[2:4]),
                 }
             )
             if val_mse < best_mse:
@@ -614,8 +632,9 @@ def _torch_forward(params, X):
     return H, torch.tanh(torch.addmm(b2, H, W2))
 
 
-def _loss_and_grads(params, X, T):
-    """Outputs and MSE of `params` on (X, T); the MSE gradients go to each `p.grad`.
+def _loss_and_grads(params, X, T, weight=None):
+    """Outputs and MSE of `params` on (X, T) (each row's errors times `weight`, (n, 1), when
+    given); the MSE gradients go to each `p.grad`.
 
     Backpropagation by hand, not autograd: `(dZ1.T @ X).T` reads X row by row and takes half
     the time of autograd's `X.T @ dZ1` on 90,000 x 1536 inputs.
@@ -623,7 +642,11 @@ def _loss_and_grads(params, X, T):
     W1, b1, W2, b2 = params
     H, out = _torch_forward(params, X)
     err = out - T
-    mse = float(err.square().mean())
+    if weight is None:
+        mse = float(err.square().mean())
+    else:
+        mse = float(err.square().mul_(weight).mean())
+        err = err.mul_(weight)
     dZ2 = err.mul_(2 / err.numel()).mul_(1 - out * out)
     dZ1 = (dZ2 @ W2.T).mul_(1 - H * H)
     W1.grad, b1.grad = (dZ1.T @ X).T, dZ1.sum(0)

@@ -23,6 +23,10 @@ class NNOAPolicy:
         speed_m_s: forward speed; the paper drives at the training speed, 0.2 m/s.
         recovery_turn_deg: on-the-spot turn of a recovery action, degrees.
         recovery_rate_deg_s: its turn rate, °/s.
+        recovery_margin: a recovery output must beat every heading output by this much
+            (tanh units) to count as a vote.
+        recovery_votes: consecutive votes that start a recovery turn; one false alarm at
+            10 Hz costs a whole turn, so a single vote is easily too eager.
 
     Raises:
         CheckpointError: the model files are missing or invalid.
@@ -39,7 +43,10 @@ class NNOAPolicy:
         speed_m_s: float = 0.2,
         recovery_turn_deg: float = 45.0,
         recovery_rate_deg_s: float = 15.0,
+        recovery_margin: float = 0.0,
+        recovery_votes: int = 1,
     ):
+        from visavoid._validation import check_range
         from visavoid.errors import CheckpointError
         from visavoid.models.nnoa import NNOA
         from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
@@ -57,6 +64,10 @@ class NNOAPolicy:
                 f"{sidecar}: cannot read the flow settings of the model "
                 f"({exc}); retrain it with `visavoid train nnoa`."
             ) from exc
+        check_range("NNOAPolicy", "recovery_margin", recovery_margin, 0.0, 2.0)
+        check_range("NNOAPolicy", "recovery_votes", recovery_votes, 1, kind=int)
+        self.recovery_margin = recovery_margin
+        self.recovery_votes = recovery_votes
         self.period_s = robot_config.control_period_s
         self.speed_m_s = speed_m_s
         self.turn_steps = max(1, round(recovery_turn_deg / recovery_rate_deg_s / self.period_s))
@@ -69,6 +80,7 @@ class NNOAPolicy:
         self._turning = 0
         self._turn_sign = 0.0
         self._gyro = 0.0
+        self._votes = 0
 
     def act(self, obs: Observation) -> Command:
         if self._turning > 0:
@@ -77,22 +89,30 @@ class NNOAPolicy:
             if self._turning == 0:
                 self.flow.reset()
             return Command(0.0, self._turn_sign * self.turn_rate)
+        n_bins, margin = len(self.model.headings_deg_s_), self.recovery_margin
         gyro = float(obs.gyro_rad_s[2])
         field = self.flow.step(obs.images, (gyro + self._gyro) / 2, self.period_s)
         self._gyro = gyro
         if field is None:
             self.info = {"mode": "start", "heading_deg_s": 0.0}
             return Command(self.speed_m_s, 0.0)
-        heading, recovery = self.model.predict_action(field.features()[None])
-        if recovery[0]:
-            self._turn_sign = 1.0 if recovery[0] == 1 else -1.0
+        scores = self.model.decision_function(field.features()[None])[0]
+        heading = float(self.model.headings_deg_s_[scores[:n_bins].argmax()])
+        recovery = 0
+        if self.model.recovery and scores[n_bins:].max() > scores[:n_bins].max() + margin:
+            recovery = 1 + int(scores[n_bins:].argmax())
+        self._votes = self._votes + 1 if recovery else 0
+        if self._votes >= self.recovery_votes:
+            self._votes = 0
+            self._turn_sign = 1.0 if recovery == 1 else -1.0
             self._turning = self.turn_steps - 1
             self.info = {"mode": "recovery", "heading_deg_s": 0.0, "unmatched": field.unmatched}
             return Command(0.0, self._turn_sign * self.turn_rate)
         self.info = {
             "mode": "drive",
-            "heading_deg_s": float(heading[0]),
+            "heading_deg_s": heading,
+            "scores": scores,
             "unmatched": field.unmatched,
             "vectors": field.vectors,
         }
-        return Command(self.speed_m_s, math.radians(float(heading[0])))
+        return Command(self.speed_m_s, math.radians(heading))

@@ -1,0 +1,133 @@
+"""`visavoid demo`: the whole pipeline at a tiny scale, and its options."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import pytest
+
+from visavoid.cli import demo, main
+from visavoid.data import Dataset
+
+TINY = {
+    "steps": 120,
+    "train_samples": 400,
+    "test_samples": 120,
+    "collect_seconds": 20.0,
+    "max_epochs": 30,
+    "trials": 1,
+    "trial_seconds": 3.0,
+    "video_seconds": 3.0,
+    "progress": False,
+}
+
+
+def _image(path):
+    img = cv2.imread(str(path))
+    assert img is not None, f"{path} is not a readable image"
+    return img
+
+
+@pytest.fixture(scope="module")
+def tiny_demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    return out, demo.run(demo.Config(out=out, **TINY))
+
+
+@pytest.mark.slow
+def test_demo_end_to_end(tiny_demo):
+    """The scripted drive of the foundation demo: recorded, read back, drawn."""
+    out, summary = tiny_demo
+    assert summary["steps"] == 120 and summary["collisions"] == 0
+    assert 1.5 < summary["distance_m"] < 0.2 * 12.0 + 0.1
+    assert json.loads((out / "summary.json").read_text()) == summary
+    _image(out / "demo.png")
+    assert len(Dataset(out / "dataset")) == 1
+    with pytest.raises(FileExistsError, match="already exists"):
+        demo.run(demo.Config(out=out, steps=10, progress=False))
+
+
+@pytest.mark.slow
+def test_demo_writes_every_stage_and_the_summary_holds_its_numbers(tiny_demo):
+    out, s = tiny_demo
+    # samples
+    collected = json.loads((out / "flow" / "collect.json").read_text())
+    for part in ("train", "test"):
+        assert s["flow"][part] == collected[part]
+        assert s["flow"][part]["usable_mirrored"] >= TINY[f"{part}_samples"]
+        assert len(Dataset(out / "flow" / part)) == s["flow"][part]["episodes"]
+    # both networks, their reports as the summary says
+    assert set(s["models"]) == {"nnoa", "nnoa-recovery"}
+    for m in s["models"].values():
+        report = json.loads(Path(m["model"] + ".report.json").read_text())
+        assert {k: m[k] for k in report} == report
+        assert 0 <= m["test_within_5"] <= 1 and m["epochs"] <= TINY["max_epochs"]
+        for ext in (".json", ".npz", ".flow.json"):
+            assert Path(m["model"] + ext).exists()
+        for figure in m["figures"]:
+            _image(figure)
+    assert "test_recovery_accuracy" in s["models"]["nnoa-recovery"]
+    # trials: every policy from the same starts in both worlds, results and maps
+    assert set(s["trials"]) == {"office", "lab"}
+    for world, t in s["trials"].items():
+        assert set(t["summary"]) == {"vff", "vff-nofailsafe", "nnoa", "nnoa-recovery"}
+        saved = json.loads(Path(t["results"]).read_text())
+        assert saved["summary"] == t["summary"] and len(saved["results"]) == 4
+        assert len({str(r["start"]) for r in saved["results"]}) == 1  # like for like
+        assert all(r["world"] == world and r["world_seed"] == 500 for r in saved["results"])
+        assert set(t["modes"]) == set(t["summary"])  # the share of steps per policy mode
+        assert sum(t["modes"]["vff"].values()) == pytest.approx(1.0, abs=1e-3)
+        assert len(t["maps"]) == 1
+        _image(t["maps"][0])
+    # weights analysis
+    neurons = json.loads((out / "analysis" / "neurons.json").read_text())
+    assert neurons["table1"] == s["analysis"]["table1"] and sum(neurons["table1"].values()) == 8
+    assert len(s["analysis"]["figures"]) == 9  # eight Hinton diagrams and the contours
+    # the video of a lab run of the recovery network
+    v = s["video"]
+    assert v["video"] == str(out / "demo-lab.mp4") and v["policy"] == "nnoa-recovery"
+    assert v["world"] == "lab" and v["steps"] <= 30
+    cap = cv2.VideoCapture(v["video"])
+    assert cap.isOpened()
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == v["frames"] == v["steps"] + 1 + 10
+    assert (cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT)) == tuple(
+        v["size_px"]
+    )
+    # the same start as the lab trial it replays
+    lab = json.loads(Path(s["trials"]["lab"]["results"]).read_text())["results"]
+    replayed = [r for r in lab if r["policy"] == "nnoa-recovery"][v["trial_index"]]
+    assert list(replayed["start"]) == list(v["start"])
+    # the readable summary names every number and file
+    md = (out / "summary.md").read_text()
+    assert set(s["stage_seconds"]) == {"record", "collect", "train", "trials", "analysis", "video"}
+    for text in [
+        s["picture"],
+        v["video"],
+        s["trials"]["lab"]["maps"][0],
+        f"{100 * s['models']['nnoa']['test_within_5']:.1f} %",
+        str(s["flow"]["train"]["usable_mirrored"]),
+        str(s["analysis"]["direction_to_magnitude_weight_ratio"]),
+        *s["models"]["nnoa"]["figures"],
+    ]:
+        assert text in md, text
+
+
+def test_quick_shrinks_only_the_options_left_at_their_defaults():
+    cfg = demo._apply_quick(demo.Config(quick=True, trials=3))
+    assert cfg.trials == 3 and cfg.train_samples == demo.QUICK["train_samples"]
+    assert cfg.video_seconds == demo.QUICK["video_seconds"]
+    assert demo._apply_quick(demo.Config()) == demo.Config()
+
+
+def test_demo_rejects_bad_sizes_and_an_existing_demo(tmp_path, capsys):
+    with pytest.raises(ValueError, match=r"--trials must be at least 1\. Got 0"):
+        demo.run(demo.Config(out=tmp_path, trials=0))
+    with pytest.raises(ValueError, match="--video-seconds must be above 0 s"):
+        demo.run(demo.Config(out=tmp_path, video_seconds=0.0))
+    (tmp_path / "models").mkdir()
+    with pytest.raises(FileExistsError, match=r"models already exists; pass another --out"):
+        demo.run(demo.Config(out=tmp_path))
+    assert main(["demo", "--out", str(tmp_path), "--quick"]) == 2
+    assert "already exists" in capsys.readouterr().err
