@@ -106,3 +106,35 @@ def test_evaluate_runs_every_policy_from_the_same_starts(tmp_path, capsys):
     assert "collision-free" in capsys.readouterr().out
     with pytest.raises(KeyError, match="Did you mean: `scripted`"):
         evaluate.run(evaluate.Config(policies="scriptd", out=tmp_path))
+
+
+def test_evaluate_runs_one_policy_under_labels_with_their_options(tmp_path):
+    from visavoid.cli import evaluate
+
+    cfg = evaluate.Config(
+        policies="slow=constant,fast=constant",
+        options='{"slow": {"v_m_s": 0.1}, "fast": {"v_m_s": 0.3}}',
+        world="corridor",
+        trials=1,
+        seconds=2.0,
+        workers=1,
+        maps=0,
+        out=tmp_path,
+        progress=False,
+    )
+    table = evaluate.run(cfg)
+    assert set(table) == {"slow", "fast"}
+    assert table["fast"]["mean_distance_m"] > 2.5 * table["slow"]["mean_distance_m"]
+    assert table["fast"]["mean_area_m2"] >= table["slow"]["mean_area_m2"] > 0
+    bad = {
+        "slow=constant,slow=scripted": "names 'slow' twice",
+        "constant": "--options names \\['slow'\\]",
+    }
+    for policies, message in bad.items():
+        with pytest.raises(ValueError, match=message):
+            evaluate.build_specs(evaluate.Config(policies=policies, options='{"slow": {}}'))
+    for options, message in (("{nope", "not valid JSON"), ('{"a": 1}', "JSON object of objects")):
+        with pytest.raises(ValueError, match=message):
+            evaluate.build_specs(evaluate.Config(policies="constant", options=options))
+    with pytest.raises(ValueError, match="nnoa needs a trained model"):
+        evaluate.build_specs(evaluate.Config(policies="nnoa"))

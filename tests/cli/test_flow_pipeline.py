@@ -55,6 +55,9 @@ def test_collect_train_evaluate(tmp_path):
         )
     )
     assert "test" not in more and not (dagger / "test").exists()
+    for options, message in (("{bad", "not valid JSON"), ('{"recovery_votes": 0}', "votes")):
+        with pytest.raises(ValueError, match=message):
+            collect.run(collect.Config(out=tmp_path / "x", driver=model, driver_options=options))
     assert {e.attrs["driver"] for e in Dataset(dagger / "train").episodes} == {str(model)}
     assert {e.attrs["driver"] for e in Dataset(data / "train").episodes} == {"expert"}
     both = train.run(

@@ -28,6 +28,9 @@ from visavoid.sim.worlds import world_names
 
 #: trial worlds: the collection's world (in layouts it did not collect in) and the unseen one
 TRIAL_WORLDS = ("office", "lab")
+#: how the recovery NNOA drives: a recovery turn needs three consecutive votes (one false
+#: alarm at 10 Hz would cost a whole turn)
+RECOVERY_OPTIONS = {"recovery_votes": 3}
 #: policies of the trials, besides the recovery NNOA
 TRIAL_POLICIES = ("vff", "vff-nofailsafe", "nnoa")
 VIDEO_NAME = "demo-lab.mp4"
@@ -266,7 +269,11 @@ def _trial_specs(cfg: Config, world: str, models: dict) -> list:
         out.append(spec)
         if spec.policy == "nnoa":
             out.append(
-                dataclasses.replace(spec, label="nnoa-recovery", policy_options={"model": recovery})
+                dataclasses.replace(
+                    spec,
+                    label="nnoa-recovery",
+                    policy_options={"model": recovery, **RECOVERY_OPTIONS},
+                )
             )
     return out
 

@@ -148,7 +148,7 @@ def run(cfg: Config) -> dict:
             + ", ".join(f"{r.spec.name} {'hit' if r.collided else 'clear'}" for r in group),
         )
     header = (
-        f"{'policy':<18} {'trials':>6} {'collision-free':>14} {'distance m':>10} "
+        f"{'policy':<18} {'trials':>6} {'collision-free':>14} {'distance m':>10} {'area m2':>7} "
         f"{'clearance m':>11} {'step ms':>8}  modes"
     )
     print(f"{cfg.world}, {cfg.trials} trials of {cfg.seconds:g} s")
@@ -156,7 +156,8 @@ def run(cfg: Config) -> dict:
     for name, row in table.items():
         print(
             f"{name:<18} {row['trials']:>6} {row['collision_free']:>14.2f} "
-            f"{row['mean_distance_m']:>10.2f} {row['median_min_clearance_m']:>11.3f} "
+            f"{row['mean_distance_m']:>10.2f} {row['mean_area_m2']:>7.2f} "
+            f"{row['median_min_clearance_m']:>11.3f} "
             f"{row['step_ms']:>8.2f}  "
             + ", ".join(f"{m} {share:.2f}" for m, share in row["modes"].items())
         )

@@ -36,6 +36,12 @@ class Config:
         "more training sets to add, comma-separated folders holding train/ (the rounds of "
         "`visavoid collect --driver`)",
     )
+    extra_weight: float = opt(
+        0.3,
+        "weight of each --extra sample against a sample of --data: the states a network "
+        "drives into are mostly close encounters with saturated labels, and at full weight "
+        "they turn the network into a bang-bang steerer",
+    )
     n_hidden: int = opt(8, "hidden neurons")
     max_epochs: int = opt(500, "RPROP epochs at most")
     patience: int = opt(30, "early-stopping patience, epochs")
@@ -48,11 +54,15 @@ def run(cfg: Config) -> dict:
     from visavoid.data.flow_samples import concat_samples, load_flow_samples
     from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance
 
+    if not 0 < cfg.extra_weight <= 1:
+        raise ValueError(f"--extra-weight must be in (0, 1]. Got {cfg.extra_weight}.")
     if not 0 <= cfg.recovery_share < 1:
         raise ValueError(f"--recovery-share must be in [0, 1). Got {cfg.recovery_share}.")
     roots = [cfg.data] + [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
-    train = concat_samples(
-        [load_flow_samples(root / "train", recovery=cfg.recovery) for root in roots]
+    sets = [load_flow_samples(root / "train", recovery=cfg.recovery) for root in roots]
+    train = concat_samples(sets)
+    source_weight = np.concatenate(
+        [np.full(len(s.y), 1.0 if i == 0 else cfg.extra_weight) for i, s in enumerate(sets)]
     )
     test = load_flow_samples(cfg.data / "test", recovery=cfg.recovery)
     model = NNOA(
@@ -68,13 +78,17 @@ def run(cfg: Config) -> dict:
     # episodes (mirrored halves included) from every training set
     rank = np.random.default_rng(cfg.seed).permutation(int(train.episode.max()) + 1)
     order = rank[train.episode].argsort(kind="stable")
-    weight = None
-    n_rec = int((train.recovery > 0).sum())
-    if cfg.recovery and cfg.recovery_share > 0 and 0 < n_rec < len(train.y):
-        # every recovery sample weighs w, every driving sample 1: n_rec w / (n_rec w + rest)
-        # is the recovery share of the loss
-        w = cfg.recovery_share * (len(train.y) - n_rec) / ((1 - cfg.recovery_share) * n_rec)
-        weight = np.where(train.recovery[order] > 0, max(w, 1.0), 1.0)
+    weight = source_weight[order]
+    is_rec = train.recovery[order] > 0
+    rec_w, rest_w = float(weight[is_rec].sum()), float(weight[~is_rec].sum())
+    recovery_weight = None
+    if cfg.recovery and cfg.recovery_share > 0 and rec_w > 0 and rest_w > 0:
+        # recovery samples scaled by w: w rec_w / (w rec_w + rest_w) is the recovery share
+        # of the loss (never scaled down: where they are common they keep their weight)
+        w = cfg.recovery_share * rest_w / ((1 - cfg.recovery_share) * rec_w)
+        recovery_weight = max(w, 1.0)
+        weight = np.where(is_rec, recovery_weight * weight, weight)
+    weight = None if np.all(weight == 1.0) else weight
     model.fit(
         train.X[order],
         train.y[order],
@@ -93,7 +107,8 @@ def run(cfg: Config) -> dict:
     )
     report = {
         "train_sets": [str(r) for r in roots],
-        "recovery_weight": None if weight is None else round(float(weight.max()), 3),
+        "extra_weight": cfg.extra_weight if len(roots) > 1 else None,
+        "recovery_weight": None if recovery_weight is None else round(recovery_weight, 3),
         "train_samples": len(train.y),
         "test_samples": len(test.y),
         "train_counts": train.counts,
@@ -109,6 +124,11 @@ def run(cfg: Config) -> dict:
         report[f"{name}_within_5"] = round(within_tolerance(s.y[drive], heading[drive]), 4)
         if cfg.recovery:
             report[f"{name}_recovery_accuracy"] = round(float((rec == s.recovery).mean()), 4)
+            # the two errors that matter in closed loop: missed recoveries (collisions) and
+            # false alarms (blind turns where the robot could drive on)
+            hit = rec[~drive] == s.recovery[~drive]
+            report[f"{name}_recovery_recall"] = round(float(hit.mean()), 4) if hit.size else None
+            report[f"{name}_false_recovery"] = round(float((rec[drive] > 0).mean()), 4)
         sets[name] = (s.y[drive], heading[drive])
     report["final_train_mse"] = model.history_[model.best_epoch_ - 1]["train_mse"]
     report["final_val_mse"] = model.history_[model.best_epoch_ - 1]["val_mse"]

@@ -76,6 +76,8 @@ class TrialResult:
         switch_rate_hz: how often the commanded yaw rate changed by more than 1 °/s, per s.
         step_ms: median wall time of one step (policy + robot), ms.
         modes: share of steps per `policy.info["mode"]` value, when the policy reports one.
+        area_m2: floor area of the distinct 0.5 m grid cells the path went through, m²: a
+            robot circling on the spot drives far but covers little.
         path: (steps + 1, 3) poses `[x_m, y_m, yaw_rad]`.
     """
 
@@ -88,6 +90,7 @@ class TrialResult:
     switch_rate_hz: float
     step_ms: float
     modes: dict[str, float]
+    area_m2: float
     path: np.ndarray
 
     def summary(self) -> dict:
@@ -106,6 +109,7 @@ class TrialResult:
             "switch_rate_hz": round(self.switch_rate_hz, 4),
             "step_ms": round(self.step_ms, 3),
             "modes": self.modes,
+            "area_m2": self.area_m2,
         }
 
 
@@ -155,10 +159,27 @@ def run_trial(spec: TrialSpec) -> TrialResult:
             switch_rate_hz=switches / (steps * period),
             step_ms=float(np.median(step_s) * 1000),
             modes={m: round(c / steps, 4) for m, c in sorted(modes.items())},
+            area_m2=covered_area_m2(path),
             path=path,
         )
     finally:
         robot.close()
+
+
+def covered_area_m2(path: np.ndarray, cell_m: float = 0.5) -> float:
+    """Floor area of the distinct `cell_m` grid cells that `path` ((n, 2+) positions, m)
+    passes through, m²; the path is sampled every `cell_m / 4` so that no cell is skipped.
+
+    >>> covered_area_m2(np.array([[0.1, 0.1], [1.9, 0.1]]))  # 1.8 m along one row of cells
+    1.0
+    """
+    pts = np.asarray(path, dtype=float)[:, :2]
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    fine = [pts[:1]]
+    for a, b, n in zip(pts[:-1], pts[1:], np.ceil(seg / (cell_m / 4)).astype(int), strict=True):
+        fine.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / max(n, 1)))
+    cells = np.unique(np.floor(np.concatenate(fine) / cell_m).astype(np.int64), axis=0)
+    return round(float(len(cells) * cell_m**2), 4)
 
 
 def run_trials(
@@ -219,7 +240,8 @@ def random_starts(
 
 def summarize(results: Sequence[TrialResult]) -> dict[str, dict]:
     """Per policy label: trials, collision-free share, mean time to collision (of those that
-    collided), mean distance, median of the trials' minimum clearances, switch rate, step time,
+    collided), mean distance, mean area covered, median of the trials' minimum clearances,
+    switch rate, step time,
     and the mean share of steps in each `info["mode"]` (e.g. how long a policy spent in its
     stop-and-turn)."""
     groups: dict[str, list[TrialResult]] = {}
@@ -233,6 +255,7 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, dict]:
             "collision_free": round(sum(not r.collided for r in rs) / len(rs), 4),
             "mean_time_to_collision_s": round(float(np.mean(hits)), 3) if hits else None,
             "mean_distance_m": round(float(np.mean([r.distance_m for r in rs])), 3),
+            "mean_area_m2": round(float(np.mean([r.area_m2 for r in rs])), 3),
             "median_min_clearance_m": round(float(np.median([r.min_clearance_m for r in rs])), 3),
             "switch_rate_hz": round(float(np.mean([r.switch_rate_hz for r in rs])), 3),
             "step_ms": round(float(np.median([r.step_ms for r in rs])), 3),

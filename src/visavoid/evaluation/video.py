@@ -35,7 +35,7 @@ import cv2
 import numpy as np
 
 from visavoid._validation import check_range
-from visavoid.evaluation.trials import TrialResult, TrialSpec
+from visavoid.evaluation.trials import TrialResult, TrialSpec, covered_area_m2
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -640,6 +640,7 @@ def record_trial(
             switch_rate_hz=switches / (steps * period),
             step_ms=float(np.median(step_s) * 1000),
             modes={m: round(c / steps, 4) for m, c in sorted(modes.items())},
+            area_m2=covered_area_m2(path_m),
             path=path_m,
         )
     finally:
