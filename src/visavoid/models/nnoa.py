@@ -37,7 +37,6 @@ import inspect
 import json
 import math
 import warnings
-import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -47,6 +46,7 @@ import numpy as np
 import visavoid
 from visavoid._validation import check_range
 from visavoid.errors import CheckpointError, ConvergenceWarning, NotFittedError
+from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
 
 FORMAT = "visavoid.nnoa"
 FORMAT_VERSION = 1  # the version this code writes and the only one it reads
@@ -355,7 +355,7 @@ class NNOA:
             The JSON and NPZ paths written.
         """
         self._check_fitted()
-        json_path, npz_path = _checkpoint_paths(path)
+        json_path, npz_path = checkpoint_paths(path)
         json_path.parent.mkdir(parents=True, exist_ok=True)
         np.savez(npz_path, **{name: getattr(self, name + "_") for name in _ARRAYS})
         meta = {
@@ -378,8 +378,8 @@ class NNOA:
             CheckpointError: a file is missing, corrupt, foreign, of another format version,
                 or its contents disagree (hyperparameters, shapes, non-finite weights).
         """
-        json_path, npz_path = _checkpoint_paths(path)
-        meta = _read_json(json_path)
+        json_path, npz_path = checkpoint_paths(path)
+        meta = read_json(json_path, "NNOA")
         resave = "save the model again"
         if meta.get("format") != FORMAT:
             raise CheckpointError(
@@ -422,7 +422,9 @@ class NNOA:
         model.history_, model.best_epoch_ = history, best
         h, k = model.n_hidden, model.n_outputs_
         shapes = {"W1": (model.n_features_in_, h), "b1": (h,), "W2": (h, k), "b2": (k,)}
-        for name, array in _read_npz(npz_path, shapes, json_path).items():
+        for name, array in read_npz(
+            npz_path, shapes, json_path, corrupt_hint="corrupt or the training diverged"
+        ).items():
             setattr(model, name + "_", array.astype(model.dtype))
         return model
 
@@ -682,61 +684,3 @@ def _check_pair(name: str, value, rule: str, holds: Callable[[float, float], boo
         raise ValueError(
             f"The {name!r} parameter of NNOA must be a pair with {rule}. Got {value!r} instead."
         )
-
-
-def _checkpoint_paths(path) -> tuple[Path, Path]:
-    path = Path(path)
-    if path.suffix in (".json", ".npz"):
-        path = path.with_suffix("")
-    return path.with_name(path.name + ".json"), path.with_name(path.name + ".npz")
-
-
-def _read_json(path: Path) -> dict:
-    if not path.is_file():
-        raise CheckpointError(
-            f"{path} not found: NNOA.load(path) reads path.json and path.npz, as written by "
-            "NNOA.save(path); check the path."
-        )
-    try:
-        meta = json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as e:
-        raise CheckpointError(
-            f"{path} is not valid JSON ({e}); the file is corrupt: save the model again."
-        ) from None
-    if not isinstance(meta, dict):
-        raise CheckpointError(f"{path} holds a JSON {type(meta).__name__}, not an object.")
-    return meta
-
-
-def _read_npz(path: Path, shapes: dict[str, tuple], json_path: Path) -> dict[str, np.ndarray]:
-    if not path.is_file():
-        raise CheckpointError(
-            f"{path} not found: the weights belong beside {json_path.name}; copy both files "
-            "together, or save the model again."
-        )
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {name: z[name] for name in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise CheckpointError(
-            f"{path} is not a readable .npz of plain arrays ({e}); it is corrupt or foreign: "
-            "save the model again."
-        ) from None
-    if set(arrays) != set(shapes):
-        raise CheckpointError(
-            f"{path} holds arrays {sorted(arrays)}, expected {sorted(shapes)}; save the model "
-            "again."
-        )
-    for name, shape in shapes.items():
-        a = arrays[name]
-        if a.shape != shape:
-            raise CheckpointError(
-                f"{path}: {name} has shape {a.shape}, but {json_path.name} describes {shape}; "
-                "the two files come from different models: save the model again."
-            )
-        if a.dtype.kind != "f" or not np.isfinite(a).all():
-            raise CheckpointError(
-                f"{path}: {name} is not all finite floats (dtype {a.dtype}); the file is "
-                "corrupt or the training diverged: retrain or save the model again."
-            )
-    return arrays

@@ -53,7 +53,6 @@ import dataclasses
 import json
 import math
 import warnings
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -64,6 +63,7 @@ from threadpoolctl import threadpool_limits
 import visavoid
 from visavoid._validation import check_range
 from visavoid.errors import CheckpointError, NotFittedError
+from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
 from visavoid.models.belief_propagation import association_potential, loopy_bp
 from visavoid.models.spiking import SpikingConfig, run_spiking
 from visavoid.perception.filter_bank import FilterBank, FilterBankConfig
@@ -934,7 +934,7 @@ class RegionMRF:
             The JSON and NPZ paths written.
         """
         self._check_fitted()
-        json_path, npz_path = _checkpoint_paths(path)
+        json_path, npz_path = checkpoint_paths(path)
         json_path.parent.mkdir(parents=True, exist_ok=True)
         local = self.local_
         np.savez(
@@ -964,8 +964,8 @@ class RegionMRF:
             CheckpointError: a file is missing, corrupt, foreign, of another format version,
                 or its contents disagree (hyperparameters, shapes, budget, cardinality).
         """
-        json_path, npz_path = _checkpoint_paths(path)
-        meta = _read_json(json_path)
+        json_path, npz_path = checkpoint_paths(path)
+        meta = read_json(json_path, "RegionMRF")
         resave = "save the model again"
         if meta.get("format") != FORMAT:
             raise CheckpointError(
@@ -1016,7 +1016,7 @@ class RegionMRF:
                 f"one per class and band; got {meta.get('C')!r}. Fix the file or {resave}."
             ) from None
         shapes = {"mean": (n_f,), "scale": (n_f,), "coef": (n_c, n_b, n_f), "intercept": (n_c, n_b)}
-        arrays = _read_npz(npz_path, shapes, json_path)
+        arrays = {k: a.astype(np.float64) for k, a in read_npz(npz_path, shapes, json_path).items()}
         if np.any(arrays["scale"] <= 0):
             raise CheckpointError(
                 f"{npz_path}: 'scale' must be positive (it divides the features); the file is "
@@ -1105,65 +1105,6 @@ def _params_from_json(params: dict) -> dict:
             **{k: _tuples(v) for k, v in out["filter_bank"].items()}
         )
     return out
-
-
-def _checkpoint_paths(path) -> tuple[Path, Path]:
-    path = Path(path)
-    if path.suffix in (".json", ".npz"):
-        path = path.with_suffix("")
-    return path.with_name(path.name + ".json"), path.with_name(path.name + ".npz")
-
-
-def _read_json(path: Path) -> dict:
-    if not path.is_file():
-        raise CheckpointError(
-            f"{path} not found: RegionMRF.load(path) reads path.json and path.npz, as written "
-            "by RegionMRF.save(path); check the path."
-        )
-    try:
-        meta = json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as e:
-        raise CheckpointError(
-            f"{path} is not valid JSON ({e}); the file is corrupt: save the model again."
-        ) from None
-    if not isinstance(meta, dict):
-        raise CheckpointError(f"{path} holds a JSON {type(meta).__name__}, not an object.")
-    return meta
-
-
-def _read_npz(path: Path, shapes: dict[str, tuple], json_path: Path) -> dict[str, np.ndarray]:
-    if not path.is_file():
-        raise CheckpointError(
-            f"{path} not found: the weights belong beside {json_path.name}; copy both files "
-            "together, or save the model again."
-        )
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {name: z[name] for name in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise CheckpointError(
-            f"{path} is not a readable .npz of plain arrays ({e}); it is corrupt or foreign: "
-            "save the model again."
-        ) from None
-    if set(arrays) != set(shapes):
-        raise CheckpointError(
-            f"{path} holds arrays {sorted(arrays)}, expected {sorted(shapes)}; save the model "
-            "again."
-        )
-    for name, shape in shapes.items():
-        a = arrays[name]
-        if a.shape != shape:
-            raise CheckpointError(
-                f"{path}: {name} has shape {a.shape}, but {json_path.name} describes {shape}; "
-                "the two files come from different models: save the model again."
-            )
-        if a.dtype.kind != "f" or not np.isfinite(a).all():
-            raise CheckpointError(
-                f"{path}: {name} is not all finite floats (dtype {a.dtype}); the file is "
-                "corrupt: save the model again."
-            )
-        arrays[name] = a.astype(np.float64)
-    return arrays
 
 
 __all__ = [
