@@ -144,26 +144,43 @@ def run_trial(spec: TrialSpec) -> TrialResult:
                 collided_at = k + 1
                 if spec.stop_on_collision:
                     break
-        path = np.array(poses)
-        radius = robot.config.footprint_radius_m
-        clearance = min(world.clearance_m(x, y, max_height_m=1.0) for x, y, _ in path)
-        steps = len(path) - 1
-        switches = int(np.sum(np.abs(np.diff(yaw_rates)) > math.radians(1.0)))
-        return TrialResult(
-            spec=spec,
-            collided=collided_at is not None,
-            steps=steps,
-            time_to_collision_s=None if collided_at is None else round(collided_at * period, 9),
-            distance_m=float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()),
-            min_clearance_m=0.0 if collided_at else max(0.0, clearance - radius),
-            switch_rate_hz=switches / (steps * period),
-            step_ms=float(np.median(step_s) * 1000),
-            modes={m: round(c / steps, 4) for m, c in sorted(modes.items())},
-            area_m2=covered_area_m2(path),
-            path=path,
-        )
+        return trial_result(spec, world, robot.config, poses, yaw_rates, step_s, modes, collided_at)
     finally:
         robot.close()
+
+
+def trial_result(
+    spec: TrialSpec,
+    world,
+    robot_config,
+    poses: Sequence[np.ndarray],
+    yaw_rates: Sequence[float],
+    step_s: Sequence[float],
+    modes: dict[str, int],
+    collided_at: int | None,
+) -> TrialResult:
+    """The numbers of a finished trial loop: `poses` (steps + 1 `[x, y, yaw]`), executed yaw
+    rates, wall time and policy mode of each step, and the step of the first collision."""
+    period = robot_config.control_period_s
+    path = np.array(poses)
+    clearance = min(world.clearance_m(x, y, max_height_m=1.0) for x, y, _ in path)
+    steps = len(path) - 1
+    switches = int(np.sum(np.abs(np.diff(yaw_rates)) > math.radians(1.0)))
+    return TrialResult(
+        spec=spec,
+        collided=collided_at is not None,
+        steps=steps,
+        time_to_collision_s=None if collided_at is None else round(collided_at * period, 9),
+        distance_m=float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()),
+        min_clearance_m=0.0
+        if collided_at
+        else max(0.0, clearance - robot_config.footprint_radius_m),
+        switch_rate_hz=switches / (steps * period),
+        step_ms=float(np.median(step_s) * 1000),
+        modes={m: round(c / steps, 4) for m, c in sorted(modes.items())},
+        area_m2=covered_area_m2(path),
+        path=path,
+    )
 
 
 def covered_area_m2(path: np.ndarray, cell_m: float = 0.5) -> float:

@@ -35,7 +35,7 @@ import cv2
 import numpy as np
 
 from visavoid._validation import check_range
-from visavoid.evaluation.trials import TrialResult, TrialSpec, covered_area_m2
+from visavoid.evaluation.trials import TrialResult, TrialSpec, trial_result
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -625,23 +625,8 @@ def record_trial(
         for _ in range(1 + round(hold_end_s * fps)):
             sink.write(last)
             frames += 1
-        path_m = np.array(poses)
-        radius = robot.config.footprint_radius_m
-        clearance = min(world.clearance_m(x, y, max_height_m=1.0) for x, y, _ in path_m)
-        steps = len(path_m) - 1
-        switches = int(np.sum(np.abs(np.diff(yaw_rates)) > math.radians(1.0)))
-        trial = TrialResult(
-            spec=spec,
-            collided=collided_at is not None,
-            steps=steps,
-            time_to_collision_s=None if collided_at is None else round(collided_at * period, 9),
-            distance_m=float(np.linalg.norm(np.diff(path_m[:, :2], axis=0), axis=1).sum()),
-            min_clearance_m=0.0 if collided_at else max(0.0, clearance - radius),
-            switch_rate_hz=switches / (steps * period),
-            step_ms=float(np.median(step_s) * 1000),
-            modes={m: round(c / steps, 4) for m, c in sorted(modes.items())},
-            area_m2=covered_area_m2(path_m),
-            path=path_m,
+        trial = trial_result(
+            spec, world, robot.config, poses, yaw_rates, step_s, modes, collided_at
         )
     finally:
         if sink is not None:
