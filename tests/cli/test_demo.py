@@ -20,6 +20,8 @@ TINY = {
     "trials": 1,
     "trial_seconds": 3.0,
     "video_seconds": 3.0,
+    "mrf_images": 16,
+    "aerial_trials": 1,
     "progress": False,
 }
 
@@ -101,7 +103,9 @@ def test_demo_writes_every_stage_and_the_summary_holds_its_numbers(tiny_demo):
     assert list(replayed["start"]) == list(v["start"])
     # the readable summary names every number and file
     md = (out / "summary.md").read_text()
-    assert set(s["stage_seconds"]) == {"record", "collect", "train", "trials", "analysis", "video"}
+    assert set(s["stage_seconds"]) == {
+        "record", "collect", "train", "trials", "analysis", "video", "mrf"
+    }  # fmt: skip
     for text in [
         s["picture"],
         v["video"],
@@ -110,8 +114,33 @@ def test_demo_writes_every_stage_and_the_summary_holds_its_numbers(tiny_demo):
         str(s["flow"]["train"]["usable_mirrored"]),
         str(s["analysis"]["direction_to_magnitude_weight_ratio"]),
         *s["models"]["nnoa"]["figures"],
+        *s["mrf"]["report"]["figures"],
+        s["mrf"]["trials"]["aerial-flank"]["sheet"],
     ]:
         assert text in md, text
+
+
+@pytest.mark.slow
+def test_demo_runs_the_single_image_mrf_pipeline(tiny_demo):
+    out, s = tiny_demo
+    m = s["mrf"]
+    report = json.loads(Path(m["model"] + ".report.json").read_text())
+    assert report["train_images"] + report["test_images"] == TINY["mrf_images"]
+    assert m["report"]["table"] == report["table"]
+    assert set(m["trials"]) == {"aerial", "aerial-flank"}
+    for name, t in m["trials"].items():
+        saved = json.loads(Path(t["results"]).read_text())
+        assert saved["table_two"] == t["table_two"]
+        assert set(t["table_two"]) == {"mrf", "blind"}
+        trials = saved["trials"]
+        assert len(trials) == 2 * 3 * TINY["aerial_trials"]  # two policies, three classes
+        # both policies face the same starts
+        starts = [(r["class"], r["world_seed"], r["start"]) for r in trials]
+        assert starts[: len(starts) // 2] == starts[len(starts) // 2 :]
+        flanked = [r["flank"] for r in trials if r["class"] != "fence"]
+        assert all(f is None for f in flanked) == (name == "aerial")
+        _image(t["sheet"])
+    assert "## 7. Single-image MRF" in (out / "summary.md").read_text()
 
 
 def test_quick_shrinks_only_the_options_left_at_their_defaults():

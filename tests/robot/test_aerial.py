@@ -43,7 +43,7 @@ def test_labels_agree_with_the_projected_geometry():
 
 
 def test_manoeuvre_stops_short_of_a_wall_and_up_clears_it():
-    wall = Obstacle("box", (5.25, 10.0, 1.0), (0.25, 1.5, 1.0), C.FENCE, "solid")
+    wall = Obstacle("box", (5.25, 10.0, 1.0), (0.25, 1.0, 1.0), C.FENCE, "solid")
     cfg = AerialConfig()
     robot = AerialSimRobot(_open_world([wall]), cfg, seed=0, start=0)
     assert robot.apply(Manoeuvre("forward")) == Manoeuvre("forward")
@@ -64,8 +64,8 @@ def test_manoeuvre_stops_short_of_a_wall_and_up_clears_it():
     robot.apply(Manoeuvre("diagonal-left"))
     obs = robot.observe()
     assert not obs.truth.collision
-    np.testing.assert_allclose(obs.truth.pose[:2], [6.0, 14.0], atol=1e-9)
-    assert obs.t_s == pytest.approx(math.hypot(4, 4) / cfg.speed_m_s)
+    np.testing.assert_allclose(obs.truth.pose[:2], [8.0, 13.5], atol=1e-9)
+    assert obs.t_s == pytest.approx(math.hypot(6, 3.5) / cfg.speed_m_s)
     robot.close()
 
 
@@ -74,7 +74,7 @@ def test_manoeuvres_turn_with_the_heading():
         _open_world([], start=(10.0, 10.0, math.pi / 2)), AerialConfig(), seed=0, start=0
     )
     robot.apply(Manoeuvre("diagonal-right"))
-    np.testing.assert_allclose(robot.observe().truth.pose[:2], [14.0, 14.0], atol=1e-9)
+    np.testing.assert_allclose(robot.observe().truth.pose[:2], [13.5, 16.0], atol=1e-9)
     robot.close()
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import types
 import typing
 from pathlib import Path
 
@@ -32,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser, config_cls) -> None:
                 flag, action=argparse.BooleanOptionalAction, default=f.default, help=kw["help"]
             )
             continue
-        base = typing.get_args(kind)[0] if typing.get_origin(kind) is typing.Union else kind
+        union = typing.get_origin(kind) in (typing.Union, types.UnionType)
+        base = typing.get_args(kind)[0] if union else kind
         kw["type"] = {int: _int, float: float, str: str, Path: Path}.get(base, str)
         if choices:
             kw["choices"] = choices
@@ -46,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser, config_cls) -> None:
             if meta.get("short"):
                 names.insert(0, meta["short"])
             default = f.default if f.default is not dataclasses.MISSING else None
-            parser.add_argument(*names, default=default, **kw)
+            parser.add_argument(*names, dest=f.name, default=default, **kw)
         if kw.get("default", f.default) is not dataclasses.MISSING and not meta.get("positional"):
             parser._actions[-1].help += " (default: %(default)s)"
 

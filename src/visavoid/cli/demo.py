@@ -1,12 +1,17 @@
 """The main job, end to end at a small scale: record a scripted drive, collect optical-flow
 samples with the VFF laser expert in `office`, train the NNOA network (and its recovery
 variant), run closed-loop trials in `office` and the unseen `lab`, analyse the network's
-weights, and write a video of one closed-loop `lab` run and a summary of every number.
+weights, and write a video of one closed-loop `lab` run; then the single-image MRF
+pipeline: render labelled images, train the region model, fly aerial avoidance trials
+(the paper's Table II and a flanked variant, beside a policy that never looks); and a
+summary of every number.
 
 What it writes under OUT: `dataset/` and `demo.png` (the scripted drive, recorded and read
 back), `flow/` (train and test samples), `models/` (the networks, their reports and error
 histograms), `eval/office` and `eval/lab` (results.json and path maps), `analysis/` (Hinton
-diagrams, contours, neurons.json), `demo-lab.mp4`, `summary.json` and `summary.md`.
+diagrams, contours, neurons.json), `demo-lab.mp4`, `models/mrf*` (the region model, its
+report and Figure 6 curve), `eval/aerial` and `eval/aerial-flank` (Table II, trial sheets),
+`summary.json` and `summary.md`.
 `--quick` shrinks every stage that is left at its default to a smoke-test scale.
 
 Example:
@@ -44,7 +49,14 @@ QUICK = {
     "trials": 1,
     "trial_seconds": 10.0,
     "video_seconds": 10.0,
+    "mrf_images": 24,
+    "aerial_trials": 1,
 }
+#: aerial trials: the MRF policy and, as the baseline, one that never looks (every
+#: manoeuvre "safe", so it always flies the first of the preference order)
+AERIAL_POLICIES = "mrf,blind=mrf"
+AERIAL_OPTIONS = {"blind": {"threshold": 1.0}}
+AERIAL_CLASSES = "tree,fence,pole"
 
 
 @dataclass
@@ -69,6 +81,9 @@ class Config:
     trial_seconds: float = opt(30.0, "simulated seconds per trial")
     world_seed: int = opt(500, "first world seed of the trials (layouts the collection never saw)")
     video_seconds: float = opt(30.0, "simulated seconds of the lab video")
+    mrf: bool = opt(True, "also run the single-image MRF pipeline (region model, aerial trials)")
+    mrf_images: int = opt(120, "labelled images rendered for the region model (80/20 split)")
+    aerial_trials: int = opt(6, "aerial trials per obstacle class and protocol")
     workers: int = opt(2, "worker processes for the collection and the trials")
     quick: bool = opt(False, "smoke-test scale for the stage options left at their defaults")
     progress: bool = opt(True, "show progress bars")
@@ -84,11 +99,14 @@ def _apply_quick(cfg: Config) -> Config:
 
 
 def _check(cfg: Config) -> None:
-    for name in ("steps", "train_samples", "test_samples", "max_epochs", "trials", "workers"):
+    for name in ("steps", "train_samples", "test_samples", "max_epochs", "trials", "workers",
+                 "aerial_trials"):  # fmt: skip
         if getattr(cfg, name) < 1:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
             )
+    if cfg.mrf_images < 10:
+        raise ValueError(f"--mrf-images must be at least 10. Got {cfg.mrf_images}.")
     for name in ("collect_seconds", "trial_seconds", "video_seconds"):
         if not getattr(cfg, name) > 0:
             raise ValueError(
@@ -135,6 +153,11 @@ def run(cfg: Config) -> dict:
     t0 = time.perf_counter()
     summary["video"] = _video(cfg, summary["models"], lab_results)
     seconds["video"] = time.perf_counter() - t0
+
+    if cfg.mrf:
+        t0 = time.perf_counter()
+        summary["mrf"] = _mrf(cfg)
+        seconds["mrf"] = time.perf_counter() - t0
 
     summary["stage_seconds"] = {k: round(v, 1) for k, v in seconds.items()}
     summary["seconds"] = round(time.perf_counter() - t_start, 1)
@@ -395,6 +418,74 @@ def _video(cfg: Config, models: dict, lab_results: list) -> dict:
 
 
 # --------------------------------------------------------------------- reports
+def _mrf(cfg: Config) -> dict:
+    """The region model on rendered images, then aerial trials, plain and flanked."""
+    from visavoid.cli import evaluate, train
+
+    model = cfg.out / "models" / "mrf"
+    report = train.run(train.Config(model="mrf", out=model, images=cfg.mrf_images, seed=cfg.seed))
+    out = {"model": str(model), "report": report, "trials": {}}
+    for name, flank in (("aerial", False), ("aerial-flank", True)):
+        table = evaluate.run(
+            evaluate.Config(
+                policies=AERIAL_POLICIES,
+                options=json.dumps(AERIAL_OPTIONS),
+                model=model,
+                classes=AERIAL_CLASSES,
+                trials=cfg.aerial_trials,
+                world_seed=cfg.world_seed,
+                seed=cfg.seed,
+                flank=flank,
+                workers=cfg.workers,
+                maps=2,
+                out=cfg.out / "eval" / name,
+                progress=cfg.progress,
+            )
+        )
+        out["trials"][name] = {
+            "table_two": table,
+            "results": str(cfg.out / "eval" / name / "results.json"),
+            "sheet": str(cfg.out / "eval" / name / "trials.png"),
+        }
+    return out
+
+
+def _mrf_markdown(m: dict) -> list[str]:
+    from visavoid.cli.train_mrf import markdown_rows
+
+    r = m["report"]
+    lines = [
+        "## 7. Single-image MRF: region model and aerial trials",
+        "",
+        f"Region model `{m['model']}` on {r['source']}: {r['train_images']} training and "
+        f"{r['test_images']} test images, {r['bands']} band(s), at most {r['max_nonzero']} "
+        f"non-zero weights per model, fitted in {r['fit_s']} s; pixel precision (P) and "
+        "recall (R) on the test images, percent (the paper's Table I for this model):",
+        "",
+        markdown_rows(r["table"], r["classes"]),
+        "",
+        f"Figure 6 (3x5 cells): `{r['figures'][0]}`.",
+        "",
+    ]
+    for name, t in m["trials"].items():
+        what = (
+            "the paper's Table II protocol: hover 2.5-7.5 m before one obstacle, one image, "
+            "one manoeuvre"
+            if name == "aerial"
+            else "flanked: a second obstacle of the class on one diagonal's path"
+        )
+        lines += [
+            f"Aerial trials, {what} (`blind` never looks: it flies the first manoeuvre of the "
+            "preference order):",
+            "",
+        ]
+        from visavoid.evaluation.aerial_trials import table_two_markdown
+
+        lines += [table_two_markdown(t["table_two"]), "",
+                  f"Numbers: `{t['results']}`; trial sheet: `{t['sheet']}`.", ""]  # fmt: skip
+    return lines
+
+
 def _pct(x) -> str:
     return "-" if x is None else f"{100 * x:.1f} %"
 
@@ -511,6 +602,8 @@ def summary_markdown(s: dict) -> str:
         f"Numbers: `{out}/summary.json`.",
         "",
     ]
+    if "mrf" in s:
+        lines += _mrf_markdown(s["mrf"])
     return "\n".join(lines)
 
 
@@ -534,4 +627,12 @@ def _print_summary(s: dict) -> None:
         print(f"  {world}: collision-free {row}")
     v = s["video"]
     print(f"  video: {v['video']} ({v['frames']} frames, {v['policy']})")
+    if "mrf" in s:
+        avg = s["mrf"]["report"]["table"]["full MRF (bp)"]["average"]
+        print(f"  region MRF: average precision {_pct(avg['precision'])}, recall "
+              f"{_pct(avg['recall'])} on the test images")  # fmt: skip
+        for name, t in s["mrf"]["trials"].items():
+            row = ", ".join(f"{label} {_pct(r['total']['overall'])}"
+                            for label, r in t["table_two"].items())  # fmt: skip
+            print(f"  {name} trials, avoided: {row}")
     print(f"  in {s['seconds']} s; every number and file: {s['summary_md']}")

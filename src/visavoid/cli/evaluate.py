@@ -10,6 +10,11 @@ Example:
 A policy entry `label=name` runs policy `name` under its own label, so one policy can run
 with several models or options side by side; `--options` gives each label's keyword
 options (over `--model`).
+
+The `mrf` policy flies the aerial robot (the MRF paper's Table II): each trial hovers before
+an obstacle of one of `--classes` in that class's world, takes one image, picks a manoeuvre
+and flies it; `--trials` per class:
+    visavoid evaluate --policy mrf --model models/mrf --classes tree,fence,pole --trials 50
 """
 
 from __future__ import annotations
@@ -24,14 +29,37 @@ from visavoid.sim.worlds import world_names
 
 @dataclass
 class Config:
-    policies: str = opt("scripted", "comma-separated policy names (see the policy registry)")
+    policies: str = opt(
+        "scripted",
+        "comma-separated policy names (see the policy registry), each `name` or `label=name`",
+        short="--policy",
+    )
     world: str = opt("office", "world to run in", choices=world_names)
     world_seed: int = opt(0, "first world seed; trial i runs in world seed + i // starts_per_world")
     starts_per_world: int = opt(10, "trials per world seed before moving to the next seed")
     trials: int = opt(10, "trials per policy")
     seconds: float = opt(60.0, "simulated seconds per trial")
     seed: int = opt(0, "seed of the random start poses and of the policies")
-    robot: str = opt("pioneer", "ground robot", choices=["pioneer", "fumebot"])
+    robot: str | None = opt(
+        None,
+        "robot (default: aerial for mrf, else pioneer)",
+        choices=["pioneer", "fumebot", "aerial"],
+    )
+    classes: str = opt("tree,fence,pole", "aerial: obstacle classes faced, each in its world")
+    per_class: bool = opt(
+        True,
+        "aerial: run only the classifier of the class faced (the paper's Table II); "
+        "--no-per-class runs every class and flies only manoeuvres safe for all",
+    )
+    execution_noise_m: float = opt(
+        0.2, "aerial: per-axis standard deviation of the flown waypoints' offsets, m"
+    )
+    flank: bool = opt(
+        False,
+        "aerial: a copy of an obstacle of the trial's class stands on the left or the right "
+        "diagonal's path (trees, poles, buildings), so that a fixed first choice fails about "
+        "half the time",
+    )
     model: Path | None = opt(None, "model file for learned policies (passed as model=...)")
     options: str = opt(
         "", 'JSON object of policy options per label, e.g. \'{"nnoa": {"recovery_votes": 3}}\''
@@ -48,6 +76,12 @@ def build_specs(cfg: Config) -> list:
     from visavoid.policies import is_learned, make_policy, policy_names
     from visavoid.sim.robots import robot_config
 
+    robot = cfg.robot or "pioneer"
+    if robot == "aerial":
+        raise ValueError(
+            "The aerial robot flies the mrf policy only (`--policy mrf`); ground policies "
+            "drive pioneer or fumebot."
+        )
     entries = [p.strip() for p in cfg.policies.split(",") if p.strip()]
     if not entries:
         raise ValueError("--policies is empty; name at least one policy.")
@@ -58,7 +92,7 @@ def build_specs(cfg: Config) -> list:
         if label in policy_of:
             raise ValueError(f"--policies names {label!r} twice; give one a label=name entry.")
         if name not in policy_names():
-            make_policy(name, robot_config(cfg.robot))  # raises the did-you-mean error
+            make_policy(name, robot_config(robot))  # raises the did-you-mean error
         policy_of[label] = name
     try:
         per_label = json.loads(cfg.options) if cfg.options.strip() else {}
@@ -105,12 +139,21 @@ def build_specs(cfg: Config) -> list:
                     start=starts[w_seed][i % per_world],
                     duration_s=cfg.seconds,
                     seed=cfg.seed + i,
-                    robot=cfg.robot,
+                    robot=robot,
                     policy_options=options[label],
                     label=label,
                 )
             )
     return specs
+
+
+def _entries(cfg: Config) -> dict[str, str]:
+    out = {}
+    for entry in (p.strip() for p in cfg.policies.split(",")):
+        if entry:
+            label, _, name = entry.rpartition("=")
+            out[(label or name).strip()] = name.strip()
+    return out
 
 
 def run(cfg: Config) -> dict:
@@ -119,6 +162,11 @@ def run(cfg: Config) -> dict:
     from visavoid.evaluation.trials import run_trials, summarize
     from visavoid.sim.worlds import make_world
 
+    aerial = [label for label, name in _entries(cfg).items() if name == "mrf"]
+    if cfg.robot is None:
+        cfg.robot = "aerial" if aerial else "pioneer"
+    if cfg.robot == "aerial" or aerial:
+        return run_aerial(cfg)
     specs = build_specs(cfg)
     results = run_trials(specs, workers=cfg.workers, progress=cfg.progress)
     table = summarize(results)
@@ -162,4 +210,99 @@ def run(cfg: Config) -> dict:
             + ", ".join(f"{m} {share:.2f}" for m, share in row["modes"].items())
         )
     print(f"wrote {cfg.out / 'results.json'} and {min(cfg.maps, cfg.trials)} map(s)")
+    return table
+
+
+def aerial_specs(cfg: Config) -> list:
+    """The aerial trials: for every label the same hover starts of every class."""
+    from visavoid.evaluation.aerial_trials import CLASS_WORLDS, aerial_specs
+
+    entries = _entries(cfg)
+    if not entries:
+        raise ValueError("--policies is empty; name at least one policy.")
+    others = sorted({name for name in entries.values() if name != "mrf"})
+    if others or cfg.robot != "aerial":
+        raise ValueError(
+            f"The aerial robot flies the mrf policy only, and mrf flies the aerial robot; got "
+            f"policies {others or sorted(set(entries.values()))} with --robot {cfg.robot}. "
+            "Run ground policies and mrf in separate evaluations."
+        )
+    classes = [c.strip() for c in cfg.classes.split(",") if c.strip()]
+    bad = [c for c in classes if c not in CLASS_WORLDS]
+    if bad or not classes:
+        raise ValueError(f"--classes takes classes of {sorted(CLASS_WORLDS)}; got {cfg.classes!r}.")
+    try:
+        per_label = json.loads(cfg.options) if cfg.options.strip() else {}
+    except ValueError as exc:
+        raise ValueError(f"--options is not valid JSON ({exc}).") from exc
+    if not isinstance(per_label, dict) or not all(isinstance(v, dict) for v in per_label.values()):
+        raise ValueError(
+            '--options must be a JSON object of objects, e.g. \'{"mrf": {"threshold": 0.2}}\'.'
+        )
+    unknown = set(per_label) - set(entries)
+    if unknown:
+        raise ValueError(f"--options names {sorted(unknown)}, which --policies does not.")
+    if cfg.trials < 1 or cfg.workers < 1:
+        raise ValueError("--trials and --workers must be at least 1.")
+    specs = []
+    for label in entries:
+        options = dict(per_label.get(label, {}))
+        model = options.pop("model", None) or (None if cfg.model is None else str(cfg.model))
+        if model is None:
+            raise ValueError(f"{label} needs a trained region model: pass --model PATH.")
+        specs += aerial_specs(
+            classes,
+            model,
+            cfg.trials,
+            world_seed=cfg.world_seed,
+            seed=cfg.seed,
+            per_class=cfg.per_class,
+            execution_noise_m=cfg.execution_noise_m,
+            flank=cfg.flank,
+            policy_options=options,
+            label=label,
+        )
+    return specs
+
+
+def run_aerial(cfg: Config) -> dict:
+    """Aerial trials of the mrf policy: Table II (JSON, markdown) and a sheet of trials."""
+    from visavoid.evaluation.aerial_trials import (
+        run_aerial_trial,
+        run_aerial_trials,
+        save_trial_sheet,
+        table_two,
+        table_two_markdown,
+    )
+
+    specs = aerial_specs(cfg)
+    results = run_aerial_trials(specs, workers=cfg.workers, progress=cfg.progress)
+    table = table_two(results)
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    (cfg.out / "results.json").write_text(
+        json.dumps(
+            {
+                "config": {k: str(v) for k, v in vars(cfg).items()},
+                "table_two": table,
+                "trials": [r.summary() for r in results],
+            },
+            indent=1,
+        )
+        + "\n"
+    )
+    markdown = table_two_markdown(table)
+    (cfg.out / "table_two.md").write_text(markdown + "\n")
+    # the sheet: the first failures, then the first trials of each class, up to 12
+    sheet = [r for r in results if not r.success][:6]
+    for klass in dict.fromkeys(r.spec.klass for r in results):
+        sheet += [r for r in results if r.spec.klass == klass and r not in sheet][:2]
+    sheet = sheet[: max(cfg.maps, 0) * 4]
+    if sheet:
+        shots = [run_aerial_trial(r.spec, keep_image=True) for r in sheet]
+        save_trial_sheet(cfg.out / "trials.png", shots)
+    n = len(specs) // max(len(table), 1)
+    print(f"aerial trials: {n} per policy over {cfg.classes}")
+    print(markdown)
+    print(f"wrote {cfg.out / 'results.json'}, {cfg.out / 'table_two.md'}"
+          + (f" and {cfg.out / 'trials.png'}" if sheet else ""))  # fmt: skip
     return table

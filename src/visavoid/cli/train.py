@@ -1,11 +1,15 @@
-"""Train a model on collected samples. `nnoa`: the optical-flow paper's 1536-8-31 tanh
-network with RPROP and early stopping, on `OUT/train` from `visavoid collect`, tested on
-`OUT/test`; writes the model, its report (MSE per epoch, within ±5 °/s on train and test)
-and the error histogram of the paper's Figure 5.
+"""Train a model. `nnoa`: the optical-flow paper's 1536-8-31 tanh network with RPROP and
+early stopping, on `DATA/train` from `visavoid collect`, tested on `DATA/test`; writes the
+model, its report (MSE per epoch, within ±5 °/s on train and test) and the error histogram
+of the paper's Figure 5. `mrf`: the single-image MRF paper's region model (L1 logistic
+classifiers per obstacle class and band, MRF smoothing) on rendered labelled images or a
+labelled folder; writes the model, its Table I scores and the Figure 6 cell curve.
 
 Example:
     visavoid train nnoa --data data/flow --out models/nnoa
     visavoid train nnoa --data data/flow --out models/nnoa-recovery --recovery
+    visavoid train mrf --images 120 --bands 3 --out models/mrf
+    visavoid train mrf --labelled ../shared/data/camvid-160x120 --out models/mrf-camvid
 """
 
 from __future__ import annotations
@@ -22,9 +26,13 @@ from visavoid.cli._args import opt
 
 @dataclass
 class Config:
-    model: str = opt("nnoa", "what to train", positional=True, choices=["nnoa"])
-    data: Path = opt(Path("visavoid-flow"), "folder holding train/ and test/ (visavoid collect)")
-    out: Path = opt(Path("visavoid-models/nnoa"), "model path: writes OUT.json and OUT.npz")
+    model: str = opt("nnoa", "what to train", positional=True, choices=["nnoa", "mrf"])
+    data: Path = opt(
+        Path("visavoid-flow"), "nnoa: folder holding train/ and test/ (visavoid collect)"
+    )
+    out: Path | None = opt(
+        None, "model path: writes OUT.json and OUT.npz (default visavoid-models/MODEL)"
+    )
     recovery: bool = opt(False, "add the recovery outputs (stop and turn left or right)")
     recovery_share: float = opt(
         0.25,
@@ -45,11 +53,30 @@ class Config:
     n_hidden: int = opt(8, "hidden neurons")
     max_epochs: int = opt(500, "RPROP epochs at most")
     patience: int = opt(30, "early-stopping patience, epochs")
-    seed: int = opt(0, "initialisation seed")
+    seed: int = opt(0, "initialisation seed (mrf: also of the rendered images and split)")
+    images: int = opt(120, "mrf: labelled images to render (80/20 split per world)")
+    labelled: Path | None = opt(
+        None,
+        "mrf: a labelled image folder in the CamVid layout (train/, trainannot/, val/, "
+        "valannot/) instead of rendered images",
+    )
+    classes: str = opt("tree,building,fence,pole", "mrf: obstacle classes, comma-separated")
+    bands: int = opt(3, "mrf: horizontal bands with their own models (1: one model)")
+    max_nonzero: int = opt(20, "mrf: non-zero weight budget per model (0: no budget)")
+    max_samples: int = opt(4000, "mrf: training cells per model (0: all)")
+    cardinality: int = opt(0, "mrf: unique non-zero weights per model (0: full)")
+    coupling: float = opt(0.4, "mrf: MRF coupling J, nats")
+    inference: str = opt("bp", "mrf: MRF inference", choices=["bp", "paper", "spiking"])
 
 
 def run(cfg: Config) -> dict:
     """Train, test and save; return the report (also written to `OUT.report.json`)."""
+    if cfg.out is None:
+        cfg.out = Path("visavoid-models") / cfg.model
+    if cfg.model == "mrf":
+        from visavoid.cli import train_mrf
+
+        return train_mrf.run(cfg)
     from visavoid.data.dataset import Dataset
     from visavoid.data.flow_samples import concat_samples, load_flow_samples
     from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance

@@ -666,6 +666,9 @@ class RegionPrediction:
         labels: (C, H, W) bool MRF labels per class.
         obstacle: (H, W) bool, the logical OR of `labels` over the classes.
         classes: the class names, in the order of the first axis.
+        n_spikes: spikes of the spiking network over all classes (ψ and μ neurons);
+            None for the other inference methods.
+        energy_pj: their energy, pJ (`SpikingConfig.energy_per_spike_pj` each), or None.
 
     >>> X = np.zeros((3, 2, 4, 1)); X[:, :, 2:] = 1.0
     >>> out = RegionMRF(["pole"], coupling=0.0).fit(X, X[:, None, :, :, 0] > 0).predict(X[0])
@@ -679,6 +682,8 @@ class RegionPrediction:
     labels: np.ndarray
     obstacle: np.ndarray
     classes: tuple[str, ...]
+    n_spikes: int | None = None
+    energy_pj: float | None = None
 
 
 _MRF_PARAMS = (
@@ -871,14 +876,21 @@ class RegionMRF:
         Returns:
             (marginals (C, h, w) float64, labels (C, h, w) bool).
         """
+        marg, lab, _ = self._smooth(probability)
+        return marg, lab
+
+    def _smooth(self, probability) -> tuple[np.ndarray, np.ndarray, tuple | None]:
+        """`smooth`, plus (spikes, energy pJ) of the spiking network (None otherwise)."""
         self._validate_params()
         p = np.asarray(probability, dtype=np.float64)
         marg, lab = np.empty_like(p), np.empty(p.shape, bool)
+        spikes, energy = 0, 0.0
         for c in range(p.shape[0]):
             if self.inference == "spiking":
                 cfg = self.spiking if self.spiking is not None else SpikingConfig()
                 r = run_spiking(p[c], cfg, seed=self.seed + c)
                 marg[c], lab[c] = r.rates, r.labels
+                spikes, energy = spikes + r.n_spikes, energy + r.energy_pj
                 continue
             if self.inference == "paper" or self.unary == "logit":
                 h = logit_unary(p[c])
@@ -894,27 +906,43 @@ class RegionMRF:
                 epsilon=self.epsilon,
             )
             marg[c], lab[c] = r.marginals, r.labels
-        return marg, lab
+        return marg, lab, ((spikes, energy) if self.inference == "spiking" else None)
 
-    def predict(self, image_or_features) -> RegionPrediction:
+    def predict(self, image_or_features, *, classes=None) -> RegionPrediction:
         """Per-class MRF labels and their OR-combined obstacle map for one image.
 
         Args:
             image_or_features: (H, W, 3) uint8 RGB image or (h, w, F) cell features.
+            classes: the class names (a subset of `classes_`) to run the MRF for, in the
+                order wanted; None for every class.
 
         Returns:
             `RegionPrediction` (local probabilities and labels, MRF marginals and labels,
             the OR-combined obstacle map).
         """
         p = self.predict_proba(image_or_features)
-        marg, lab = self.smooth(p)
+        names = self.classes_
+        if classes is not None:
+            wanted = [classes] if isinstance(classes, str) else list(classes)
+            for name in wanted:
+                if name not in self.classes_:
+                    raise ValueError(
+                        f"The model has no {name!r} classifier; it has {list(self.classes_)}."
+                    )
+            if not wanted:
+                raise ValueError("classes is empty: name at least one class, or pass None.")
+            p = p[[self.classes_.index(name) for name in wanted]]
+            names = tuple(wanted)
+        marg, lab, spiking = self._smooth(p)
         return RegionPrediction(
             probability=p,
             local_labels=p >= 0.5,
             marginals=marg,
             labels=lab,
             obstacle=lab.any(axis=0),
-            classes=self.classes_,
+            classes=names,
+            n_spikes=None if spiking is None else int(spiking[0]),
+            energy_pj=None if spiking is None else float(spiking[1]),
         )
 
     def selected_features(self) -> list[str]:

@@ -102,8 +102,20 @@ def _nnoa(robot_config, **options):
     return NNOAPolicy(robot_config, **options)
 
 
+def _mrf(robot_config, **options):
+    from visavoid.policies.mrf import MRFPolicy
+
+    if "model" not in options:
+        raise ValueError(
+            "The mrf policy needs a trained region model: pass model=PATH "
+            "(on the command line: --model PATH; `visavoid train mrf` makes one)."
+        )
+    return MRFPolicy(robot_config, **options)
+
+
 register_policy("scripted", _scripted)
 register_policy("vff", _vff)
 register_policy("vff-nofailsafe", lambda robot_config, **o: _vff(robot_config, failsafe=False, **o))
 register_policy("nnoa", _nnoa, learned=True)
+register_policy("mrf", _mrf, learned=True)
 register_policy("constant", lambda robot_config, **options: ConstantPolicy(**options))

@@ -77,6 +77,7 @@ class AerialSimRobot:
         self._collision = False
         self._place(self._pos)
         self._obs: Observation | None = None
+        self.last_path = self._pos[None].copy()
         return self.observe()
 
     def observe(self) -> Observation:
@@ -97,8 +98,13 @@ class AerialSimRobot:
             )
         return self._obs
 
-    def apply(self, command: Manoeuvre) -> Manoeuvre:
-        """Fly manoeuvre `command`, stopping short of the first collision; return it."""
+    def apply(self, command: Manoeuvre, *, exact: bool = False) -> Manoeuvre:
+        """Fly manoeuvre `command`, stopping short of the first collision; return it.
+
+        The points flown through (start, each waypoint reached, the stop) are left in
+        `last_path` ((K, 3), m). `exact` flies the plan without `execution_noise_m` (for
+        checking which manoeuvres are truly safe).
+        """
         if not isinstance(command, Manoeuvre):
             raise TypeError(
                 f"The aerial robot takes a Manoeuvre (one of forward, "
@@ -107,11 +113,13 @@ class AerialSimRobot:
         c, s = math.cos(self._yaw), math.sin(self._yaw)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         start = self._pos.copy()
-        points = [start] + [
-            start + rot @ np.asarray(wp) for wp in self.config.manoeuvres[command.name]
-        ]
+        plan = np.asarray(self.config.manoeuvres[command.name], dtype=np.float64)
+        if self.config.execution_noise_m > 0 and not exact:
+            plan = plan + self._rng.normal(0.0, self.config.execution_noise_m, plan.shape)
+        points = [start] + [start + rot @ wp for wp in plan]
         self._collision = False
         travelled = 0.0
+        flown = [start]
         for a, b in itertools.pairwise(points):
             length = float(np.linalg.norm(b - a))
             n = max(1, math.ceil(length / self.config.check_step_m))
@@ -122,8 +130,10 @@ class AerialSimRobot:
                     break
                 self._pos = p
             travelled += float(np.linalg.norm(self._pos - a))
+            flown.append(self._pos.copy())
             if self._collision:
                 break
+        self.last_path = np.array(flown)
         self._place(self._pos)
         self.t_s += travelled / self.config.speed_m_s
         self._obs = None

@@ -1,0 +1,63 @@
+"""`visavoid train mrf` and `visavoid evaluate --policy mrf`, through `main`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from visavoid.cli import main
+from visavoid.models.region_mrf import RegionMRF
+
+
+@pytest.mark.slow
+def test_train_mrf_then_evaluate_the_aerial_trials(tmp_path, capsys):
+    out = tmp_path / "models" / "mrf"
+    args = ["train", "mrf", "--images", "16", "--bands", "1", "--classes", "pole,fence"]
+    assert main([*args, "--max-samples", "1500", "--out", str(out)]) == 0
+    report = json.loads((tmp_path / "models" / "mrf.report.json").read_text())
+    assert report["train_images"] + report["test_images"] == 16
+    assert set(report["table"]) == {"local only", "full MRF (bp)"}
+    for row in report["table"].values():
+        for key in ("pole", "fence", "average", "any"):
+            assert 0.0 <= row[key]["recall"] <= 1.0
+    assert report["max_nonzero"] <= 20
+    curve = report["cell_pr"]["full MRF (bp)"]
+    assert np.all(np.diff(curve["recall"]) <= 1e-12)  # recall never rises with the threshold
+    model = RegionMRF.load(out)
+    assert model.classes_ == ("pole", "fence")
+    assert "full MRF (bp)" in capsys.readouterr().out
+
+    ev = tmp_path / "eval"
+    assert main([
+        "evaluate", "--policy", "mrf", "--model", str(out), "--classes", "pole,fence",
+        "--trials", "2", "--workers", "1", "--no-progress", "--maps", "1", "--out", str(ev),
+    ]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    results = json.loads((ev / "results.json").read_text())
+    trials = results["trials"]
+    assert [t["class"] for t in trials] == ["pole", "pole", "fence", "fence"]
+    total = results["table_two"]["mrf"]["total"]
+    assert total["trials"] == 4
+    assert total["overall"] == pytest.approx(np.mean([t["success"] for t in trials]))
+    assert (ev / "trials.png").stat().st_size > 5_000 and (ev / "table_two.md").is_file()
+    assert "| mrf | total | 4 |" in printed
+
+
+def test_train_and_evaluate_name_their_bad_inputs(tmp_path, capsys):
+    missing = tmp_path / "nowhere"
+    assert main(["train", "mrf", "--labelled", str(missing), "--out", str(tmp_path / "m")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert main(["train", "mrf", "--images", "3"]) == 2
+    assert "--images must be at least 10" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "mrf", "--no-progress"]) == 2
+    assert "needs a trained region model" in capsys.readouterr().err
+    bad = ["evaluate", "--policy", "mrf", "--model", "m", "--classes", "car"]
+    assert main(bad) == 2
+    assert "--classes takes classes of" in capsys.readouterr().err
+    assert main(["evaluate", "--policies", "mrf,vff", "--model", "m"]) == 2
+    assert "flies the mrf policy only" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "mrf", "--model", str(missing), "--trials", "1",
+                 "--workers", "1", "--no-progress", "--out", str(tmp_path / "e")]) == 2  # fmt: skip
+    assert "nowhere" in capsys.readouterr().err
