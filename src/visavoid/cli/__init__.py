@@ -20,9 +20,11 @@ COMMANDS = {
     "view": ("visavoid.cli.view", "draw a world from above with each camera's view"),
     "drive": ("visavoid.cli.drive", "drive a robot with a scripted driver, recording a dataset"),
     "collect": ("visavoid.cli.collect", "collect optical-flow samples with the VFF expert"),
-    "train": ("visavoid.cli.train", "train a model (nnoa) on collected samples"),
+    "train": ("visavoid.cli.train", "train a model (nnoa, mrf)"),
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
     "analyze": ("visavoid.cli.analyze", "weights analysis of a trained model (nnoa)"),
+    "keys": ("visavoid.cli.keys", "make CurveZMQ key pairs for the robot link"),
+    "robot-agent": ("visavoid.cli.robot_agent", "serve a robot over the link (sim backend)"),
 }
 
 

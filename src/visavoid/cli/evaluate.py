@@ -20,8 +20,11 @@ and flies it; `--trials` per class:
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from visavoid.cli._args import opt
 from visavoid.sim.worlds import world_names
@@ -42,8 +45,13 @@ class Config:
     seed: int = opt(0, "seed of the random start poses and of the policies")
     robot: str | None = opt(
         None,
-        "robot (default: aerial for mrf, else pioneer)",
-        choices=["pioneer", "fumebot", "aerial"],
+        "pioneer, fumebot or aerial (default: aerial for mrf, else pioneer); or "
+        "tcp://HOST:PORT of a robot agent (`visavoid robot-agent`)",
+    )
+    remote_robot: str = opt(
+        "pioneer",
+        "with --robot tcp://...: the robot the agent serves",
+        choices=["pioneer", "fumebot"],
     )
     classes: str = opt("tree,fence,pole", "aerial: obstacle classes faced, each in its world")
     per_class: bool = opt(
@@ -165,6 +173,13 @@ def run(cfg: Config) -> dict:
     aerial = [label for label, name in _entries(cfg).items() if name == "mrf"]
     if cfg.robot is None:
         cfg.robot = "aerial" if aerial else "pioneer"
+    if cfg.robot.startswith("tcp://"):
+        return run_remote(cfg)
+    if cfg.robot not in ("pioneer", "fumebot", "aerial"):
+        raise ValueError(
+            f"--robot {cfg.robot!r}: choose pioneer, fumebot or aerial, or give a robot "
+            "agent's address tcp://HOST:PORT."
+        )
     if cfg.robot == "aerial" or aerial:
         return run_aerial(cfg)
     specs = build_specs(cfg)
@@ -306,3 +321,63 @@ def run_aerial(cfg: Config) -> dict:
     print(f"wrote {cfg.out / 'results.json'}, {cfg.out / 'table_two.md'}"
           + (f" and {cfg.out / 'trials.png'}" if sheet else ""))  # fmt: skip
     return table
+
+
+def run_remote(cfg: Config) -> dict:
+    """Each policy drives the robot agent at `--robot` for `--seconds`, one after the other
+    from wherever the robot stands (a real robot cannot be reset); `results.json` and a
+    table. The path and collisions come from the agent's truth readings when it has them
+    (the sim backend), else distance from odometry."""
+    from visavoid.cli.robot_agent import read_token
+    from visavoid.policies import is_learned, make_policy
+    from visavoid.robot.remote import RemoteRobot
+    from visavoid.sim.robots import robot_config
+
+    entries = _entries(cfg)
+    if not entries:
+        raise ValueError("--policies is empty; name at least one policy.")
+    per_label = json.loads(cfg.options) if cfg.options.strip() else {}
+    config = robot_config(cfg.remote_robot)
+    token = read_token(None)
+    rows = {}
+    for label, name in entries.items():
+        options = dict(per_label.get(label, {}))
+        if is_learned(name) and cfg.model is not None:
+            options.setdefault("model", str(cfg.model))
+        policy = make_policy(name, config, **options)
+        policy.reset(cfg.seed)
+        with RemoteRobot(cfg.robot, config, token=token) as robot:
+            obs = robot.observe()
+            n = max(1, round(cfg.seconds / config.control_period_s))
+            poses, distance, collided, step_ms = [], 0.0, False, []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                executed = robot.apply(policy.act(obs))
+                obs = robot.observe()
+                step_ms.append(1e3 * (time.perf_counter() - t0))
+                if obs.truth is not None:
+                    poses.append(obs.truth.pose.tolist())
+                    collided |= obs.truth.collision
+                else:
+                    distance += abs(executed.v_m_s) * config.control_period_s
+            if len(poses) > 1:
+                p = np.array(poses)
+                distance = float(np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1).sum())
+        rows[label] = {
+            "policy": name,
+            "steps": n,
+            "distance_m": round(distance, 3),
+            "collided": collided if poses else None,
+            "median_step_ms": round(float(np.median(step_ms)), 2),
+            "path": poses,
+        }
+        hit = "unknown" if not poses else collided
+        ms = rows[label]["median_step_ms"]
+        print(f"{label:<18} {n} steps, {distance:.2f} m, collision: {hit}, step {ms} ms")
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    (cfg.out / "results.json").write_text(
+        json.dumps({"config": {k: str(v) for k, v in vars(cfg).items()}, "remote": rows}, indent=1)
+        + "\n"
+    )
+    print(f"wrote {cfg.out / 'results.json'}")
+    return rows

@@ -69,6 +69,7 @@ def run(cfg) -> dict:
     from visavoid.errors import ConvergenceWarning
     from visavoid.evaluation.region_metrics import cell_pr_curve, cells_to_pixels, plot_pr_curves
     from visavoid.models.region_mrf import RegionMRF, class_value
+    from visavoid.perception.filter_bank import FilterBankConfig
 
     classes = tuple(c.strip() for c in cfg.classes.split(",") if c.strip())
     if not classes:
@@ -91,15 +92,29 @@ def run(cfg) -> dict:
                 f"--images must be at least 10 (8 to fit, 2 to test). Got {cfg.images}."
             )
         worlds = ("trees", "poles", "fences", "buildings")
-        sim = render_labelled_images(cfg.images, worlds, seed=cfg.seed)
+        if cfg.image_height < 24 or cfg.image_height % 3:
+            raise ValueError(
+                f"--image-height must be a multiple of 3 and at least 24 (the width is 4/3 of "
+                f"it). Got {cfg.image_height}."
+            )
+        size = (cfg.image_height, cfg.image_height * 4 // 3)
+        sim = render_labelled_images(cfg.images, worlds, seed=cfg.seed, size=size)
         tr, te = train_val_split(len(sim), val_fraction=0.2, seed=cfg.seed, groups=sim.groups)
         train, test = sim.subset(tr), sim.subset(te)
-        source = f"{cfg.images} rendered images (seed {cfg.seed}), 80/20 per world"
+        source = (
+            f"{cfg.images} rendered images of {size[1]}x{size[0]} (seed {cfg.seed}), "
+            "80/20 per world"
+        )
     t_data = time.perf_counter() - t0
     print(f"mrf: {len(train)} training and {len(test)} test images from {source} "
           f"({t_data:.1f} s)", flush=True)  # fmt: skip
+    if cfg.cell_px < 2:
+        raise ValueError(f"--cell-px must be at least 2. Got {cfg.cell_px}.")
     model = RegionMRF(
         classes,
+        filter_bank=FilterBankConfig(cell_px=(cfg.cell_px, cfg.cell_px))
+        if cfg.cell_px != 8
+        else None,
         bands=cfg.bands,
         max_nonzero=cfg.max_nonzero or None,
         max_samples=cfg.max_samples or None,
@@ -154,6 +169,7 @@ def run(cfg) -> dict:
         "train_images": len(train),
         "test_images": len(test),
         "bands": cfg.bands,
+        "cell_px": cfg.cell_px,
         "max_nonzero": int(model.local_.n_nonzero_.max()),
         "max_unique_nonzero": int(model.local_.n_unique_nonzero_.max()),
         "inference": cfg.inference,

@@ -1,0 +1,93 @@
+"""Run the robot agent: serve camera frames and telemetry over the link and drive the motors
+with the commands received; the motors stop when no valid command comes for 0.5 s.
+
+Backends: `sim` (a simulated pioneer or fumebot in a visavoid world, paced in real time, so
+the whole path runs on one machine). The token comes from `--token-file` or the
+`VISAVOID_LINK_TOKEN` environment variable (never from the command line, where other users
+could read it); CurveZMQ keys from `visavoid keys`.
+
+Example:
+    visavoid robot-agent --world office --robot pioneer
+    VISAVOID_LINK_TOKEN=... visavoid robot-agent --address tcp://0.0.0.0:5555
+    visavoid robot-agent --address tcp://0.0.0.0:5555 --server-key keys/server.key_secret \
+        --client-keys keys/allowed
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from visavoid.cli._args import opt
+from visavoid.sim.worlds import world_names
+
+TOKEN_ENV = "VISAVOID_LINK_TOKEN"
+
+
+@dataclass
+class Config:
+    address: str = opt("tcp://127.0.0.1:5555", "address to bind (the command port is PORT + 1)")
+    backend: str = opt("sim", "the robot's hardware", choices=["sim"])
+    world: str = opt("office", "sim: world", choices=world_names)
+    world_seed: int = opt(0, "sim: world seed")
+    robot: str = opt("pioneer", "sim: ground robot", choices=["pioneer", "fumebot"])
+    start: int = opt(0, "sim: index of the world's start pose")
+    rate_hz: float = opt(0.0, "cycles (frames per camera) per second; 0: the robot's control rate")
+    watchdog_s: float = opt(0.5, "stop the motors when no valid command came for this long, s")
+    encoding: str = opt("jpeg", "frame encoding", choices=["jpeg", "png"])
+    token_file: Path | None = opt(None, f"file holding the shared token (or set {TOKEN_ENV})")
+    server_key: Path | None = opt(None, "CurveZMQ: the robot's secret key file")
+    client_keys: Path | None = opt(None, "CurveZMQ: folder of the allowed clients' public keys")
+    seconds: float = opt(0.0, "run this long, s; 0: until Ctrl-C")
+
+
+def read_token(token_file) -> str | None:
+    """The link token from a file or the environment (None when neither gives one)."""
+    if token_file is not None:
+        path = Path(token_file)
+        if not path.is_file():
+            raise FileNotFoundError(f"--token-file {path} not found.")
+        token = path.read_text().strip()
+        if not token:
+            raise ValueError(f"--token-file {path} is empty; put the shared token in it.")
+        return token
+    return os.environ.get(TOKEN_ENV) or None
+
+
+def run(cfg: Config) -> dict:
+    """Serve until `seconds` pass (or Ctrl-C); return the agent's counts."""
+    from visavoid.robot.agent import RobotAgent, SimBackend
+    from visavoid.robot.link import AgentLink
+    from visavoid.sim.robots import robot_config
+    from visavoid.sim.worlds import make_world
+
+    if cfg.seconds < 0 or cfg.rate_hz < 0 or not cfg.watchdog_s > 0:
+        raise ValueError("--seconds and --rate-hz must be >= 0 and --watchdog-s above 0.")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    token = read_token(cfg.token_file)
+    config = robot_config(cfg.robot)
+    rate = cfg.rate_hz or 1.0 / config.control_period_s
+    backend = SimBackend(make_world(cfg.world, cfg.world_seed), config, start=cfg.start)
+    try:
+        with AgentLink(
+            cfg.address, token=token, server_key=cfg.server_key, client_keys=cfg.client_keys
+        ) as link:
+            agent = RobotAgent(
+                backend, link, rate_hz=rate, watchdog_s=cfg.watchdog_s, encoding=cfg.encoding
+            )
+            auth = "token" if token else ("CurveZMQ" if cfg.server_key else "none (loopback)")
+            print(f"robot-agent: {cfg.robot} in {cfg.world} (seed {cfg.world_seed}) on "
+                  f"{cfg.address}, {rate:g} Hz, authentication {auth}", flush=True)  # fmt: skip
+            agent.run(seconds=cfg.seconds or None)
+            counts = {
+                "frames": agent.frame,
+                "accepted": link.accepted,
+                "rejected": sum(link.rejected.values()),
+                "watchdog_stopped_cycles": agent.stops,
+            }
+    finally:
+        backend.close()
+    print("robot-agent: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    return counts

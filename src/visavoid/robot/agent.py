@@ -1,0 +1,214 @@
+"""The robot agent: the program on the robot that serves camera frames and telemetry over the
+link and drives the motors with the commands it receives.
+
+Each cycle (at `rate_hz`) the agent takes the newest valid command (velocity or WASD keys),
+drives the motors with it, or stops them when no valid command arrived for `watchdog_s`
+(0.5 s), then captures a frame per camera and publishes the frames and a telemetry message
+(the executed command, the watchdog state, the backend's readings).
+
+A backend is the robot's hardware behind three calls: `capture() -> {camera: RGB image}`,
+`drive(Command) -> Command` (returns what the motors execute) and `readings() -> {name:
+number}`, plus `close()`. `SimBackend` wraps a simulated robot, so the whole path runs on
+one machine; in its readings it also reports the simulator's truth (pose, collision) for
+evaluation.
+
+The agent needs only numpy, OpenCV and pyzmq, plus the backend's own packages.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Protocol
+
+import numpy as np
+
+from visavoid.robot.interfaces import Command
+from visavoid.robot.link import AgentLink, Message
+
+log = logging.getLogger("visavoid.agent")
+
+STOP = Command(0.0, 0.0)
+
+
+class Backend(Protocol):
+    """The robot's cameras and motors."""
+
+    def capture(self) -> dict[str, np.ndarray]: ...
+
+    def drive(self, command: Command) -> Command: ...
+
+    def readings(self) -> dict[str, float]: ...
+
+    def close(self) -> None: ...
+
+
+def keys_command(keys: str, config=None) -> Command:
+    """The FumeBot motion of a set of held WASD keys (W and S cancel, as do A and D).
+
+    >>> keys_command("WA").v_m_s > 0, keys_command("WA").w_rad_s > 0, keys_command("WS")
+    (True, True, Command(v_m_s=0.0, w_rad_s=0.0))
+    """
+    from visavoid.sim.robots.fumebot import FUMEBOT_MOTIONS, motion_command
+
+    fwd = ("W" in keys) - ("S" in keys)
+    turn = ("A" in keys) - ("D" in keys)
+    if fwd == 0 and turn == 0:
+        return STOP
+    name = next(k for k, v in FUMEBOT_MOTIONS.items() if v == (fwd, turn))
+    return motion_command(name, config)
+
+
+def command_of(msg: Message, config=None) -> Command:
+    """The motor command a link command asks for (a manoeuvre is for the aerial robot)."""
+    h = msg.header
+    if h["kind"] == "velocity":
+        return Command(float(h["v_m_s"]), float(h["w_rad_s"]))
+    if h["kind"] == "keys":
+        return keys_command(h["keys"], config)
+    if h["kind"] == "stop":
+        return STOP
+    raise ValueError(f"A ground robot cannot fly manoeuvre {h.get('manoeuvre')!r}.")
+
+
+class Watchdog:
+    """Expires when `feed` was not called for `timeout_s` (from the start too)."""
+
+    def __init__(self, timeout_s: float = 0.5, clock=time.monotonic):
+        if not timeout_s > 0:
+            raise ValueError(f"The watchdog timeout must be above 0 s. Got {timeout_s}.")
+        self.timeout_s, self.clock = timeout_s, clock
+        self.last = -float("inf")
+
+    def feed(self) -> None:
+        self.last = self.clock()
+
+    @property
+    def expired(self) -> bool:
+        return self.clock() - self.last > self.timeout_s
+
+
+class RobotAgent:
+    """Serve a backend over an `AgentLink`.
+
+    Args:
+        backend: the robot's cameras and motors.
+        link: the agent end of the link (its address, token or keys).
+        rate_hz: cycles per second (frames per camera per second).
+        watchdog_s: stop the motors when no valid command came for this long, s.
+        encoding: frame encoding ("jpeg" or "png").
+        motion_config: the robot config for WASD keys (FumeBot's motions by default).
+    """
+
+    def __init__(
+        self,
+        backend: Backend,
+        link: AgentLink,
+        *,
+        rate_hz: float = 20.0,
+        watchdog_s: float = 0.5,
+        encoding: str = "jpeg",
+        motion_config=None,
+    ):
+        if not 0 < rate_hz <= 200:
+            raise ValueError(f"rate_hz must be in (0, 200]. Got {rate_hz}.")
+        self.backend, self.link = backend, link
+        self.period_s = 1.0 / rate_hz
+        self.watchdog = Watchdog(watchdog_s)
+        self.encoding, self.motion_config = encoding, motion_config
+        self.command = STOP
+        self.executed = STOP
+        self.frame = 0
+        self.stops = 0  # cycles driven with the motors stopped by the watchdog
+
+    def step(self) -> Command:
+        """One cycle: commands in, motors, frames and telemetry out; returns what executed."""
+        while (msg := self.link.recv_command(0.0)) is not None:
+            try:
+                self.command = command_of(msg, self.motion_config)
+            except ValueError as exc:
+                log.warning("command not obeyed: %s", exc)
+                continue
+            self.watchdog.feed()
+        stopped = self.watchdog.expired
+        if stopped:
+            self.command = STOP
+            self.stops += 1
+        self.executed = self.backend.drive(self.command)
+        now = time.time()
+        for camera, image in self.backend.capture().items():
+            self.link.send_frame(image, camera=camera, frame=self.frame, capture_t=now,
+                                 encoding=self.encoding)  # fmt: skip
+        readings = dict(self.backend.readings())
+        readings["watchdog_stopped"] = float(stopped)
+        self.link.send_telemetry(
+            readings,
+            executed={
+                "v_m_s": self.executed.v_m_s,
+                "w_rad_s": self.executed.w_rad_s,
+                "frame": self.frame,
+            },
+        )
+        self.frame += 1
+        return self.executed
+
+    def run(self, *, seconds: float | None = None, stop=None) -> None:
+        """Cycle at `rate_hz` for `seconds` (None: until `stop()` returns True or Ctrl-C)."""
+        t_end = None if seconds is None else time.monotonic() + seconds
+        t_next = time.monotonic()
+        try:
+            while (t_end is None or time.monotonic() < t_end) and not (stop and stop()):
+                self.step()
+                t_next += self.period_s
+                time.sleep(max(0.0, t_next - time.monotonic()))
+        except KeyboardInterrupt:  # pragma: no cover - interactive
+            log.info("agent stopped by the user")
+        finally:
+            self.backend.drive(STOP)
+
+
+class SimBackend:
+    """A simulated ground robot as the agent's hardware (one control step per `drive`).
+
+    Args:
+        world: the world.
+        robot: "pioneer", "fumebot" or a ground robot config.
+        seed, start: as for `make_sim_robot`.
+    """
+
+    def __init__(self, world, robot="pioneer", *, seed: int = 0, start=None):
+        from visavoid.robot.sim_robot import make_sim_robot
+        from visavoid.sim.robots import AerialConfig, robot_config
+
+        config = robot_config(robot) if isinstance(robot, str) else robot
+        if isinstance(config, AerialConfig):
+            raise ValueError("SimBackend drives a ground robot (pioneer or fumebot).")
+        self.robot = make_sim_robot(world, config, seed=seed, start=start)
+        self.obs = self.robot.observe()
+
+    def capture(self) -> dict[str, np.ndarray]:
+        return dict(self.obs.images)
+
+    def drive(self, command: Command) -> Command:
+        executed = self.robot.apply(command)
+        self.obs = self.robot.observe()
+        return executed
+
+    def readings(self) -> dict[str, float]:
+        obs = self.obs
+        out = {"sim_t_s": float(obs.t_s)}
+        if obs.odometry is not None:
+            out["odometry_v_m_s"] = float(obs.odometry.v_m_s)
+            out["odometry_w_rad_s"] = float(obs.odometry.w_rad_s)
+        out["gyro_z_rad_s"] = float(obs.gyro_rad_s[2])
+        if obs.truth is not None:
+            x, y, yaw = (float(v) for v in obs.truth.pose)
+            out.update(truth_x_m=x, truth_y_m=y, truth_yaw_rad=yaw,
+                       truth_collision=float(obs.truth.collision))  # fmt: skip
+        return out
+
+    def close(self) -> None:
+        self.robot.close()
+
+
+__all__ = ["STOP", "Backend", "RobotAgent", "SimBackend", "Watchdog", "command_of", "keys_command"]

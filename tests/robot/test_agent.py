@@ -1,0 +1,148 @@
+"""The robot agent: commands drive the simulated robot, the watchdog stops it, bad commands
+are never obeyed."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from tests.robot.test_link import TOKEN, _free_address
+
+from visavoid.robot.agent import STOP, RobotAgent, SimBackend, Watchdog, keys_command
+from visavoid.robot.interfaces import Command
+from visavoid.robot.link import AgentLink, ClientLink
+from visavoid.sim.worlds import make_world
+
+
+def test_watchdog_expires_after_its_timeout():
+    now = [0.0]
+    dog = Watchdog(0.5, clock=lambda: now[0])
+    assert dog.expired  # nothing fed yet
+    dog.feed()
+    now[0] = 0.49
+    assert not dog.expired
+    now[0] = 0.51
+    assert dog.expired
+    with pytest.raises(ValueError, match="above 0 s"):
+        Watchdog(0.0)
+
+
+def test_keys_follow_fumebot_motions():
+    assert keys_command("") == STOP and keys_command("AD") == STOP
+    w, wa, s = keys_command("W"), keys_command("WA"), keys_command("S")
+    assert w.v_m_s > 0 and w.w_rad_s == 0 and s.v_m_s < 0
+    assert wa.v_m_s == w.v_m_s and wa.w_rad_s > 0 and keys_command("WD").w_rad_s < 0
+
+
+def _telemetry(client, seconds=0.5):
+    last = None
+    while (msg := client.recv(timeout_s=seconds)) is not None:
+        if msg.type == "telemetry":
+            last = msg
+        seconds = 0.0
+    return last
+
+
+@pytest.mark.slow
+def test_commands_drive_the_sim_robot_and_the_watchdog_stops_it():
+    address = _free_address()
+    backend = SimBackend(make_world("corridor", 0), "pioneer", seed=0, start=0)
+    with AgentLink(address, token=TOKEN) as link, ClientLink(address, token=TOKEN) as client:
+        agent = RobotAgent(backend, link, rate_hz=20, watchdog_s=0.5, encoding="png")
+        start = backend.obs.truth.pose.copy()
+        # the subscription needs a moment; the motors stay stopped without commands
+        for _ in range(10):
+            assert agent.step() == STOP
+            time.sleep(0.02)
+        frames = set()
+        t_last = time.monotonic()
+        for _ in range(30):  # 1.5 s of commands at 20 Hz
+            client.send_command("velocity", v_m_s=0.2, w_rad_s=0.0)
+            t_last = time.monotonic()
+            time.sleep(0.01)
+            executed = agent.step()
+            while (msg := client.recv(timeout_s=0.0)) is not None:
+                if msg.type == "frame":
+                    frames.add(msg.header["camera"])
+                    assert msg.image().shape == (96, 128, 3)
+            time.sleep(0.04)
+        assert executed.v_m_s == pytest.approx(0.2, abs=0.02)
+        assert frames == {"left", "right"}
+        moved = backend.obs.truth.pose[:2] - start[:2]
+        # 30 steps of the sim's 0.1 s control period at 0.2 m/s (less the start-up)
+        assert 0.45 < float((moved**2).sum() ** 0.5) < 0.62
+        # commands stop: the robot must stop within the watchdog's 0.5 s (+ one cycle)
+        stopped_at = None
+        while time.monotonic() - t_last < 1.0:
+            if agent.step() == STOP and stopped_at is None:
+                stopped_at = time.monotonic() - t_last
+            time.sleep(0.05)
+        assert stopped_at is not None and 0.45 <= stopped_at <= 0.6
+        tel = _telemetry(client)
+        assert tel.header["readings"]["watchdog_stopped"] == 1.0
+        assert tel.header["executed"]["v_m_s"] == 0.0
+        # a client with the wrong token moves nothing
+        with ClientLink(address, token="not-the-token-123456") as intruder:
+            for _ in range(10):
+                intruder.send_command("velocity", v_m_s=0.3, w_rad_s=0.0)
+                time.sleep(0.02)
+                assert agent.step() == STOP
+        assert sum(link.rejected.values()) >= 5
+        # keys work too
+        for _ in range(5):
+            client.send_command("keys", keys="WA")
+            time.sleep(0.02)
+            executed = agent.step()
+        assert executed.v_m_s > 0 and executed.w_rad_s > 0
+    backend.close()
+
+
+def test_sim_backend_refuses_the_aerial_robot():
+    with pytest.raises(ValueError, match="ground robot"):
+        SimBackend(make_world("trees", 0), "aerial")
+
+
+def test_manoeuvres_are_not_obeyed_by_a_ground_robot():
+    from visavoid.robot.agent import command_of
+    from visavoid.robot.link import decode, encode_command
+
+    msg = decode(encode_command("manoeuvre", seq=0, session="ab", manoeuvre="up"))
+    with pytest.raises(ValueError, match="cannot fly manoeuvre 'up'"):
+        command_of(msg)
+    vel = decode(encode_command("velocity", seq=0, session="ab", v_m_s=0.1, w_rad_s=0.2))
+    assert command_of(vel) == Command(0.1, 0.2)
+
+
+@pytest.mark.slow
+def test_robot_agent_command_serves_a_sim_robot_to_a_remote_client(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    address = _free_address()
+    token_file = tmp_path / "token"
+    token_file.write_text(TOKEN + "\n")
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    cmd = [sys.executable, "-m", "visavoid.cli", "robot-agent", "--address", address,
+           "--world", "corridor", "--seconds", "4", "--token-file", str(token_file)]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        with ClientLink(address, token=TOKEN) as client:
+            cameras, xs, executed = set(), [], []
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 3.0:
+                client.send_command("velocity", v_m_s=0.2, w_rad_s=0.0)
+                while (msg := client.recv(timeout_s=0.05)) is not None:
+                    if msg.type == "frame":
+                        cameras.add(msg.header["camera"])
+                    else:
+                        xs.append(msg.header["readings"]["truth_x_m"])
+                        executed.append(msg.header["executed"]["v_m_s"])
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    text = out.decode()
+    assert proc.returncode == 0, text
+    assert cameras == {"left", "right"} and len(xs) > 10
+    assert xs[-1] - xs[0] > 0.2 and max(executed) == pytest.approx(0.2, abs=0.02)
+    assert "authentication token" in text and "accepted" in text

@@ -1,0 +1,66 @@
+"""RemoteRobot and `visavoid evaluate --robot tcp://...` against a sim robot agent."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from tests.robot.test_link import _free_address
+
+from visavoid.robot.interfaces import Command
+from visavoid.robot.remote import RemoteRobot, RemoteRobotError
+from visavoid.sim.robots import PioneerConfig
+
+
+def _agent(address: str, seconds: float, env_extra=None):
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **(env_extra or {})}
+    cmd = [sys.executable, "-m", "visavoid.cli", "robot-agent", "--address", address,
+           "--world", "corridor", "--seconds", str(seconds)]  # fmt: skip
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+
+
+def test_no_agent_is_a_clear_error():
+    robot = RemoteRobot(_free_address(), PioneerConfig(), timeout_s=0.3)
+    with pytest.raises(RemoteRobotError, match="is it running"):
+        robot.observe()
+    robot.close()
+
+
+@pytest.mark.slow
+def test_remote_robot_observes_and_drives_the_sim_agent(tmp_path):
+    address = _free_address()
+    proc = _agent(address, 8)
+    try:
+        with RemoteRobot(address, PioneerConfig(), timeout_s=5.0) as robot:
+            obs = robot.observe()
+            assert set(obs.images) == {"left", "right"}
+            assert obs.images["left"].shape == (96, 128, 3) and obs.truth is not None
+            x0 = obs.truth.pose[0]
+            executed = []
+            for _ in range(15):
+                executed.append(robot.apply(Command(0.2, 0.0)))
+                obs = robot.observe()
+            assert executed[-1].v_m_s == pytest.approx(0.2, abs=0.02)
+            assert obs.truth.pose[0] - x0 > 0.15 and obs.odometry.v_m_s > 0.1
+            with pytest.raises(TypeError, match="takes a Command"):
+                robot.apply("forward")
+        # evaluate drives the same agent with a policy, through the command line
+        from visavoid.cli import main
+
+        out = tmp_path / "remote"
+        args = ["evaluate", "--policies", "constant", "--robot", address, "--seconds", "1",
+                "--options", '{"constant": {"v_m_s": 0.1}}', "--out", str(out)]  # fmt: skip
+        assert main(args) == 0
+        import json
+
+        row = json.loads((out / "results.json").read_text())["remote"]["constant"]
+        assert row["steps"] == 10 and row["collided"] is False
+        assert 0.03 < row["distance_m"] < 0.2 and len(row["path"]) == 10
+        path = np.array(row["path"])
+        assert np.all(np.diff(path[:, 0]) >= -1e-3)  # driving on along the corridor
+    finally:
+        proc.kill()
+        proc.communicate(timeout=10)
