@@ -16,7 +16,6 @@ One process, pinned to one core, plays both ends (an `AgentLink` and a `ClientLi
 from __future__ import annotations
 
 import argparse
-import socket
 import statistics
 import sys
 import time
@@ -26,20 +25,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import pin_one_core
-
-
-def free_address() -> str:
-    for _ in range(100):
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        with socket.socket() as s2:
-            try:
-                s2.bind(("127.0.0.1", port + 1))
-            except OSError:
-                continue
-        return f"tcp://127.0.0.1:{port}"
-    raise RuntimeError("no free port pair")
 
 
 def test_image(seed: int) -> np.ndarray:
@@ -61,7 +46,7 @@ def main() -> None:
     import cv2
 
     cv2.setNumThreads(1)
-    from visavoid.robot.link import AgentLink, ClientLink
+    from visavoid.robot.link import AgentLink, ClientLink, free_address
 
     images = [test_image(s) for s in range(8)]
     address = free_address()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import logging
-import socket
 import time
 
 import numpy as np
@@ -22,6 +21,7 @@ from visavoid.robot.link import (
     encode_command,
     encode_frame,
     encode_telemetry,
+    free_address,
     make_keys,
 )
 
@@ -29,19 +29,7 @@ TOKEN = "0123456789abcdef0123"
 
 
 def _free_address() -> str:
-    """tcp://127.0.0.1:PORT with PORT and PORT + 1 free."""
-    for _ in range(100):
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        if port < 65534:
-            with socket.socket() as s2:
-                try:
-                    s2.bind(("127.0.0.1", port + 1))
-                except OSError:
-                    continue
-            return f"tcp://127.0.0.1:{port}"
-    raise RuntimeError("no free port pair")
+    return free_address()
 
 
 def _pusher(address: str):

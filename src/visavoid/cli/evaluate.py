@@ -102,20 +102,7 @@ def build_specs(cfg: Config) -> list:
         if name not in policy_names():
             make_policy(name, robot_config(robot))  # raises the did-you-mean error
         policy_of[label] = name
-    try:
-        per_label = json.loads(cfg.options) if cfg.options.strip() else {}
-    except ValueError as exc:
-        raise ValueError(f"--options is not valid JSON ({exc}).") from exc
-    if not isinstance(per_label, dict) or not all(isinstance(v, dict) for v in per_label.values()):
-        raise ValueError(
-            '--options must be a JSON object of objects, e.g. \'{"nnoa": {"recovery_votes": 3}}\'.'
-        )
-    unknown = set(per_label) - set(policy_of)
-    if unknown:
-        raise ValueError(
-            f"--options names {sorted(unknown)}, which --policies does not; labels: "
-            f"{sorted(policy_of)}."
-        )
+    per_label = _label_options(cfg, policy_of)
     for name in ("trials", "starts_per_world", "workers"):
         if getattr(cfg, name) < 1:
             raise ValueError(
@@ -153,6 +140,25 @@ def build_specs(cfg: Config) -> list:
                 )
             )
     return specs
+
+
+def _label_options(cfg: Config, labels) -> dict[str, dict]:
+    """`--options` parsed: label -> keyword options, every label one of `labels`."""
+    try:
+        per_label = json.loads(cfg.options) if cfg.options.strip() else {}
+    except ValueError as exc:
+        raise ValueError(f"--options is not valid JSON ({exc}).") from exc
+    if not isinstance(per_label, dict) or not all(isinstance(v, dict) for v in per_label.values()):
+        raise ValueError(
+            '--options must be a JSON object of objects, e.g. \'{"nnoa": {"recovery_votes": 3}}\'.'
+        )
+    unknown = set(per_label) - set(labels)
+    if unknown:
+        raise ValueError(
+            f"--options names {sorted(unknown)}, which --policies does not; labels: "
+            f"{sorted(labels)}."
+        )
+    return per_label
 
 
 def _entries(cfg: Config) -> dict[str, str]:
@@ -246,17 +252,7 @@ def aerial_specs(cfg: Config) -> list:
     bad = [c for c in classes if c not in CLASS_WORLDS]
     if bad or not classes:
         raise ValueError(f"--classes takes classes of {sorted(CLASS_WORLDS)}; got {cfg.classes!r}.")
-    try:
-        per_label = json.loads(cfg.options) if cfg.options.strip() else {}
-    except ValueError as exc:
-        raise ValueError(f"--options is not valid JSON ({exc}).") from exc
-    if not isinstance(per_label, dict) or not all(isinstance(v, dict) for v in per_label.values()):
-        raise ValueError(
-            '--options must be a JSON object of objects, e.g. \'{"mrf": {"threshold": 0.2}}\'.'
-        )
-    unknown = set(per_label) - set(entries)
-    if unknown:
-        raise ValueError(f"--options names {sorted(unknown)}, which --policies does not.")
+    per_label = _label_options(cfg, entries)
     if cfg.trials < 1 or cfg.workers < 1:
         raise ValueError("--trials and --workers must be at least 1.")
     specs = []
@@ -336,7 +332,7 @@ def run_remote(cfg: Config) -> dict:
     entries = _entries(cfg)
     if not entries:
         raise ValueError("--policies is empty; name at least one policy.")
-    per_label = json.loads(cfg.options) if cfg.options.strip() else {}
+    per_label = _label_options(cfg, entries)
     config = robot_config(cfg.remote_robot)
     token = read_token(None)
     rows = {}

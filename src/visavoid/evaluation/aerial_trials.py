@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -304,21 +303,11 @@ def run_aerial_trials(
     specs: Sequence[AerialTrialSpec], *, workers: int = 2, progress: bool = True
 ) -> list[AerialTrialResult]:
     """Run `specs` in `workers` processes (1: in this process); results in spec order."""
-    from tqdm import tqdm
+    from visavoid.evaluation.trials import run_parallel
 
-    check_range("run_aerial_trials", "workers", workers, 1, kind=int)
-    results: list[AerialTrialResult] = []
-    with tqdm(total=len(specs), unit="trial", disable=not progress, desc="aerial trials") as bar:
-        if workers == 1:
-            for spec in specs:
-                results.append(run_aerial_trial(spec))
-                bar.update(1)
-            return results
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for result in pool.map(run_aerial_trial, specs):
-                results.append(result)
-                bar.update(1)
-    return results
+    return run_parallel(
+        run_aerial_trial, specs, workers=workers, progress=progress, desc="aerial trials"
+    )
 
 
 def aerial_specs(

@@ -203,24 +203,26 @@ def run_trials(
     specs: Sequence[TrialSpec], *, workers: int = 2, progress: bool = True
 ) -> list[TrialResult]:
     """Run `specs` in `workers` processes (1: in this process); results in spec order."""
+    return run_parallel(run_trial, specs, workers=workers, progress=progress, desc="trials")
+
+
+def run_parallel(fn, specs: Sequence, *, workers: int = 2, progress: bool = True, desc: str):
+    """`[fn(spec) for spec in specs]` in `workers` processes (1: here), with a progress bar."""
     from tqdm import tqdm
 
-    check_range("run_trials", "workers", workers, 1, kind=int)
-    bar = tqdm(total=len(specs), unit="trial", disable=not progress, desc="trials")
-    results: list[TrialResult] = []
-    try:
+    check_range(f"run {desc}", "workers", workers, 1, kind=int)
+    results: list = []
+    with tqdm(total=len(specs), unit="trial", disable=not progress, desc=desc) as bar:
         if workers == 1:
             for spec in specs:
-                results.append(run_trial(spec))
+                results.append(fn(spec))
                 bar.update(1)
             return results
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for result in pool.map(run_trial, specs):
+            for result in pool.map(fn, specs):
                 results.append(result)
                 bar.update(1)
-        return results
-    finally:
-        bar.close()
+    return results
 
 
 def random_starts(

@@ -390,6 +390,26 @@ def _endpoints(address: str, *, bind: bool, authenticated: bool) -> tuple[str, s
     return f"tcp://{shown}:{url.port}", f"tcp://{shown}:{url.port + 1}"
 
 
+def free_address(host: str = "127.0.0.1") -> str:
+    """`tcp://HOST:PORT` with PORT and PORT + 1 free now (for tests, benchmarks and a quick
+    local agent; another program may still take them before they are bound)."""
+    import socket
+
+    for _ in range(100):
+        with socket.socket() as first:
+            first.bind((host, 0))
+            port = first.getsockname()[1]
+        if port >= 65534:
+            continue
+        with socket.socket() as second:
+            try:
+                second.bind((host, port + 1))
+            except OSError:
+                continue
+        return f"tcp://{host}:{port}"
+    raise LinkError(f"Found no two free neighbouring ports on {host}.")
+
+
 def make_keys(folder) -> dict[str, Path]:
     """Write CurveZMQ key pairs for the robot ("server") and one client into `folder`.
 
@@ -681,5 +701,6 @@ __all__ = [
     "encode_command",
     "encode_frame",
     "encode_telemetry",
+    "free_address",
     "make_keys",
 ]
