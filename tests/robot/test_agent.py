@@ -146,3 +146,37 @@ def test_robot_agent_command_serves_a_sim_robot_to_a_remote_client(tmp_path):
     assert cameras == {"left", "right"} and len(xs) > 10
     assert xs[-1] - xs[0] > 0.2 and max(executed) == pytest.approx(0.2, abs=0.02)
     assert "authentication token" in text and "accepted" in text
+
+
+def test_the_agent_runs_without_mujoco_torch_or_the_training_stack():
+    import subprocess
+    import sys
+
+    code = """
+import sys
+for name in ("mujoco", "torch", "h5py", "sklearn", "matplotlib", "gymnasium", "scipy"):
+    sys.modules[name] = None  # importing any of them now fails
+import numpy as np
+from visavoid.robot.agent import RobotAgent, keys_command
+from visavoid.robot.interfaces import Command
+from visavoid.robot.link import AgentLink, free_address
+
+class Camera:  # a stand-in for the robot's hardware
+    def capture(self):
+        return {"front": np.zeros((24, 32, 3), np.uint8)}
+    def drive(self, command):
+        return command
+    def readings(self):
+        return {"battery_v": 7.4}
+    def close(self):
+        pass
+
+with AgentLink(free_address()) as link:
+    agent = RobotAgent(Camera(), link)
+    assert agent.step() == Command(0.0, 0.0)  # no command yet: stopped
+assert keys_command("W").v_m_s > 0
+print("agent ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "agent ok" in out.stdout

@@ -24,7 +24,7 @@ COMMANDS = {
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
     "analyze": ("visavoid.cli.analyze", "weights analysis of a trained model (nnoa)"),
     "keys": ("visavoid.cli.keys", "make CurveZMQ key pairs for the robot link"),
-    "robot-agent": ("visavoid.cli.robot_agent", "serve a robot over the link (sim backend)"),
+    "robot-agent": ("visavoid.cli.robot_agent", "serve a robot over the link (sim or hardware)"),
 }
 
 

@@ -2,9 +2,10 @@
 with the commands received; the motors stop when no valid command comes for 0.5 s.
 
 Backends: `sim` (a simulated pioneer or fumebot in a visavoid world, paced in real time, so
-the whole path runs on one machine). The token comes from `--token-file` or the
-`VISAVOID_LINK_TOKEN` environment variable (never from the command line, where other users
-could read it); CurveZMQ keys from `visavoid keys`.
+the whole path runs on one machine) and `hardware` (an OpenCV or Picamera2 camera and the
+serial motor controller, eq. A1 with the wheel-speed limit). The token comes from
+`--token-file` or the `VISAVOID_LINK_TOKEN` environment variable (never from the command
+line, where other users could read it); CurveZMQ keys from `visavoid keys`.
 
 Example:
     visavoid robot-agent --world office --robot pioneer
@@ -29,7 +30,14 @@ TOKEN_ENV = "VISAVOID_LINK_TOKEN"
 @dataclass
 class Config:
     address: str = opt("tcp://127.0.0.1:5555", "address to bind (the command port is PORT + 1)")
-    backend: str = opt("sim", "the robot's hardware", choices=["sim"])
+    backend: str = opt("sim", "the robot's hardware", choices=["sim", "hardware"])
+    camera: str = opt("0", "hardware: OpenCV camera index, device or video file; 'picamera2'")
+    camera_name: str = opt("front", "hardware: the camera's name on the link")
+    width: int = opt(320, "hardware: frame width, px")
+    height: int = opt(240, "hardware: frame height, px")
+    grayscale: bool = opt(False, "hardware: grey frames")
+    serial: str = opt("", "hardware: the motor controller's serial device (none: no motors)")
+    baud: int = opt(115200, "hardware: serial line speed")
     world: str = opt("office", "sim: world", choices=world_names)
     world_seed: int = opt(0, "sim: world seed")
     robot: str = opt("pioneer", "sim: ground robot", choices=["pioneer", "fumebot"])
@@ -69,7 +77,10 @@ def run(cfg: Config) -> dict:
     token = read_token(cfg.token_file)
     config = robot_config(cfg.robot)
     rate = cfg.rate_hz or 1.0 / config.control_period_s
-    backend = SimBackend(make_world(cfg.world, cfg.world_seed), config, start=cfg.start)
+    if cfg.backend == "sim":
+        backend = SimBackend(make_world(cfg.world, cfg.world_seed), config, start=cfg.start)
+    else:
+        backend = _hardware(cfg, config)
     try:
         with AgentLink(
             cfg.address, token=token, server_key=cfg.server_key, client_keys=cfg.client_keys
@@ -78,8 +89,10 @@ def run(cfg: Config) -> dict:
                 backend, link, rate_hz=rate, watchdog_s=cfg.watchdog_s, encoding=cfg.encoding
             )
             auth = "token" if token else ("CurveZMQ" if cfg.server_key else "none (loopback)")
-            print(f"robot-agent: {cfg.robot} in {cfg.world} (seed {cfg.world_seed}) on "
-                  f"{cfg.address}, {rate:g} Hz, authentication {auth}", flush=True)  # fmt: skip
+            where = (f"in {cfg.world} (seed {cfg.world_seed})" if cfg.backend == "sim"
+                     else f"camera {cfg.camera}, motors {cfg.serial or 'none'}")  # fmt: skip
+            print(f"robot-agent: {cfg.robot} {where} on {cfg.address}, {rate:g} Hz, "
+                  f"authentication {auth}", flush=True)  # fmt: skip
             agent.run(seconds=cfg.seconds or None)
             counts = {
                 "frames": agent.frame,
@@ -91,3 +104,22 @@ def run(cfg: Config) -> dict:
         backend.close()
     print("robot-agent: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     return counts
+
+
+def _hardware(cfg: Config, config):
+    from visavoid.robot.hardware import HardwareBackend, OpenCVCamera, Picamera2Camera
+    from visavoid.robot.serial_motors import SerialMotors
+
+    size = {"width": cfg.width, "height": cfg.height, "grayscale": cfg.grayscale}
+    if cfg.camera == "picamera2":
+        camera = Picamera2Camera(**size)
+    else:
+        camera = OpenCVCamera(int(cfg.camera) if cfg.camera.isdigit() else cfg.camera, **size)
+    motors = None
+    if cfg.serial:
+        try:
+            motors = SerialMotors(cfg.serial, config, baud=cfg.baud)
+        except BaseException:
+            camera.close()
+            raise
+    return HardwareBackend({cfg.camera_name: camera}, motors)

@@ -98,15 +98,11 @@ class SimRobot:
             raise TypeError(
                 f"{self.config.name} takes a Command(v_m_s, w_rad_s). Got {type(command).__name__}."
             )
-        cfg = self.config
-        v = float(np.clip(command.v_m_s, -cfg.speed_max_m_s, cfg.speed_max_m_s))
-        w_max = math.radians(cfg.yaw_rate_max_deg_s)
-        w = float(np.clip(command.w_rad_s, -w_max, w_max))
-        wheels = np.array([v - w * cfg.half_axle_m, v + w * cfg.half_axle_m]) / cfg.wheel_radius_m
-        peak = np.abs(wheels).max()
-        if peak > cfg.wheel_speed_max_rad_s:
-            scale = cfg.wheel_speed_max_rad_s / peak
-            wheels, v, w = wheels * scale, v * scale, w * scale
+        from visavoid.robot.kinematics import wheel_speeds
+
+        left, right, executed = wheel_speeds(command, self.config)
+        wheels = np.array([left, right])
+        v, w = executed.v_m_s, executed.w_rad_s
         d = self.sim.data
         d.ctrl[:2] = wheels
         mujoco.mj_step(self.sim.model, d, nstep=self._n_substeps)
