@@ -142,6 +142,13 @@ def build_specs(cfg: Config) -> list:
     return specs
 
 
+def _write_results(cfg: Config, **parts) -> None:
+    """`OUT/results.json`: the config (as text) and `parts`."""
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    record = {"config": {k: str(v) for k, v in vars(cfg).items()}, **parts}
+    (cfg.out / "results.json").write_text(json.dumps(record, indent=1) + "\n")
+
+
 def _label_options(cfg: Config, labels) -> dict[str, dict]:
     """`--options` parsed: label -> keyword options, every label one of `labels`."""
     try:
@@ -191,18 +198,7 @@ def run(cfg: Config) -> dict:
     specs = build_specs(cfg)
     results = run_trials(specs, workers=cfg.workers, progress=cfg.progress)
     table = summarize(results)
-    cfg.out.mkdir(parents=True, exist_ok=True)
-    (cfg.out / "results.json").write_text(
-        json.dumps(
-            {
-                "config": {k: str(v) for k, v in vars(cfg).items()},
-                "summary": table,
-                "trials": [r.summary() for r in results],
-            },
-            indent=1,
-        )
-        + "\n"
-    )
+    _write_results(cfg, summary=table, trials=[r.summary() for r in results])
     n_policies = len(table)
     for k in range(min(cfg.maps, cfg.trials)):
         group = results[k * n_policies : (k + 1) * n_policies]
@@ -289,18 +285,7 @@ def run_aerial(cfg: Config) -> dict:
     specs = aerial_specs(cfg)
     results = run_aerial_trials(specs, workers=cfg.workers, progress=cfg.progress)
     table = table_two(results)
-    cfg.out.mkdir(parents=True, exist_ok=True)
-    (cfg.out / "results.json").write_text(
-        json.dumps(
-            {
-                "config": {k: str(v) for k, v in vars(cfg).items()},
-                "table_two": table,
-                "trials": [r.summary() for r in results],
-            },
-            indent=1,
-        )
-        + "\n"
-    )
+    _write_results(cfg, table_two=table, trials=[r.summary() for r in results])
     markdown = table_two_markdown(table)
     (cfg.out / "table_two.md").write_text(markdown + "\n")
     # the sheet: the first failures, then the first trials of each class, up to 12
@@ -370,10 +355,6 @@ def run_remote(cfg: Config) -> dict:
         hit = "unknown" if not poses else collided
         ms = rows[label]["median_step_ms"]
         print(f"{label:<18} {n} steps, {distance:.2f} m, collision: {hit}, step {ms} ms")
-    cfg.out.mkdir(parents=True, exist_ok=True)
-    (cfg.out / "results.json").write_text(
-        json.dumps({"config": {k: str(v) for k, v in vars(cfg).items()}, "remote": rows}, indent=1)
-        + "\n"
-    )
+    _write_results(cfg, remote=rows)
     print(f"wrote {cfg.out / 'results.json'}")
     return rows
