@@ -98,6 +98,8 @@ class RobotAgent:
         watchdog_s: stop the motors when no valid command came for this long, s.
         encoding: frame encoding ("jpeg" or "png").
         motion_config: the robot config for WASD keys (FumeBot's motions by default).
+        monitor: an `AlertMonitor` fed every cycle's readings (its notifiers run on the
+            robot); the telemetry then carries `alerts_active`.
     """
 
     def __init__(
@@ -109,13 +111,15 @@ class RobotAgent:
         watchdog_s: float = 0.5,
         encoding: str = "jpeg",
         motion_config=None,
+        monitor=None,
     ):
         if not 0 < rate_hz <= 200:
             raise ValueError(f"rate_hz must be in (0, 200]. Got {rate_hz}.")
         self.backend, self.link = backend, link
         self.period_s = 1.0 / rate_hz
         self.watchdog = Watchdog(watchdog_s)
-        self.encoding, self.motion_config = encoding, motion_config
+        self.encoding, self.motion_config, self.monitor = encoding, motion_config, monitor
+        self._t0 = time.monotonic()
         self.command = STOP
         self.executed = STOP
         self.frame = 0
@@ -141,6 +145,9 @@ class RobotAgent:
                                  encoding=self.encoding)  # fmt: skip
         readings = dict(self.backend.readings())
         readings["watchdog_stopped"] = float(stopped)
+        if self.monitor is not None:
+            self.monitor.update(readings, t_s=time.monotonic() - self._t0)
+            readings["alerts_active"] = float(len(self.monitor.active))
         self.link.send_telemetry(
             readings,
             executed={
@@ -174,9 +181,11 @@ class SimBackend:
         world: the world.
         robot: "pioneer", "fumebot" or a ground robot config.
         seed, start: as for `make_sim_robot`.
+        sources: `SensorSource`s in the world; the readings then hold every environmental
+            sensor at the robot's position.
     """
 
-    def __init__(self, world, robot="pioneer", *, seed: int = 0, start=None):
+    def __init__(self, world, robot="pioneer", *, seed: int = 0, start=None, sources=()):
         from visavoid.robot.sim_robot import make_sim_robot
         from visavoid.sim.robots import AerialConfig, robot_config
 
@@ -184,6 +193,7 @@ class SimBackend:
         if isinstance(config, AerialConfig):
             raise ValueError("SimBackend drives a ground robot (pioneer or fumebot).")
         self.robot = make_sim_robot(world, config, seed=seed, start=start)
+        self.sources = tuple(sources)
         self.obs = self.robot.observe()
 
     def capture(self) -> dict[str, np.ndarray]:
@@ -205,6 +215,10 @@ class SimBackend:
             x, y, yaw = (float(v) for v in obs.truth.pose)
             out.update(truth_x_m=x, truth_y_m=y, truth_yaw_rad=yaw,
                        truth_collision=float(obs.truth.collision))  # fmt: skip
+            if self.sources:
+                from visavoid.robot.telemetry import simulated_readings
+
+                out.update(simulated_readings(x, y, self.sources))
         return out
 
     def close(self) -> None:
