@@ -11,6 +11,11 @@ A policy entry `label=name` runs policy `name` under its own label, so one polic
 with several models or options side by side; `--options` gives each label's keyword
 options (over `--model`).
 
+The `cnn` policy (and `course-operator`, the scripted expert) drives FumeBot through the
+paper's course tests (`--tests`, default all), `--trials` per test on unseen world seeds:
+    visavoid evaluate --policies cnn,concat=cnn,course-operator --model models/cnn \
+        --options '{"concat": {"model": "models/cnn-concat"}}' --trials 20
+
 The `mrf` policy flies the aerial robot (the MRF paper's Table II): each trial hovers before
 an obstacle of one of `--classes` in that class's world, takes one image, picks a manoeuvre
 and flies it; `--trials` per class:
@@ -27,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from visavoid.cli._args import opt
+from visavoid.evaluation.course_trials import COURSE_TESTS
 from visavoid.sim.worlds import world_names
 
 
@@ -67,6 +73,12 @@ class Config:
         "aerial: a copy of an obstacle of the trial's class stands on the left or the right "
         "diagonal's path (trees, poles, buildings), so that a fixed first choice fails about "
         "half the time",
+    )
+    tests: str = opt(
+        "",
+        "FumeBot course tests, comma-separated, or `all` (the default for the cnn policy): "
+        + ", ".join(t.name for t in COURSE_TESTS)
+        + "; `course-operator` (the scripted expert) may run beside cnn",
     )
     model: Path | None = opt(None, "model file for learned policies (passed as model=...)")
     options: str = opt(
@@ -183,6 +195,9 @@ def run(cfg: Config) -> dict:
     from visavoid.evaluation.trials import run_trials, summarize
     from visavoid.sim.worlds import make_world
 
+    courses = cfg.tests or any(n in ("cnn", "course-operator") for n in _entries(cfg).values())
+    if courses and not (cfg.robot or "").startswith("tcp://"):
+        return run_courses(cfg)
     aerial = [label for label, name in _entries(cfg).items() if name == "mrf"]
     if cfg.robot is None:
         cfg.robot = "aerial" if aerial else "pioneer"
@@ -270,6 +285,100 @@ def aerial_specs(cfg: Config) -> list:
             label=label,
         )
     return specs
+
+
+def course_specs(cfg: Config) -> list:
+    """The course trials: for every label the same tests, world seeds (1000 + world_seed +
+    trial, never a training seed) and starts."""
+    from visavoid.evaluation.course_trials import CourseTrialSpec, course_test
+    from visavoid.policies import is_learned, make_policy, policy_names
+    from visavoid.sim.robots import robot_config
+
+    entries = _entries(cfg)
+    if not entries:
+        raise ValueError("--policies is empty; name at least one policy.")
+    if cfg.robot not in (None, "fumebot"):
+        raise ValueError(f"The course tests drive the fumebot robot, not --robot {cfg.robot}.")
+    names = [t.strip() for t in (cfg.tests or "all").split(",") if t.strip()]
+    tests = [t.name for t in COURSE_TESTS] if names == ["all"] else names
+    for t in tests:
+        course_test(t)  # raises the did-you-mean error
+    for name in ("trials", "workers"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"--{name} must be at least 1. Got {getattr(cfg, name)}.")
+    per_label = _label_options(cfg, entries)
+    options = {}
+    for label, name in entries.items():
+        if name != "course-operator" and name not in policy_names():
+            make_policy(name, robot_config("fumebot"))  # raises the did-you-mean error
+        options[label] = dict(per_label.get(label, {}))
+        if name != "course-operator" and is_learned(name):
+            if cfg.model is not None:
+                options[label].setdefault("model", str(cfg.model))
+            if "model" not in options[label]:
+                raise ValueError(f"{label} needs a trained model: pass --model PATH.")
+    specs = []
+    for test in tests:
+        for i in range(cfg.trials):
+            for label, name in entries.items():
+                specs.append(
+                    CourseTrialSpec(
+                        policy=name,
+                        test=test,
+                        world_seed=1000 + cfg.world_seed + i,
+                        seed=cfg.seed + i,
+                        seconds=cfg.seconds,
+                        policy_options=options[label],
+                        label=label,
+                    )
+                )
+    return specs
+
+
+def run_courses(cfg: Config) -> dict:
+    """The FumeBot course tests: a table per policy and test, and a path map per test."""
+    from visavoid.evaluation.course_trials import (
+        run_course_trials,
+        save_course_paths,
+        summarize_courses,
+    )
+
+    specs = course_specs(cfg)
+    results = run_course_trials(specs, workers=cfg.workers, progress=cfg.progress)
+    table = summarize_courses(results)
+    _write_results(cfg, courses=table, trials=[r.summary() for r in results])
+    tests = list(dict.fromkeys(r.spec.test for r in results))
+    maps = []
+    for test in tests[: max(cfg.maps, 0) * 5]:
+        first_seed = min(r.spec.world_seed for r in results if r.spec.test == test)
+        group = [r for r in results if r.spec.test == test and r.spec.world_seed == first_seed]
+        maps.append(save_course_paths(cfg.out / f"paths_{test}.png", group))
+    markdown = courses_markdown(table)
+    (cfg.out / "courses.md").write_text(markdown + "\n")
+    print(markdown)
+    print(f"wrote {cfg.out / 'results.json'}, {cfg.out / 'courses.md'} and {len(maps)} map(s)")
+    return table
+
+
+def courses_markdown(table: dict) -> str:
+    """Completed share / collisions (out of view) / key switches per s, per test and policy."""
+    policies = list(table)
+    tests = list(dict.fromkeys(t for p in policies for t in table[p]))
+    head = "| test | " + " | ".join(policies) + " |"
+    rule = "|---|" + "---|" * len(policies)
+    rows = []
+    for t in tests:
+        cells = []
+        for p in policies:
+            r = table[p].get(t)
+            cells.append(
+                ""
+                if r is None
+                else f"{r['completed']:.0%} done, {r['collisions']} hit "
+                f"({r['unseen_collisions']} unseen), {r['switch_rate_hz']:.2f}/s"
+            )
+        rows.append(f"| {t} | " + " | ".join(cells) + " |")
+    return "\n".join([head, rule, *rows])
 
 
 def run_aerial(cfg: Config) -> dict:

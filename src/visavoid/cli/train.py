@@ -3,13 +3,18 @@ early stopping, on `DATA/train` from `visavoid collect`, tested on `DATA/test`; 
 model, its report (MSE per epoch, within ±5 °/s on train and test) and the error histogram
 of the paper's Figure 5. `mrf`: the single-image MRF paper's region model (L1 logistic
 classifiers per obstacle class and band, MRF smoothing) on rendered labelled images or a
-labelled folder; writes the model, its Table I scores and the Figure 6 cell curve.
+labelled folder; writes the model, its Table I scores and the Figure 6 cell curve. `cnn`:
+the FumeBot CNN pilot (or its small variant, or a memory model) on a key-driving dataset,
+tested on held-out episodes; writes the model, accuracy per epoch, the int8 model's
+accuracy, and the confusion matrix.
 
 Example:
     visavoid train nnoa --data data/flow --out models/nnoa
     visavoid train nnoa --data data/flow --out models/nnoa-recovery --recovery
     visavoid train mrf --images 120 --bands 3 --out models/mrf
     visavoid train mrf --labelled ../shared/data/camvid-160x120 --out models/mrf-camvid
+    visavoid train cnn --data data/keys --arch fumebot --epochs 15 --out models/cnn
+    visavoid train cnn --data data/keys --memory concat --out models/cnn-concat
 """
 
 from __future__ import annotations
@@ -26,9 +31,11 @@ from visavoid.cli._args import opt
 
 @dataclass
 class Config:
-    model: str = opt("nnoa", "what to train", positional=True, choices=["nnoa", "mrf"])
-    data: Path = opt(
-        Path("visavoid-flow"), "nnoa: folder holding train/ and test/ (visavoid collect)"
+    model: str = opt("nnoa", "what to train", positional=True, choices=["nnoa", "mrf", "cnn"])
+    data: Path | None = opt(
+        None,
+        "nnoa: folder holding train/ and test/ (visavoid collect; default visavoid-flow); "
+        "cnn: a key-driving dataset (visavoid collect-keys; default visavoid-keys)",
     )
     out: Path | None = opt(
         None, "model path: writes OUT.json and OUT.npz (default visavoid-models/MODEL)"
@@ -69,6 +76,25 @@ class Config:
     cell_px: int = opt(8, "mrf: side of a feature cell, px (the paper: e.g. 8x8)")
     image_height: int = opt(96, "mrf: height of the rendered images, px (width 4/3 of it)")
     inference: str = opt("bp", "mrf: MRF inference", choices=["bp", "paper", "spiking"])
+    arch: str = opt(
+        "small", "cnn: network (fumebot = the paper's 21.6 M)", choices=["fumebot", "small"]
+    )
+    memory: str = opt("none", "cnn: memory model", choices=["none", "concat", "stack", "recurrent"])
+    epochs: int = opt(15, "cnn: epochs (the paper: 12, 15, 20, 40)")
+    lr: float = opt(0.0, "cnn: Adam learning rate (0: 1e-4 for fumebot, 1e-3 for the others)")
+    batch_size: int = opt(32, "cnn: batch size")
+    balance: str = opt(
+        "undersample", "cnn: class balancing", choices=["undersample", "weights", "none"]
+    )
+    test_fraction: float = opt(0.2, "cnn: share of the episodes held out for testing")
+    split: str = opt(
+        "episodes",
+        "cnn: test on held-out episodes, or on random frames of the balanced set as the paper "
+        "did (`frames`: neighbouring frames are near-duplicates, so this flatters)",
+        choices=["episodes", "frames"],
+    )
+    test_frames: int = opt(500, "cnn: with --split frames, test frames (the paper: 500)")
+    threads: int = opt(0, "cnn: torch threads (0: torch's default)")
 
 
 def run(cfg: Config) -> dict:
@@ -79,6 +105,12 @@ def run(cfg: Config) -> dict:
         from visavoid.cli import train_mrf
 
         return train_mrf.run(cfg)
+    if cfg.model == "cnn":
+        from visavoid.cli import train_cnn
+
+        return train_cnn.run(cfg)
+    if cfg.data is None:
+        cfg.data = Path("visavoid-flow")
     from visavoid.data.dataset import Dataset
     from visavoid.data.flow_samples import concat_samples, load_flow_samples
     from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance

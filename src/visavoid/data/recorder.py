@@ -86,6 +86,7 @@ class EpisodeWriter:
         meta: DatasetMeta,
         attrs: dict[str, Any],
         durable: bool = False,
+        compression: str | None = None,
     ) -> None:
         self._durable = durable
         for key, value in attrs.items():
@@ -109,8 +110,14 @@ class EpisodeWriter:
             shape, dtype = tuple(spec["shape"]), np.dtype(spec["dtype"])
             frame_bytes = max(dtype.itemsize * int(np.prod(shape)), 1)
             rows = min(BLOCK_FRAMES, max(32, 4096 // frame_bytes))  # >= 32 frames and 4 KiB
+            packed = compression if name.startswith("images/") else None
             self._out[name] = self._file.create_dataset(
-                name, (0, *shape), dtype, maxshape=(None, *shape), chunks=(rows, *shape)
+                name,
+                (0, *shape),
+                dtype,
+                maxshape=(None, *shape),
+                chunks=(rows, *shape),
+                compression=packed,
             )
             self._buf[name] = np.empty((BLOCK_FRAMES, *shape), dtype)
         self._no_expert = np.full(len(meta.action_names), np.nan, np.float32)
@@ -231,6 +238,8 @@ class Recorder:
         durable: also `fsync` every finished episode before renaming it, so that it
             survives a power cut, not only a crash or kill of the recording process. Costs
             about 5 % of a Pioneer step with 256-step episodes (`bench/bench_record.py`).
+        compression: None, or "lzf" or "gzip" to compress the `images/*` features
+            (lossless; HDF5 filters, read back transparently).
 
     Raises:
         DatasetError: `root` holds a different dataset, or files but no meta.json.
@@ -251,11 +260,21 @@ class Recorder:
     """
 
     def __init__(
-        self, root: str | os.PathLike, meta: DatasetMeta, *, durable: bool = False
+        self,
+        root: str | os.PathLike,
+        meta: DatasetMeta,
+        *,
+        durable: bool = False,
+        compression: str | None = None,
     ) -> None:
+        if compression not in (None, "lzf", "gzip"):
+            raise ValueError(
+                f"Recorder compression must be None, 'lzf' or 'gzip'. Got {compression!r}."
+            )
         self.root = Path(root)
         self.meta = meta
         self.durable = durable
+        self.compression = compression
         meta_path = self.root / "meta.json"
         if meta_path.exists():
             stored = read_meta(self.root)
@@ -296,7 +315,9 @@ class Recorder:
                 f"{self._episode.path} is still open; close it (leave its `with` block) "
                 f"before starting another episode."
             )
-        self._episode = EpisodeWriter(self.root, self._next_index, self.meta, attrs, self.durable)
+        self._episode = EpisodeWriter(
+            self.root, self._next_index, self.meta, attrs, self.durable, self.compression
+        )
         self._next_index += 1
         return self._episode
 

@@ -113,9 +113,21 @@ def _mrf(robot_config, **options):
     return MRFPolicy(robot_config, **options)
 
 
+def _cnn(robot_config, **options):
+    from visavoid.policies.cnn import CNNPolicy
+
+    if "model" not in options:
+        raise ValueError(
+            "The cnn policy needs a trained model: pass model=PATH "
+            "(on the command line: --model PATH; `visavoid train cnn` makes one)."
+        )
+    return CNNPolicy(robot_config, **options)
+
+
 register_policy("scripted", _scripted)
 register_policy("vff", _vff)
 register_policy("vff-nofailsafe", lambda robot_config, **o: _vff(robot_config, failsafe=False, **o))
 register_policy("nnoa", _nnoa, learned=True)
 register_policy("mrf", _mrf, learned=True)
+register_policy("cnn", _cnn, learned=True)
 register_policy("constant", lambda robot_config, **options: ConstantPolicy(**options))

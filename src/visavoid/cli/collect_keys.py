@@ -1,0 +1,141 @@
+"""Record key-driving data as the FumeBot paper does: a scripted operator drives the courses
+with the keys W+A, W and W+D (reaction lag and slips as options) at 20 frames a second;
+every frame is stored as the raw camera image, the CNN's 80x60 grayscale input and the key.
+
+The paper's two training sets are one command each: the corridor (about 45,000 frames
+before balancing) and the lab cylinder course (about 63,000).
+
+Example:
+    visavoid collect-keys --out data/keys-corridor --courses corridor-obstacles --frames 45000
+    visavoid collect-keys --out data/keys-lab --courses cylinder-course:plain --frames 63000
+    visavoid collect-keys --out /tmp/keys --episodes 4
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from visavoid.cli._args import opt
+
+
+@dataclass
+class Config:
+    out: Path = opt(Path("visavoid-keys"), "dataset folder to write (must not exist)")
+    courses: str = opt(
+        "corridor-obstacles,cylinder-course:plain",
+        "courses to drive, comma-separated, NAME or NAME:VARIANT (a bare name cycles its "
+        "variants); `visavoid worlds` lists them",
+    )
+    episodes: int = opt(8, "episodes per course (one world seed each)")
+    frames: int = opt(
+        0, "record until this many frames in all, adding episodes round-robin (0: --episodes)"
+    )
+    seconds: float = opt(60.0, "longest episode, simulated s (it ends at the goal)")
+    fps: float = opt(20.0, "frames and key decisions per simulated second")
+    raw_size: str = opt("160x120", "stored camera frame, WIDTHxHEIGHT px (the paper: 320x240)")
+    lag_frames: int = opt(5, "operator reaction lag, frames")
+    slip_rate: float = opt(0.02, "operator slips (a random key held briefly) per frame")
+    world_seed: int = opt(0, "first world seed (evaluation uses 1000 and up)")
+    seed: int = opt(0, "seed of the starts and slips")
+    workers: int = opt(2, "worker processes")
+    compression: str = opt("lzf", "image compression in the episode files", choices=["lzf", "none"])
+    progress: bool = opt(True, "show a progress bar")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'160x120' -> (160, 120)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(
+            f"A frame size must be WIDTHxHEIGHT, e.g. 160x120. Got {text!r}."
+        ) from None
+    return w, h
+
+
+def run(cfg: Config) -> dict:
+    """Drive, record and summarise (also written to `OUT/collect.json`)."""
+    from tqdm import tqdm
+
+    from visavoid.data import Recorder
+    from visavoid.data.key_driving import (
+        collect_key_episodes,
+        fumebot_config,
+        key_meta,
+        plan_key_episodes,
+        switch_rate_hz,
+        write_key_episode,
+    )
+
+    courses = [c.strip() for c in cfg.courses.split(",") if c.strip()]
+    if not courses:
+        raise ValueError("--courses names no course; e.g. --courses gate:standing")
+    for name, value, least in (
+        ("episodes", cfg.episodes, 1),
+        ("workers", cfg.workers, 1),
+        ("frames", cfg.frames, 0),
+        ("lag-frames", cfg.lag_frames, 0),
+    ):
+        if value < least:
+            raise ValueError(f"--{name} must be at least {least}. Got {value}.")
+    if cfg.out.exists():
+        raise FileExistsError(f"{cfg.out} already exists; pass another --out.")
+    raw = parse_size(cfg.raw_size)
+    fields = dict(
+        seconds=cfg.seconds,
+        fps=cfg.fps,
+        raw_size=raw,
+        lag_frames=cfg.lag_frames,
+        slip_rate=cfg.slip_rate,
+    )
+    plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
+    config = fumebot_config(cfg.fps, raw)
+    rec = Recorder(
+        cfg.out,
+        key_meta(config),
+        compression=None if cfg.compression == "none" else cfg.compression,
+    )
+    t0 = time.perf_counter()
+    summary = {"episodes": 0, "frames": 0, "outcomes": {}, "keys": [0, 0, 0], "switch_hz": []}
+    target = cfg.frames or None
+    bar = tqdm(total=target, unit="frame", desc="collect-keys", disable=not cfg.progress)
+    round_no = 0
+    with rec, bar:
+        while True:
+            per = cfg.episodes if target is None else max(1, cfg.workers)
+            specs = plan_key_episodes(
+                courses,
+                per,
+                world_seed=cfg.world_seed + round_no * per,
+                seed=cfg.seed + round_no,
+                **fields,
+            )
+            for spec, frames in collect_key_episodes(specs, cfg.workers):
+                write_key_episode(rec, spec, frames)
+                n = len(frames["key"])
+                summary["episodes"] += 1
+                summary["frames"] += n
+                summary["outcomes"][frames["outcome"]] = (
+                    summary["outcomes"].get(frames["outcome"], 0) + 1
+                )
+                for k in frames["key"]:
+                    summary["keys"][int(k)] += 1
+                summary["switch_hz"].append(switch_rate_hz(frames["key"], cfg.fps))
+                bar.update(n)
+            round_no += 1
+            if target is None or summary["frames"] >= target:
+                break
+    rates = summary.pop("switch_hz")
+    summary["key_switch_hz_mean"] = round(sum(rates) / len(rates), 3)
+    summary["seconds"] = round(time.perf_counter() - t0, 1)
+    summary["config"] = {k: str(v) for k, v in vars(cfg).items()}
+    (cfg.out / "collect.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(
+        f"collect-keys: {summary['frames']} frames in {summary['episodes']} episodes "
+        f"({summary['outcomes']}), keys W+A/W/W+D {summary['keys']} -> {cfg.out} "
+        f"in {summary['seconds']} s"
+    )
+    return summary

@@ -1,0 +1,155 @@
+"""`visavoid train cnn`: the FumeBot CNN pilot on a key-driving dataset, tested on held-out
+episodes (never held-out frames: neighbouring frames are near-duplicates)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from visavoid.experts.key_operator import KEYS
+
+
+def run(cfg) -> dict:
+    """Train, test (float32 and int8) and save; return the report (`OUT.report.json`).
+
+    The test accuracy is over the test frames as they come (mostly W: the real share of
+    each key when driving), and balanced (the mean of the per-key accuracies)."""
+    from visavoid.data import Dataset
+    from visavoid.data.key_samples import (
+        class_counts,
+        episode_split,
+        load_key_samples,
+        undersample,
+    )
+    from visavoid.models.cnn import CNNPilot
+
+    data = cfg.data if cfg.data is not None else Path("visavoid-keys")
+    ds = Dataset(data)
+    model = CNNPilot(
+        cfg.arch,
+        cfg.memory,
+        epochs=cfg.epochs,
+        lr=cfg.lr or None,
+        batch_size=cfg.batch_size,
+        balance=cfg.balance,
+        seed=cfg.seed,
+        threads=cfg.threads or None,
+    )
+    if cfg.split == "episodes":
+        train_eps, test_eps = episode_split(
+            [e.index for e in ds.episodes], cfg.test_fraction, cfg.seed
+        )
+        train, test = load_key_samples(data, train_eps), load_key_samples(data, test_eps)
+        train_idx = test_idx = None
+    else:
+        # the paper's protocol: balance the whole set, shuffle, hold out `test_frames`
+        train = test = load_key_samples(data)
+        order = (
+            undersample(train.key, cfg.seed)
+            if cfg.balance == "undersample"
+            else (np.random.default_rng(cfg.seed).permutation(len(train)))
+        )
+        if not 0 < cfg.test_frames < len(order):
+            raise ValueError(
+                f"--test-frames must be in 1..{len(order) - 1} for this dataset. "
+                f"Got {cfg.test_frames}."
+            )
+        test_idx, train_idx = np.sort(order[: cfg.test_frames]), np.sort(order[cfg.test_frames :])
+        train_eps = test_eps = sorted(e.index for e in ds.episodes)
+    model.meta_ = {
+        "dataset": str(data),
+        "split": cfg.split,
+        "fps": ds.meta.label_semantics.get("fps"),
+        "robot_config": ds.meta.robot_config,
+        "train_episodes": train_eps,
+        "test_episodes": test_eps,
+    }
+    n_train = len(train) if train_idx is None else len(train_idx)
+    n_test = len(test) if test_idx is None else len(test_idx)
+    print(
+        f"cnn ({cfg.arch}, memory {cfg.memory}): {n_train} training frames, {n_test} test "
+        + (
+            f"frames in {len(test_eps)} held-out episodes"
+            if cfg.split == "episodes"
+            else "frames drawn at random from the same episodes (the paper's split)"
+        )
+    )
+    t0 = time.perf_counter()
+    model.fit(train, test, train_idx=train_idx, test_idx=test_idx, progress=True)
+    seconds = time.perf_counter() - t0
+    json_path, _ = model.save(cfg.out)
+    test_keys = test.key if test_idx is None else test.key[test_idx]
+    predicted = model.scores(test, test_idx).argmax(1)
+    report = {
+        "dataset": str(data),
+        "arch": cfg.arch,
+        "memory": cfg.memory,
+        "parameters": int(sum(p.numel() for p in model.net_.parameters())),
+        "split": cfg.split,
+        "train_frames": n_train,
+        "test_frames": n_test,
+        "class_counts": model.class_counts_,
+        "test_counts": class_counts(test_keys).tolist(),
+        "epochs": cfg.epochs,
+        "lr": model.lr,
+        "seconds": round(seconds, 1),
+        "train_samples_per_s": round(
+            float(np.median([h["samples_per_s"] for h in model.history_])), 1
+        ),
+        "history": model.history_,
+        "test_accuracy": round(float(np.mean(predicted == test_keys)), 4),
+        "test_balanced_accuracy": round(_balanced(test_keys, predicted), 4),
+        "confusion": _confusion(test_keys, predicted).tolist(),
+    }
+    if cfg.memory != "recurrent":
+        q = model.quantized()
+        report["test_accuracy_int8"] = round(q.accuracy(test, test_idx), 4)
+    figure = json_path.with_name(json_path.stem + ".accuracy.png")
+    _plot_history(figure, model.history_, f"{cfg.arch} / memory {cfg.memory}")
+    report["figures"] = [str(figure)]
+    json_path.with_name(json_path.stem + ".report.json").write_text(
+        json.dumps(report, indent=1) + "\n"
+    )
+    int8 = report.get("test_accuracy_int8")
+    print(
+        f"cnn: {cfg.epochs} epochs in {report['seconds']} s "
+        f"({report['train_samples_per_s']} samples/s); test accuracy "
+        f"{report['test_accuracy']:.3f}"
+        + ("" if int8 is None else f" (int8 {int8:.3f})")
+        + f" -> {json_path}"
+    )
+    return report
+
+
+def _balanced(truth: np.ndarray, predicted: np.ndarray) -> float:
+    """Mean over the keys present of the share of their frames predicted right."""
+    present = [c for c in range(len(KEYS)) if np.any(truth == c)]
+    return float(np.mean([np.mean(predicted[truth == c] == c) for c in present]))
+
+
+def _confusion(truth: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+    """(3, 3) counts, rows = key pressed, columns = key predicted."""
+    m = np.zeros((len(KEYS), len(KEYS)), np.int64)
+    np.add.at(m, (np.asarray(truth, np.int64), np.asarray(predicted, np.int64)), 1)
+    return m
+
+
+def _plot_history(path: Path, history: list[dict], title: str) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 3.5), dpi=110)
+    ax = fig.add_subplot()
+    epochs = [h["epoch"] for h in history]
+    ax.plot(epochs, [h["train_accuracy"] for h in history], label="train (balanced)")
+    if history and "test_accuracy" in history[0]:
+        ax.plot(epochs, [h["test_accuracy"] for h in history], label="test (held-out episodes)")
+    ax.axhline(0.95, color="grey", lw=0.8, ls="--", label="paper 95 %")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("accuracy")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)

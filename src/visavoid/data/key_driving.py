@@ -1,0 +1,294 @@
+"""Key-driving datasets, as the FumeBot paper records them: frames and the keys pressed.
+
+Every frame stores the raw camera image (`images/front`), the network's input (80x60
+grayscale, `extra/gray`, laid out as 60 rows by 80 columns), the key pressed (`extra/key`,
+an index into the dataset's `label_semantics["key_order"]`, which is `KEYS`), and in the
+simulator the true pose and collision flag. The scripted operator
+(`visavoid.experts.key_operator`) records them here; the web UI's recorder writes the same
+format from a person's keys.
+
+>>> spec = KeyEpisodeSpec("gate", {"variant": "standing"}, world_seed=0, seconds=1.0)
+>>> frames = drive_episode(spec)
+>>> frames["gray"].shape, frames["key"].dtype.name, frames["outcome"]
+((20, 60, 80), 'int8', 'timeout')
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from visavoid.experts.key_operator import KEYS, CourseOperator
+from visavoid.sim.robots.fumebot import FumeBotConfig, motion_command
+
+GRAY_SIZE = (80, 60)  #: the CNN input, (width, height) pixels, as the paper states it
+DEFAULT_FPS = 20.0
+#: the paper's two training sets: the corridor and the lab cylinder course
+TRAIN_COURSES = ("corridor-obstacles", "cylinder-course:plain")
+
+
+def gray_input(image: np.ndarray, size: tuple[int, int] = GRAY_SIZE) -> np.ndarray:
+    """The CNN input of an RGB frame: grayscale, resized (INTER_AREA) to `size` = (width,
+    height); (height, width) uint8.
+
+    >>> gray_input(np.zeros((240, 320, 3), np.uint8)).shape
+    (60, 80)
+    """
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(
+            f"A camera frame must be (H, W, 3) uint8 RGB. Got {image.shape} {image.dtype}."
+        )
+    gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+    if gray.shape[::-1] == tuple(size):
+        return gray
+    return cv2.resize(gray, tuple(size), interpolation=cv2.INTER_AREA)
+
+
+def parse_course(text: str) -> tuple[str, dict]:
+    """'cylinder-course:plain' -> ('cylinder-course', {'variant': 'plain'}); a bare name has
+    no options (a course with variants then takes its default).
+
+    >>> parse_course("gate:lying"), parse_course("blue-wall")
+    (('gate', {'variant': 'lying'}), ('blue-wall', {}))
+    """
+    name, _, variant = text.strip().partition(":")
+    from visavoid.sim.worlds import registry
+
+    worlds = registry()
+    if name not in worlds or worlds[name].kind != "course":
+        courses = [n for n, e in worlds.items() if e.kind == "course"]
+        raise ValueError(f"{text!r} is not a FumeBot course; the courses are {courses}.")
+    return name, ({"variant": variant} if variant else {})
+
+
+def course_variants(name: str) -> list[dict]:
+    """Options of each variant of course `name` ([{}] for a course without variants)."""
+    from visavoid.sim.worlds import registry
+
+    variants = registry()[name].options.get("variant")
+    return [{"variant": v} for v in variants] if variants else [{}]
+
+
+def fumebot_config(fps: float = DEFAULT_FPS, raw_size: tuple[int, int] = (160, 120), **kw):
+    """FumeBot with one control step per frame at `fps` and its camera at `raw_size`
+    (width, height) pixels; other `FumeBotConfig` fields from `kw`."""
+    if not 1 <= fps <= 60:
+        raise ValueError(f"fps must be in [1, 60]. Got {fps}.")
+    w, h = raw_size
+    if not (16 <= w <= 1280 and 12 <= h <= 960):
+        raise ValueError(f"The raw frame size must be 16x12 to 1280x960. Got {w}x{h}.")
+    base = FumeBotConfig(control_period_s=1.0 / fps, **kw)
+    cam = dataclasses.replace(base.cameras[0], width_px=int(w), height_px=int(h))
+    return dataclasses.replace(base, cameras=(cam,))
+
+
+@dataclass(frozen=True)
+class KeyEpisodeSpec:
+    """One recorded drive of the scripted operator through a course.
+
+    Attributes:
+        world: a course name (`visavoid worlds --kind course`).
+        world_options: its options, e.g. {"variant": "c"}.
+        world_seed: the course's seed.
+        start: index into `world.starts` (taken modulo their number).
+        seed: the robot's and the operator's seed (slips).
+        seconds: longest drive, s; it also ends at the goal or a collision.
+        fps: frames (and key decisions) per simulated second.
+        raw_size: (width, height) of the stored camera frame, pixels.
+        lag_frames: the operator's reaction lag, frames.
+        slip_rate: the operator's slip chance per frame.
+    """
+
+    world: str
+    world_options: dict = field(default_factory=dict)
+    world_seed: int = 0
+    start: int = 0
+    seed: int = 0
+    seconds: float = 60.0
+    fps: float = DEFAULT_FPS
+    raw_size: tuple[int, int] = (160, 120)
+    lag_frames: int = 5
+    slip_rate: float = 0.02
+
+
+def drive_episode(spec: KeyEpisodeSpec) -> dict:
+    """Drive one episode; return its frames: "raw" (n, H, W, 3) uint8, "gray" (n, 60, 80)
+    uint8, "key" (n,) int8 (index into `KEYS`), "planned" (n,) int8 (the key without lag or
+    slips), "v"/"w" (n,) executed command, "pose" (n, 3), "collision" (n,) bool, "t_s" (n,),
+    and "outcome": "goal", "collision" or "timeout".
+
+    Frame i is the image seen before key i was pressed.
+    """
+    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.worlds import make_world
+
+    world = make_world(spec.world, spec.world_seed, **spec.world_options)
+    config = fumebot_config(spec.fps, spec.raw_size)
+    operator = CourseOperator(world, config, lag_frames=spec.lag_frames, slip_rate=spec.slip_rate)
+    operator.reset(spec.seed)
+    robot = make_sim_robot(world, config, seed=spec.seed, start=spec.start % len(world.starts))
+    out: dict[str, list] = {k: [] for k in ("raw", "gray", "key", "planned", "v", "w", "pose")}
+    out |= {"collision": [], "t_s": []}
+    outcome = "timeout"
+    try:
+        obs = robot.observe()
+        for _ in range(max(1, round(spec.seconds * spec.fps))):
+            key = operator.press(obs.truth.pose)
+            executed = robot.apply(motion_command(key, config))
+            image = obs.images["front"]
+            out["raw"].append(image)
+            out["gray"].append(gray_input(image))
+            out["key"].append(KEYS.index(key))
+            out["planned"].append(KEYS.index(operator.info["planned_key"]))
+            out["v"].append(executed.v_m_s)
+            out["w"].append(executed.w_rad_s)
+            out["pose"].append(obs.truth.pose.copy())
+            out["t_s"].append(obs.t_s)
+            obs = robot.observe()
+            out["collision"].append(obs.truth.collision)
+            if obs.truth.collision:
+                outcome = "collision"
+                break
+            if operator.done(*obs.truth.pose[:2]):
+                outcome = "goal"
+                break
+    finally:
+        robot.close()
+    frames = {
+        "raw": np.stack(out["raw"]).astype(np.uint8),
+        "gray": np.stack(out["gray"]).astype(np.uint8),
+        "key": np.asarray(out["key"], np.int8),
+        "planned": np.asarray(out["planned"], np.int8),
+        "v": np.asarray(out["v"], np.float32),
+        "w": np.asarray(out["w"], np.float32),
+        "pose": np.asarray(out["pose"], np.float64),
+        "collision": np.asarray(out["collision"], bool),
+        "t_s": np.asarray(out["t_s"], np.float64),
+    }
+    return frames | {"outcome": outcome}
+
+
+def key_meta(config, gray_size: tuple[int, int] = GRAY_SIZE, *, simulated: bool = True):
+    """The `DatasetMeta` of a key-driving dataset for robot `config` (camera "front")."""
+    from visavoid.data import DatasetMeta
+    from visavoid.robot.interfaces import Observation, Truth
+
+    cam = config.cameras[0]
+    truth = Truth(pose=np.zeros(3), collision=False) if simulated else None
+    obs = Observation(
+        t_s=0.0, images={"front": np.zeros((cam.height_px, cam.width_px, 3), np.uint8)}, truth=truth
+    )
+    w, h = gray_size
+    return DatasetMeta.from_observation(
+        obs,
+        robot=config.name,
+        action_names=["v_m_s", "w_rad_s"],
+        robot_config=config.to_dict(),
+        label_semantics={
+            "key_order": list(KEYS),
+            "fps": round(1.0 / config.control_period_s, 6),
+            "gray": f"extra/gray: the CNN input, {w}x{h} grayscale (cv2.INTER_AREA)",
+            "key": "extra/key: index into key_order of the key pressed after this frame",
+        },
+        extras={"gray": np.zeros((h, w), np.uint8), "key": np.int8(0), "planned": np.int8(0)},
+    )
+
+
+def write_key_episode(rec, spec: KeyEpisodeSpec, frames: dict) -> int:
+    """Store `drive_episode`'s frames with `Recorder` `rec`; return the episode index."""
+    from visavoid.robot.interfaces import Command, Observation, Truth
+
+    attrs = {
+        "world": spec.world,
+        "variant": str(spec.world_options.get("variant", "")),
+        "world_seed": spec.world_seed,
+        "start": spec.start,
+        "seed": spec.seed,
+        "lag_frames": spec.lag_frames,
+        "slip_rate": spec.slip_rate,
+        "driver": "course-operator",
+        "outcome": frames["outcome"],
+    }
+    with rec.episode(**attrs) as ep:
+        for i in range(len(frames["key"])):
+            obs = Observation(
+                t_s=float(frames["t_s"][i]),
+                images={"front": frames["raw"][i]},
+                truth=Truth(pose=frames["pose"][i], collision=bool(frames["collision"][i])),
+            )
+            planned = motion_command(KEYS[frames["planned"][i]])
+            ep.add(
+                obs,
+                executed=Command(float(frames["v"][i]), float(frames["w"][i])),
+                expert=planned,
+                extras={
+                    "gray": frames["gray"][i],
+                    "key": frames["key"][i],
+                    "planned": frames["planned"][i],
+                },
+            )
+        return ep.index
+
+
+def plan_key_episodes(
+    courses: Sequence[str],
+    episodes_per_course: int,
+    *,
+    world_seed: int = 0,
+    seed: int = 0,
+    **spec_fields,
+) -> list[KeyEpisodeSpec]:
+    """Episode specs for each course text ('name' or 'name:variant'; a bare name with
+    variants cycles through them), one world seed per episode, starts cycling."""
+    specs = []
+    for c, text in enumerate(courses):
+        name, options = parse_course(text)
+        variants = [options] if options else course_variants(name)
+        for k in range(episodes_per_course):
+            specs.append(
+                KeyEpisodeSpec(
+                    name,
+                    variants[k % len(variants)],
+                    world_seed=world_seed + k,
+                    start=k,
+                    seed=seed * 100_003 + c * 10_007 + k,
+                    **spec_fields,
+                )
+            )
+    return specs
+
+
+def collect_key_episodes(specs: Sequence[KeyEpisodeSpec], workers: int = 2) -> Iterator:
+    """(spec, frames) for each spec, in spec order, driven by `workers` processes (1: here);
+    results stream, so the caller can write each episode as it arrives."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    if workers <= 1:
+        for spec in specs:
+            yield spec, drive_episode(spec)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        yield from zip(specs, pool.map(drive_episode, specs), strict=True)
+
+
+def switch_rate_hz(keys: np.ndarray, fps: float) -> float:
+    """Key changes per second of a key sequence.
+
+    >>> switch_rate_hz(np.array([0, 0, 1, 1, 0]), fps=1.0)
+    0.5
+    """
+    keys = np.asarray(keys)
+    if len(keys) < 2:
+        return 0.0
+    return float(np.count_nonzero(np.diff(keys)) / (len(keys) - 1) * fps)
+
+
+def frames_ago(seconds: float, fps: float) -> int:
+    """Frames in `seconds` at `fps` (at least 1)."""
+    return max(1, math.floor(seconds * fps + 0.5))

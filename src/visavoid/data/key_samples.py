@@ -1,0 +1,149 @@
+"""Training samples from key-driving datasets: loading, class counts, balancing, and the
+inputs of the memory models (past frames of the same episode, never of another).
+
+Samples are held in memory in episode order (80x60 grayscale is 4.8 kB a frame: the paper's
+63,000 lab samples take 300 MB), so a past frame is a fixed offset back in the same arrays,
+clamped to the episode's first frame.
+
+>>> s = KeySamples(gray=np.arange(6, dtype=np.uint8)[:, None, None] * np.ones((1, 60, 80),
+...     np.uint8), key=np.array([0, 1, 1, 2, 1, 1], np.int8),
+...     episode=np.array([0, 0, 0, 1, 1, 1]), frame=np.array([0, 1, 2, 0, 1, 2]))
+>>> s.past(np.arange(6), 2).tolist()          # never reaches into the previous episode
+[0, 0, 0, 3, 3, 3]
+>>> class_counts(s.key).tolist()
+[1, 4, 1]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from visavoid.experts.key_operator import KEYS
+
+BALANCE = ("undersample", "weights", "none")
+
+
+@dataclass
+class KeySamples:
+    """Frames in episode order: `gray` (n, 60, 80) uint8, `key` (n,) int8 class index,
+    `episode` (n,) episode index, `frame` (n,) position in its episode."""
+
+    gray: np.ndarray
+    key: np.ndarray
+    episode: np.ndarray
+    frame: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.key)
+
+    def past(self, idx: np.ndarray, frames_back: int) -> np.ndarray:
+        """Indices of the frames `frames_back` before samples `idx`, in the same episode
+        (clamped to its first frame)."""
+        idx = np.asarray(idx)
+        return idx - np.minimum(frames_back, self.frame[idx])
+
+    def subset(self, mask: np.ndarray) -> KeySamples:
+        """The samples where `mask` is true (whole episodes keep their order)."""
+        return KeySamples(self.gray[mask], self.key[mask], self.episode[mask], self.frame[mask])
+
+
+def load_key_samples(root, episodes: Sequence[int] | None = None, *, progress=False):
+    """The samples of the key-driving dataset at `root` (all episodes, or `episodes`).
+
+    Raises:
+        DatasetError: `root` is not a key-driving dataset (no `extra/gray` and `extra/key`,
+            or another key order); the message says how to make one.
+    """
+    from visavoid.data import Dataset
+    from visavoid.errors import DatasetError
+
+    ds = Dataset(root)
+    need = ("extra/gray", "extra/key")
+    if any(n not in ds.meta.features for n in need):
+        raise DatasetError(
+            f"{root}: not a key-driving dataset (it lacks {', '.join(need)}); record one "
+            f"with `visavoid collect-keys` or the web UI's recorder."
+        )
+    order = ds.meta.label_semantics.get("key_order")
+    if order != list(KEYS):
+        raise DatasetError(
+            f"{root}: key_order is {order!r}, expected {list(KEYS)}; the CNN learns these "
+            f"three key combinations."
+        )
+    shape = ds.meta.features["extra/gray"]["shape"]
+    if shape != [60, 80]:
+        raise DatasetError(f"{root}: extra/gray is {shape}, expected [60, 80] (80x60 frames).")
+    parts = {k: [] for k in ("gray", "key", "episode", "frame")}
+    for block in ds.iter_frames(episodes, fields=need, batch_size=1024):
+        parts["gray"].append(block["extra/gray"])
+        parts["key"].append(block["extra/key"])
+        parts["episode"].append(block["episode"])
+        parts["frame"].append(block["frame"])
+    if not parts["key"]:
+        raise DatasetError(f"{root}: no frames in the episodes asked for ({episodes}).")
+    samples = KeySamples(*(np.concatenate(parts[k]) for k in parts))
+    bad = (samples.key < 0) | (samples.key >= len(KEYS))
+    if bad.any():
+        raise DatasetError(
+            f"{root}: {int(bad.sum())} frames have a key index outside 0..{len(KEYS) - 1}."
+        )
+    return samples
+
+
+def class_counts(keys: np.ndarray) -> np.ndarray:
+    """(3,) frames per key class."""
+    return np.bincount(np.asarray(keys, np.int64), minlength=len(KEYS))
+
+
+def undersample(keys: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Sample indices with every class cut to the smallest class's count, shuffled: the
+    paper's balancing. Classes with no samples are ignored.
+
+    >>> idx = undersample(np.array([1, 1, 1, 1, 0, 2, 2]), seed=0)
+    >>> sorted(np.bincount(np.array([1, 1, 1, 1, 0, 2, 2])[idx]).tolist())
+    [1, 1, 1]
+    """
+    keys = np.asarray(keys)
+    counts = class_counts(keys)
+    present = np.flatnonzero(counts)
+    if len(present) == 0:
+        raise ValueError("No samples to balance.")
+    n = counts[present].min()
+    rng = np.random.default_rng(seed)
+    idx = np.concatenate([rng.choice(np.flatnonzero(keys == c), n, replace=False) for c in present])
+    return rng.permutation(idx)
+
+
+def class_weights(keys: np.ndarray) -> np.ndarray:
+    """(3,) loss weights inversely proportional to class frequency, mean 1 over the samples
+    (0 for a class without samples).
+
+    >>> class_weights(np.array([0, 1, 1, 1, 2, 2])).round(3).tolist()
+    [2.0, 0.667, 1.0]
+    """
+    counts = class_counts(keys).astype(float)
+    w = np.where(counts > 0, len(keys) / (len(KEYS) * np.maximum(counts, 1)), 0.0)
+    present = counts > 0
+    return w * (present.sum() / len(KEYS)) if present.any() else w
+
+
+def episode_split(episodes: Sequence[int], test_fraction: float, seed: int = 0):
+    """(train, test) episode indices: whole episodes to each side, never frames.
+
+    >>> train, test = episode_split(range(10), 0.2, seed=0)
+    >>> len(test), set(train) & set(test)
+    (2, set())
+    """
+    episodes = sorted(set(int(e) for e in episodes))
+    if not 0 < test_fraction < 1:
+        raise ValueError(f"test_fraction must be in (0, 1). Got {test_fraction}.")
+    if len(episodes) < 2:
+        raise ValueError(
+            f"Splitting by episode needs at least 2 episodes; got {len(episodes)}. Record more."
+        )
+    n_test = min(len(episodes) - 1, max(1, round(test_fraction * len(episodes))))
+    order = np.random.default_rng(seed).permutation(episodes)
+    return sorted(int(e) for e in order[n_test:]), sorted(int(e) for e in order[:n_test])

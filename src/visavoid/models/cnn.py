@@ -1,0 +1,459 @@
+"""The FumeBot CNN pilot (FumeBot paper Section 3.2) and its memory models (Sections 4.3-4.4).
+
+Architectures (`ARCHS`):
+- "fumebot", the published network, 80x60x1 in (60 rows by 80 columns): Conv 96 11x11
+  stride 4 + ReLU, MaxPool 3/2, zero padding 1, Conv 256 5x5 + ReLU, MaxPool 3/2, padding 1,
+  Conv 384 3x3 + ReLU, padding 1, Conv 384 3x3 + ReLU, padding 1, Conv 256 3x3 + ReLU,
+  MaxPool 3/2 (padded by 1, the only way the 1x2 map of conv 5 pools to the paper's 256
+  flattened inputs), Dense 4096 tanh + Dropout 0.5, Dense 4096 tanh + Dropout 0.5, Dense 3
+  softmax: 21,570,243 parameters.
+- "small", three small conv layers and one 128-wide tanh layer (72 k parameters): trains
+  in minutes on a CPU.
+
+Memory (`MEMORY`):
+- "none": the current frame;
+- "concat": the paper's snapshot memory: the bottom halves (80x30) of the frame
+  `past_frames` back (top) and of the current frame (bottom), one 80x60 image;
+- "stack": the frames `stack_offsets` back as channels;
+- "recurrent": per-frame features of the small conv trunk into a GRU over the last
+  `seq_len` frames (every `seq_stride`-th), trained on windows inside one episode.
+
+`CNNPilot` is the estimator: `fit(train, test)`, `scores(...)`, `save`/`load`
+(`PATH.json` + `PATH.npz`, no pickle).
+
+>>> net = build_network("fumebot", in_channels=1)
+>>> sum(p.numel() for p in net.parameters())
+21570243
+>>> [tuple(s) for _, s in block_shapes(net, (1, 60, 80))][:3]
+[(96, 13, 18), (96, 8, 10), (256, 3, 4)]
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from visavoid.data.key_samples import BALANCE, KeySamples, class_weights, undersample
+from visavoid.experts.key_operator import KEYS
+from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
+
+ARCHS = ("fumebot", "small")
+MEMORY = ("none", "concat", "stack", "recurrent")
+_FORMAT = "visavoid-cnn"
+H, W = 60, 80
+
+
+def _fumebot_blocks(c: int) -> nn.Sequential:
+    pad = nn.ZeroPad2d(1)
+    return nn.Sequential(
+        nn.Sequential(nn.Conv2d(c, 96, 11, stride=4), nn.ReLU()),  # conv1 -> 96x13x18
+        nn.Sequential(nn.MaxPool2d(3, 2), pad),  # pool1 + pad -> 96x8x10
+        nn.Sequential(nn.Conv2d(96, 256, 5), nn.ReLU(), nn.MaxPool2d(3, 2), pad),  # 256x3x4
+        nn.Sequential(nn.Conv2d(256, 384, 3), nn.ReLU(), pad),  # conv3 + pad -> 384x3x4
+        nn.Sequential(nn.Conv2d(384, 384, 3), nn.ReLU(), pad),  # conv4 + pad -> 384x3x4
+        nn.Sequential(nn.Conv2d(384, 256, 3), nn.ReLU(), nn.MaxPool2d(3, 2, padding=1)),
+        nn.Flatten(),  # 256
+        nn.Sequential(nn.Linear(256, 4096), nn.Tanh(), nn.Dropout(0.5)),
+        nn.Sequential(nn.Linear(4096, 4096), nn.Tanh(), nn.Dropout(0.5)),
+        nn.Linear(4096, len(KEYS)),  # softmax in `scores`; the loss takes logits
+    )
+
+
+def _small_trunk(c: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Sequential(nn.Conv2d(c, 16, 5, stride=2), nn.ReLU(), nn.MaxPool2d(2)),  # 16x14x19
+        nn.Sequential(nn.Conv2d(16, 32, 3), nn.ReLU(), nn.MaxPool2d(2)),  # 32x6x8
+        nn.Sequential(nn.Conv2d(32, 64, 3), nn.ReLU(), nn.MaxPool2d(2)),  # 64x2x3
+        nn.Flatten(),  # 384
+    )
+
+
+def _small_blocks(c: int) -> nn.Sequential:
+    return nn.Sequential(
+        *_small_trunk(c),
+        nn.Sequential(nn.Linear(384, 128), nn.Tanh(), nn.Dropout(0.3)),
+        nn.Linear(128, len(KEYS)),
+    )
+
+
+class RecurrentNet(nn.Module):
+    """Small conv trunk per frame -> GRU -> 3 logits per time step; input (N, T, 60, 80)."""
+
+    def __init__(self, hidden: int = 64):
+        super().__init__()
+        self.trunk = _small_trunk(1)
+        self.project = nn.Sequential(nn.Linear(384, 128), nn.Tanh())
+        self.gru = nn.GRU(128, hidden, batch_first=True)
+        self.head = nn.Linear(hidden, len(KEYS))
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """(N, T, 60, 80) frames -> (N, T, 128) per-frame features."""
+        n, t = x.shape[:2]
+        return self.project(self.trunk(x.reshape(n * t, 1, H, W))).reshape(n, t, -1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out, _ = self.gru(self.features(x))
+        return self.head(out)  # (N, T, 3)
+
+
+def build_network(arch: str, in_channels: int = 1, memory: str = "none") -> nn.Module:
+    """The untrained network of `arch` for `in_channels` input planes (or the recurrent one)."""
+    if memory == "recurrent":
+        return RecurrentNet()
+    if arch not in ARCHS:
+        raise ValueError(f"CNN arch must be one of {ARCHS}. Got {arch!r}.")
+    return (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels)
+
+
+def block_shapes(net: nn.Sequential, input_shape: tuple[int, ...]) -> list[tuple[str, tuple]]:
+    """(block name, output shape without the batch) after each top-level block of `net`."""
+    x = torch.zeros(1, *input_shape)
+    out = []
+    with torch.no_grad():
+        for name, block in net.named_children():
+            x = block(x)
+            out.append((name, tuple(x.shape[1:])))
+    return out
+
+
+class CNNPilot:
+    """Frames -> one of the keys W+A, W, W+D.
+
+    Args:
+        arch: "fumebot" (the paper's network) or "small".
+        memory: one of `MEMORY`.
+        epochs: passes over the training set (the paper: 12, 15, 20, 40).
+        lr: Adam learning rate (the paper: 1e-4); None = 1e-4 for "fumebot", 1e-3 for the
+            small and recurrent networks.
+        batch_size: the paper's 32 (windows of frames for "recurrent").
+        balance: "undersample" (the paper: every class cut to the smallest), "weights"
+            (class-weighted loss) or "none". "recurrent" always uses weights, since its
+            windows cannot be undersampled frame by frame.
+        past_frames: frames back of the "concat" memory (the paper: 10, 0.5 s at 20 fps).
+        stack_offsets: frames back of each channel of the "stack" memory.
+        seq_len: frames per window of the "recurrent" memory.
+        seq_stride: frames between the window's frames.
+        seed: initial weights, shuffling and dropout.
+        threads: torch threads while fitting (None: leave as is).
+
+    Attributes (after fit):
+        net_: the torch module. history_: per epoch {"loss", "train_accuracy",
+        "test_accuracy", "seconds", "samples_per_s"}. class_counts_: the classes seen
+        before and after balancing.
+    """
+
+    def __init__(
+        self,
+        arch: str = "small",
+        memory: str = "none",
+        *,
+        epochs: int = 15,
+        lr: float | None = None,
+        batch_size: int = 32,
+        balance: str = "undersample",
+        past_frames: int = 10,
+        stack_offsets: tuple[int, ...] = (0, 5, 10),
+        seq_len: int = 8,
+        seq_stride: int = 2,
+        seed: int = 0,
+        threads: int | None = None,
+    ) -> None:
+        if arch not in ARCHS:
+            raise ValueError(f"arch must be one of {ARCHS}. Got {arch!r}.")
+        if memory not in MEMORY:
+            raise ValueError(f"memory must be one of {MEMORY}. Got {memory!r}.")
+        if balance not in BALANCE:
+            raise ValueError(f"balance must be one of {BALANCE}. Got {balance!r}.")
+        for name, value, low in (
+            ("epochs", epochs, 1),
+            ("batch_size", batch_size, 1),
+            ("past_frames", past_frames, 1),
+            ("seq_len", seq_len, 1),
+            ("seq_stride", seq_stride, 1),
+        ):
+            if not isinstance(value, int) or value < low:
+                raise ValueError(f"{name} must be an int of at least {low}. Got {value!r}.")
+        offsets = tuple(int(o) for o in stack_offsets)
+        if not offsets or min(offsets) < 0 or len(set(offsets)) != len(offsets):
+            raise ValueError(f"stack_offsets must be distinct frame counts >= 0. Got {offsets}.")
+        if lr is not None and not 0 < lr < 1:
+            raise ValueError(f"lr must be in (0, 1). Got {lr}.")
+        self.arch, self.memory, self.epochs, self.batch_size = arch, memory, epochs, batch_size
+        self.lr = (
+            lr
+            if lr is not None
+            else (1e-4 if arch == "fumebot" and memory != "recurrent" else 1e-3)
+        )
+        self.balance = "weights" if memory == "recurrent" and balance == "undersample" else balance
+        self.past_frames, self.stack_offsets = past_frames, offsets
+        self.seq_len, self.seq_stride, self.seed, self.threads = seq_len, seq_stride, seed, threads
+        self.net_: nn.Module | None = None
+        self.history_: list[dict] = []
+        self.class_counts_: dict = {}
+        self.meta_: dict = {}
+
+    # ---- inputs --------------------------------------------------------------------------
+    @property
+    def in_channels(self) -> int:
+        return len(self.stack_offsets) if self.memory == "stack" else 1
+
+    @property
+    def history_frames(self) -> int:
+        """Past frames (besides the current one) the model reads."""
+        return {
+            "none": 0,
+            "concat": self.past_frames,
+            "stack": max(self.stack_offsets),
+            "recurrent": (self.seq_len - 1) * self.seq_stride,
+        }[self.memory]
+
+    def inputs(self, samples: KeySamples, idx: np.ndarray) -> np.ndarray:
+        """uint8 network inputs of samples `idx`: (n, C, 60, 80), or (n, T, 60, 80) for the
+        recurrent model (oldest frame first)."""
+        g, idx = samples.gray, np.asarray(idx)
+        if self.memory == "none":
+            return g[idx][:, None]
+        if self.memory == "concat":
+            past = g[samples.past(idx, self.past_frames)]
+            return np.concatenate([past[:, H // 2 :], g[idx][:, H // 2 :]], axis=1)[:, None]
+        if self.memory == "stack":
+            return np.stack([g[samples.past(idx, o)] for o in self.stack_offsets], axis=1)
+        backs = [(self.seq_len - 1 - k) * self.seq_stride for k in range(self.seq_len)]
+        return np.stack([g[samples.past(idx, b)] for b in backs], axis=1)
+
+    def input_from_history(self, frames: list[np.ndarray]) -> np.ndarray:
+        """The (1, ...) input from the frames seen so far in this episode (newest last),
+        with the same clamping to the first frame as in training."""
+        n = len(frames)
+
+        def back(k):
+            return frames[max(0, n - 1 - k)]
+
+        if self.memory == "none":
+            x = frames[-1][None, None]
+        elif self.memory == "concat":
+            x = np.concatenate([back(self.past_frames)[H // 2 :], frames[-1][H // 2 :]])[None, None]
+        elif self.memory == "stack":
+            x = np.stack([back(o) for o in self.stack_offsets])[None]
+        else:
+            backs = [(self.seq_len - 1 - k) * self.seq_stride for k in range(self.seq_len)]
+            x = np.stack([back(b) for b in backs])[None]
+        return x
+
+    # ---- training ------------------------------------------------------------------------
+    def _logits(self, xb: torch.Tensor) -> torch.Tensor:
+        out = self.net_(xb)
+        return out[:, -1] if self.memory == "recurrent" else out
+
+    def fit(
+        self,
+        train: KeySamples,
+        test: KeySamples | None = None,
+        *,
+        train_idx: np.ndarray | None = None,
+        test_idx: np.ndarray | None = None,
+        progress=False,
+    ):
+        """Train on the samples `train_idx` of `train` (all by default), balanced per
+        `balance`; report accuracy on the samples `test_idx` of `test` per epoch. Past
+        frames of the memory models come from the whole arrays, so a split by frames
+        (the paper's) passes the same samples twice with disjoint indices."""
+        from tqdm import tqdm
+
+        if len(train) == 0:
+            raise ValueError("No training samples.")
+        torch.manual_seed(self.seed)
+        if self.threads:
+            torch.set_num_threads(self.threads)
+        rng = np.random.default_rng(self.seed)
+        self.net_ = build_network(self.arch, self.in_channels, self.memory)
+        idx = np.arange(len(train)) if train_idx is None else np.asarray(train_idx)
+        before = np.bincount(train.key[idx], minlength=len(KEYS))
+        weight = None
+        if self.balance == "undersample":
+            idx = np.sort(idx[undersample(train.key[idx], self.seed)])
+        elif self.balance == "weights":
+            weight = torch.tensor(class_weights(train.key[idx]), dtype=torch.float32)
+        self.class_counts_ = {
+            "before": before.tolist(),
+            "after": np.bincount(train.key[idx], minlength=len(KEYS)).tolist(),
+        }
+        loss_fn = nn.CrossEntropyLoss(weight=weight)
+        opt = torch.optim.Adam(self.net_.parameters(), lr=self.lr)
+        self.history_ = []
+        for epoch in range(self.epochs):
+            self.net_.train()
+            order = rng.permutation(idx)
+            t0, total, seen = time.perf_counter(), 0.0, 0
+            bar = tqdm(
+                range(0, len(order), self.batch_size),
+                desc=f"epoch {epoch + 1}/{self.epochs}",
+                unit="batch",
+                disable=not progress,
+                leave=False,
+            )
+            for start in bar:
+                b = order[start : start + self.batch_size]
+                xb = torch.from_numpy(self.inputs(train, b)).float().div_(255.0)
+                yb = torch.from_numpy(train.key[b].astype(np.int64))
+                loss = loss_fn(self._logits(xb), yb)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total += float(loss.detach()) * len(b)
+                seen += len(b)
+            seconds = time.perf_counter() - t0
+            record = {
+                "epoch": epoch + 1,
+                "loss": total / seen,
+                "seconds": round(seconds, 2),
+                "samples_per_s": round(seen / seconds, 1),
+                "train_accuracy": self.accuracy(train, idx[: min(len(idx), 5000)]),
+            }
+            if test is not None and len(test):
+                record["test_accuracy"] = self.accuracy(test, test_idx)
+            self.history_.append(record)
+            if progress:
+                shown = {k: round(v, 4) for k, v in record.items() if k != "epoch"}
+                tqdm.write(f"epoch {epoch + 1}: {shown}")
+        self.net_.eval()
+        return self
+
+    # ---- inference -----------------------------------------------------------------------
+    def _check_fitted(self):
+        if self.net_ is None:
+            raise RuntimeError("The CNN pilot is not trained: call fit() or CNNPilot.load().")
+
+    def scores_of_inputs(self, x: np.ndarray, batch: int = 256) -> np.ndarray:
+        """(n, 3) softmax class scores of uint8 inputs `x` (as `inputs` makes them)."""
+        self._check_fitted()
+        self.net_.eval()
+        out = []
+        with torch.no_grad():
+            for s in range(0, len(x), batch):
+                xb = torch.from_numpy(np.ascontiguousarray(x[s : s + batch])).float().div_(255.0)
+                out.append(torch.softmax(self._logits(xb), dim=-1).numpy())
+        return np.concatenate(out) if out else np.zeros((0, len(KEYS)), np.float32)
+
+    def scores(self, samples: KeySamples, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n, 3) class scores of samples `idx` (all by default)."""
+        idx = np.arange(len(samples)) if idx is None else np.asarray(idx)
+        return (
+            np.concatenate(
+                [
+                    self.scores_of_inputs(self.inputs(samples, idx[s : s + 1024]))
+                    for s in range(0, len(idx), 1024)
+                ]
+            )
+            if len(idx)
+            else np.zeros((0, len(KEYS)), np.float32)
+        )
+
+    def accuracy(self, samples: KeySamples, idx: np.ndarray | None = None) -> float:
+        """Share of samples `idx` whose highest score is the key pressed."""
+        idx = np.arange(len(samples)) if idx is None else np.asarray(idx)
+        if len(idx) == 0:
+            return math.nan
+        return float(np.mean(self.scores(samples, idx).argmax(1) == samples.key[idx]))
+
+    def quantized(self) -> CNNPilot:
+        """A copy whose dense layers run in int8 (PyTorch dynamic quantisation), for fast
+        CPU inference; convolutions stay float32."""
+        import copy
+
+        self._check_fitted()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            from torch.ao.quantization import quantize_dynamic
+
+            q = copy.copy(self)
+            q.net_ = quantize_dynamic(copy.deepcopy(self.net_).eval(), {nn.Linear}, torch.qint8)
+        return q
+
+    def new_history(self) -> deque:
+        """A frame buffer long enough for this model's memory."""
+        return deque(maxlen=self.history_frames + 1)
+
+    # ---- files ---------------------------------------------------------------------------
+    def params(self) -> dict:
+        return {
+            "arch": self.arch,
+            "memory": self.memory,
+            "epochs": self.epochs,
+            "lr": self.lr,
+            "batch_size": self.batch_size,
+            "balance": self.balance,
+            "past_frames": self.past_frames,
+            "stack_offsets": list(self.stack_offsets),
+            "seq_len": self.seq_len,
+            "seq_stride": self.seq_stride,
+            "seed": self.seed,
+        }
+
+    def save(self, path) -> tuple[Path, Path]:
+        """Write `PATH.json` (parameters, history, meta) and `PATH.npz` (weights)."""
+        import json
+
+        self._check_fitted()
+        json_path, npz_path = checkpoint_paths(path)
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        state = {k: v.detach().cpu().numpy() for k, v in self.net_.state_dict().items()}
+        np.savez(npz_path, **{k.replace(".", "/"): v for k, v in state.items()})
+        doc = {
+            "format": _FORMAT,
+            "format_version": 1,
+            "keys": list(KEYS),
+            "params": self.params(),
+            "history": self.history_,
+            "class_counts": self.class_counts_,
+            "meta": self.meta_,
+        }
+        json_path.write_text(json.dumps(doc, indent=1) + "\n")
+        return json_path, npz_path
+
+    @classmethod
+    def load(cls, path) -> CNNPilot:
+        """Read a model written by `save`, checking every array's name and shape.
+
+        Raises:
+            CheckpointError: missing, foreign or corrupt files, or weights of another model.
+        """
+        from visavoid.errors import CheckpointError
+
+        json_path, npz_path = checkpoint_paths(path)
+        doc = read_json(json_path, "CNNPilot")
+        if doc.get("format") != _FORMAT:
+            raise CheckpointError(
+                f"{json_path}: not a visavoid CNN model (format {doc.get('format')!r}); "
+                f"train one with `visavoid train cnn`."
+            )
+        if doc.get("format_version") != 1:
+            raise CheckpointError(
+                f"{json_path}: format version {doc.get('format_version')!r}, this code reads 1;"
+                f" upgrade visavoid or train the model again."
+            )
+        if doc.get("keys") != list(KEYS):
+            raise CheckpointError(f"{json_path}: key order {doc.get('keys')}, expected {KEYS}.")
+        params = dict(doc.get("params") or {})
+        try:
+            params["stack_offsets"] = tuple(params.get("stack_offsets", (0, 5, 10)))
+            model = cls(**params)
+        except (TypeError, ValueError) as e:
+            raise CheckpointError(f"{json_path}: bad parameters ({e}); train it again.") from None
+        net = build_network(model.arch, model.in_channels, model.memory)
+        shapes = {k.replace(".", "/"): tuple(v.shape) for k, v in net.state_dict().items()}
+        arrays = read_npz(npz_path, shapes, json_path)
+        net.load_state_dict({k.replace("/", "."): torch.from_numpy(v) for k, v in arrays.items()})
+        net.eval()
+        model.net_ = net
+        model.history_ = list(doc.get("history") or [])
+        model.class_counts_ = dict(doc.get("class_counts") or {})
+        model.meta_ = dict(doc.get("meta") or {})
+        return model

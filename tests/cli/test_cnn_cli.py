@@ -1,0 +1,96 @@
+"""The FumeBot pipeline on the command line: collect-keys, train cnn, evaluate --policy cnn."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from visavoid.cli import collect_keys, evaluate, main, train
+
+
+@pytest.mark.slow
+def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
+    data = tmp_path / "keys"
+    summary = collect_keys.run(
+        collect_keys.Config(
+            out=data,
+            courses="gate:standing",
+            episodes=3,
+            seconds=6.0,
+            raw_size="64x48",
+            workers=1,
+            progress=False,
+        )
+    )
+    assert summary["episodes"] == 3 and summary["frames"] == 3 * 120
+    assert sum(summary["keys"]) == summary["frames"]
+    assert (data / "collect.json").is_file()
+    with pytest.raises(FileExistsError):
+        collect_keys.run(collect_keys.Config(out=data, episodes=1, progress=False))
+
+    model = tmp_path / "models" / "cnn"
+    report = train.run(
+        train.Config(model="cnn", data=data, out=model, epochs=2, test_fraction=0.34)
+    )
+    assert report["test_frames"] == 120 and report["train_frames"] == 240
+    after = report["class_counts"]["after"]
+    assert after[0] == after[1] == after[2]  # undersampled to the smallest class
+    assert len(report["history"]) == 2
+    assert 0 <= report["test_accuracy"] <= 1 and "test_accuracy_int8" in report
+    assert np.sum(report["confusion"]) == 120
+    assert (tmp_path / "models" / "cnn.accuracy.png").is_file()
+    paper = train.run(
+        train.Config(
+            model="cnn",
+            data=data,
+            out=tmp_path / "models" / "paper",
+            epochs=1,
+            split="frames",
+            test_frames=30,
+        )
+    )
+    assert paper["split"] == "frames" and paper["test_frames"] == 30
+    # the paper's split: the whole set balanced first, then 30 frames held out
+    whole = np.add(paper["class_counts"]["before"], paper["test_counts"])
+    assert whole[0] == whole[1] == whole[2] and whole.sum() == paper["train_frames"] + 30
+    with pytest.raises(ValueError, match="--test-frames"):
+        train.run(
+            train.Config(
+                model="cnn", data=data, out=tmp_path / "x", split="frames", test_frames=10_000
+            )
+        )
+
+    out = tmp_path / "eval"
+    table = evaluate.run(
+        evaluate.Config(
+            policies="cnn,course-operator",
+            model=model,
+            tests="gate,wall90",
+            trials=1,
+            seconds=4.0,
+            workers=1,
+            out=out,
+            progress=False,
+        )
+    )
+    assert set(table) == {"cnn", "course-operator"}
+    assert table["cnn"]["all"]["trials"] == 2
+    results = json.loads((out / "results.json").read_text())
+    assert len(results["trials"]) == 4
+    assert (out / "paths_gate.png").is_file() and (out / "courses.md").is_file()
+    assert "| gate |" in capsys.readouterr().out
+
+
+def test_bad_arguments_name_the_problem(tmp_path, capsys):
+    assert main(["collect-keys", "--out", str(tmp_path / "k"), "--courses", "office"]) == 2
+    assert "not a FumeBot course" in capsys.readouterr().err
+    assert main(["collect-keys", "--out", str(tmp_path / "k"), "--raw-size", "big"]) == 2
+    assert "WIDTHxHEIGHT" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "cnn", "--tests", "gate"]) == 2
+    assert "needs a trained model" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "course-operator", "--tests", "gates"]) == 2
+    assert "gate" in capsys.readouterr().err
+    assert main(["train", "cnn", "--data", str(tmp_path / "nothing")]) == 2
+    assert "nothing" in capsys.readouterr().err

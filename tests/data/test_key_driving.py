@@ -1,0 +1,127 @@
+"""Key-driving datasets: the CNN input, recording and reading back, balancing, episode splits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from visavoid.data import Dataset, Recorder
+from visavoid.data.key_driving import (
+    KeyEpisodeSpec,
+    drive_episode,
+    fumebot_config,
+    gray_input,
+    key_meta,
+    parse_course,
+    plan_key_episodes,
+    switch_rate_hz,
+    write_key_episode,
+)
+from visavoid.data.key_samples import (
+    class_counts,
+    class_weights,
+    episode_split,
+    load_key_samples,
+    undersample,
+)
+from visavoid.errors import DatasetError
+from visavoid.experts.key_operator import KEYS
+
+
+def test_gray_input_is_60_rows_by_80_columns_of_luminance():
+    image = np.zeros((120, 160, 3), np.uint8)
+    image[:, :80] = (255, 0, 0)  # left half red
+    image[:60, 80:] = (0, 255, 0)  # top right green
+    gray = gray_input(image)
+    assert gray.shape == (60, 80) and gray.dtype == np.uint8
+    assert gray[45, 10] == pytest.approx(76, abs=1)  # 0.299 * 255
+    assert gray[10, 70] == pytest.approx(150, abs=1)  # 0.587 * 255
+    assert gray[50, 70] == 0
+    with pytest.raises(ValueError, match="uint8 RGB"):
+        gray_input(np.zeros((60, 80), np.uint8))
+
+
+def test_courses_parse_and_bad_names_are_refused():
+    assert parse_course("corridor-obstacles:c") == ("corridor-obstacles", {"variant": "c"})
+    with pytest.raises(ValueError, match="not a FumeBot course"):
+        parse_course("office")
+    specs = plan_key_episodes(["gate"], 4, world_seed=7)
+    assert [s.world_options["variant"] for s in specs] == ["standing", "lying"] * 2
+    assert [s.world_seed for s in specs] == [7, 8, 9, 10]
+    with pytest.raises(ValueError, match="fps"):
+        fumebot_config(fps=0.5)
+
+
+@pytest.fixture(scope="module")
+def key_dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("keys") / "ds"
+    config = fumebot_config(20.0, (64, 48))
+    with Recorder(root, key_meta(config), compression="lzf") as rec:
+        for k, world in enumerate(["gate", "gate", "cylinder-course"]):
+            spec = KeyEpisodeSpec(
+                world, {}, world_seed=k, seed=k, seconds=3.0, raw_size=(64, 48), slip_rate=0.2
+            )
+            frames = drive_episode(spec)
+            write_key_episode(rec, spec, frames)
+    return root, frames
+
+
+def test_recorded_frames_read_back_exactly(key_dataset):
+    root, last = key_dataset
+    ds = Dataset(root)
+    assert len(ds) == 3
+    assert ds.meta.label_semantics["key_order"] == list(KEYS)
+    assert ds.meta.label_semantics["fps"] == 20.0
+    with ds.episode(2) as ep:
+        assert ep.attrs["world"] == "cylinder-course" and ep.attrs["outcome"] == "timeout"
+        np.testing.assert_array_equal(ep["images/front"][:], last["raw"])
+        np.testing.assert_array_equal(ep["extra/gray"][:], last["gray"])
+        np.testing.assert_array_equal(ep["extra/key"][:], last["key"])
+        # the gray input is the raw frame's, downsized
+        np.testing.assert_array_equal(ep["extra/gray"][5], gray_input(ep["images/front"][5]))
+    samples = load_key_samples(root)
+    assert len(samples) == 3 * 60
+    assert samples.episode.tolist() == [0] * 60 + [1] * 60 + [2] * 60
+    assert samples.frame[:3].tolist() == [0, 1, 2]
+
+
+def test_a_dataset_without_keys_is_refused(tmp_path):
+    from visavoid.data import DatasetMeta
+    from visavoid.robot.interfaces import Command, Observation
+
+    obs = Observation(0.0, {"front": np.zeros((4, 6, 3), np.uint8)})
+    with Recorder(
+        tmp_path, DatasetMeta.from_observation(obs, robot="fumebot", action_names=["v", "w"])
+    ) as rec, rec.episode() as ep:
+        ep.add(obs, executed=Command(0.0, 0.0))
+    with pytest.raises(DatasetError, match="not a key-driving dataset"):
+        load_key_samples(tmp_path)
+
+
+def test_undersampling_gives_equal_classes_and_weights_balance_the_loss():
+    rng = np.random.default_rng(0)
+    keys = rng.choice(3, size=1000, p=[0.15, 0.7, 0.15])
+    idx = undersample(keys, seed=1)
+    counts = class_counts(keys[idx])
+    assert counts[0] == counts[1] == counts[2] == class_counts(keys).min()
+    assert len(set(idx.tolist())) == len(idx)  # no sample twice
+    assert not np.all(np.diff(idx) > 0)  # shuffled
+    w = class_weights(keys)
+    per_class = w * class_counts(keys)
+    assert per_class == pytest.approx(np.full(3, per_class[0]))  # every class weighs the same
+    assert np.average(w[keys]) == pytest.approx(1.0)
+
+
+def test_episode_splits_never_share_an_episode():
+    for seed in range(5):
+        train, test = episode_split(range(20), 0.25, seed=seed)
+        assert not set(train) & set(test)
+        assert sorted(train + test) == list(range(20))
+        assert len(test) == 5
+    with pytest.raises(ValueError, match="at least 2"):
+        episode_split([3], 0.2)
+
+
+def test_switch_rate_counts_key_changes_per_second():
+    assert switch_rate_hz(np.array([1, 1, 1, 1]), 20.0) == 0
+    assert switch_rate_hz(np.array([0, 2, 0, 2, 0]), 20.0) == pytest.approx(20.0)

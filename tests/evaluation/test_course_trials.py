@@ -1,0 +1,104 @@
+"""The FumeBot course tests: starts, the field-of-view judgement of collisions, trials."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from tests.conftest import hand_world
+
+from visavoid.evaluation.course_trials import (
+    COURSE_TESTS,
+    CourseTrialSpec,
+    _hit_points,
+    course_test,
+    in_view,
+    run_course_trial,
+    save_course_paths,
+    start_pose,
+    summarize_courses,
+)
+from visavoid.sim.robots.fumebot import FumeBotConfig
+from visavoid.sim.worlds import make_world
+from visavoid.sim.worlds.base import Obstacle, ObstacleClass
+
+
+def test_every_paper_test_is_there_and_names_are_checked():
+    names = [t.name for t in COURSE_TESTS]
+    for name in (
+        "corridor-a",
+        "corridor-b",
+        "corridor-c",
+        "cylinders",
+        "cylinders-colours",
+        "cylinders-boxes",
+        "gate",
+        "gate-lying",
+        "hallway-end",
+        "hallway-middle",
+        "wall45",
+        "wall90",
+        "blue-wall",
+        "gate-0.6m",
+        "gate-1.2m",
+    ):
+        assert name in names
+    with pytest.raises(KeyError, match="gate"):
+        course_test("gates")
+
+
+def test_start_kinds_face_a_wall_or_stand_before_the_gate():
+    rng = np.random.default_rng(0)
+    corridor = make_world("corridor-obstacles", 1000, variant="b")
+    for kind, deg in (("wall45", 45), ("wall90", 90)):
+        x, y, yaw = start_pose(corridor, kind, rng)
+        assert abs(abs(math.degrees(yaw)) - deg) <= 5
+        assert corridor.is_free(x, y, 0.3)
+    gate = make_world("gate", 1000, variant="standing")
+    line_x = np.median([ob.pos_m[0] for ob in gate.obstacles])
+    for kind, d in (("gate0.6", 0.6), ("gate1.2", 1.2)):
+        x, y, yaw = start_pose(gate, kind, rng)
+        assert line_x - x == pytest.approx(d)
+        assert abs(yaw) < math.radians(25)
+    with pytest.raises(ValueError, match="Start kind"):
+        start_pose(gate, "sideways", rng)
+
+
+def test_a_collision_with_what_left_the_view_is_told_from_one_in_view():
+    cam = FumeBotConfig().cameras[0]
+    box = Obstacle("box", (2.0, 2.4, 0.2), (0.2, 0.2, 0.2), ObstacleClass.OBSTACLE, "solid")
+    world = hand_world([box], size_m=(6.0, 6.0), starts=[(2.0, 2.0, 0.0)])
+    beside = np.array([2.0, 2.0, 0.0])  # the box is on the robot's left, out of the camera's view
+    facing = np.array([2.0, 2.0, math.pi / 2])  # turned to it
+    points = _hit_points(world, beside)
+    assert points[:, 1].min() == pytest.approx(2.2)  # the box, not a wall
+    assert not in_view(points, beside, cam)
+    assert in_view(points, facing, cam)
+
+
+@pytest.mark.slow
+def test_the_expert_completes_a_course_and_a_blind_policy_does_not(tmp_path):
+    runs = [
+        CourseTrialSpec("course-operator", "gate", world_seed=1000, seconds=30),
+        CourseTrialSpec(
+            "constant",
+            "wall90",
+            world_seed=1000,
+            seconds=30,
+            policy_options={"v_m_s": 0.25},
+            label="straight",
+        ),
+    ]
+    expert, straight = (run_course_trial(s) for s in runs)
+    assert expert.completed and not expert.collided
+    assert expert.keys.min() >= 0 and expert.switch_rate_hz > 0
+    assert straight.collided and not straight.completed
+    assert not straight.unseen_collision  # it drove into the wall it was facing
+    assert straight.rejected_share == 1.0  # a policy without keys
+    assert straight.time_s < 10
+    table = summarize_courses([expert, straight])
+    assert table["course-operator"]["gate"]["completed"] == 1.0
+    assert table["straight"]["all"]["collisions"] == 1
+    png = save_course_paths(tmp_path / "gate.png", [expert])
+    assert png.stat().st_size > 10_000

@@ -1,0 +1,150 @@
+"""The FumeBot CNN pilot: the published layer shapes, memory inputs, training, int8, files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from visavoid.data.key_samples import KeySamples
+from visavoid.errors import CheckpointError
+from visavoid.models.cnn import CNNPilot, block_shapes, build_network
+
+PAPER_SHAPES = [
+    (96, 13, 18),  # conv 96 11x11 stride 4 + ReLU on 60x80
+    (96, 8, 10),  # max pool 3/2, zero padding 1
+    (256, 3, 4),  # conv 256 5x5 + ReLU, max pool 3/2, padding 1
+    (384, 3, 4),  # conv 384 3x3, padding 1
+    (384, 3, 4),  # conv 384 3x3, padding 1
+    (256, 1, 1),  # conv 256 3x3, max pool 3/2
+    (256,),  # flatten: the paper's 256 inputs of the dense layers
+    (4096,),
+    (4096,),
+    (3,),
+]
+
+
+def test_the_fumebot_network_has_the_published_shapes_and_size():
+    net = build_network("fumebot")
+    assert [s for _, s in block_shapes(net, (1, 60, 80))] == PAPER_SHAPES
+    assert sum(p.numel() for p in net.parameters()) == 21_570_243  # "about 21.6 M"
+    acts = [type(m).__name__ for m in net.modules()]
+    assert acts.count("ReLU") == 5 and acts.count("Tanh") == 2 and acts.count("Dropout") == 2
+    # height 60 and width 80 are not interchangeable: the transposed frame gives other shapes
+    assert block_shapes(net, (1, 80, 60))[0][1] == (96, 18, 13)
+
+
+def _samples(n_episodes=4, n=30, seed=0):
+    rng = np.random.default_rng(seed)
+    gray = rng.integers(0, 256, (n_episodes * n, 60, 80), dtype=np.uint8)
+    return KeySamples(
+        gray=gray,
+        key=rng.integers(0, 3, n_episodes * n).astype(np.int8),
+        episode=np.repeat(np.arange(n_episodes), n),
+        frame=np.tile(np.arange(n), n_episodes),
+    )
+
+
+def test_concat_memory_stacks_the_bottom_halves_of_the_frame_ten_back_and_now():
+    s = _samples()
+    pilot = CNNPilot(memory="concat", past_frames=10)
+    x = pilot.inputs(s, np.array([45, 31, 5]))
+    assert x.shape == (3, 1, 60, 80)
+    np.testing.assert_array_equal(x[0, 0, :30], s.gray[35, 30:])  # old frame on top
+    np.testing.assert_array_equal(x[0, 0, 30:], s.gray[45, 30:])  # current at the bottom
+    np.testing.assert_array_equal(x[1, 0, :30], s.gray[30, 30:])  # clamped to its episode
+    np.testing.assert_array_equal(x[2, 0, :30], s.gray[0, 30:])
+
+
+def test_stack_and_recurrent_inputs_line_up_past_frames_oldest_first():
+    s = _samples()
+    stack = CNNPilot(memory="stack", stack_offsets=(0, 5, 10)).inputs(s, np.array([50]))
+    np.testing.assert_array_equal(stack[0], s.gray[[50, 45, 40]])
+    rec = CNNPilot(memory="recurrent", seq_len=4, seq_stride=2).inputs(s, np.array([50, 32]))
+    np.testing.assert_array_equal(rec[0], s.gray[[44, 46, 48, 50]])
+    np.testing.assert_array_equal(rec[1], s.gray[[30, 30, 30, 32]])  # episode 1 starts at 30
+
+
+@pytest.mark.parametrize("memory", ["none", "concat", "stack", "recurrent"])
+def test_live_history_gives_the_training_input(memory):
+    s = _samples(n_episodes=1, n=40)
+    pilot = CNNPilot(memory=memory, seq_len=3, seq_stride=4)
+    history = pilot.new_history()
+    for i in range(40):
+        history.append(s.gray[i])
+        if i in (0, 3, 25, 39):
+            np.testing.assert_array_equal(
+                pilot.input_from_history(list(history)), pilot.inputs(s, np.array([i]))
+            )
+
+
+def _learnable(n_episodes=6, n=60, seed=0):
+    """Key = where a bright bar stands: left -> W+D, middle -> W, right -> W+A."""
+    rng = np.random.default_rng(seed)
+    key = rng.integers(0, 3, n_episodes * n).astype(np.int8)
+    gray = rng.integers(0, 60, (len(key), 60, 80), dtype=np.uint8)
+    for i, k in enumerate(key):
+        x = {2: 10, 1: 40, 0: 65}[int(k)] + rng.integers(-4, 5)
+        gray[i, 20:, x : x + 6] = 230
+    return KeySamples(
+        gray, key, np.repeat(np.arange(n_episodes), n), np.tile(np.arange(n), n_episodes)
+    )
+
+
+@pytest.mark.parametrize("memory", ["none", "concat", "recurrent"])
+def test_a_tiny_training_run_lowers_the_loss_and_learns(memory):
+    train, test = _learnable(), _learnable(n_episodes=2, seed=1)
+    pilot = CNNPilot("small", memory, epochs=6, seed=0, seq_len=2).fit(train, test)
+    losses = [h["loss"] for h in pilot.history_]
+    assert losses[-1] < 0.7 * losses[0]
+    assert pilot.history_[-1]["test_accuracy"] > 0.8
+    assert pilot.history_[-1]["samples_per_s"] > 0
+
+
+def test_save_load_round_trip_gives_the_same_scores(tmp_path):
+    s = _learnable(n_episodes=2)
+    pilot = CNNPilot("small", "stack", epochs=1, stack_offsets=(0, 3)).fit(s)
+    pilot.meta_ = {"fps": 20.0}
+    pilot.save(tmp_path / "m")
+    back = CNNPilot.load(tmp_path / "m")
+    assert back.memory == "stack" and back.stack_offsets == (0, 3) and back.meta_ == {"fps": 20.0}
+    np.testing.assert_allclose(back.scores(s), pilot.scores(s), atol=1e-6)
+    assert back.history_ == pilot.history_
+
+
+def test_int8_dense_layers_keep_the_scores(tmp_path):
+    s = _learnable(n_episodes=2)
+    pilot = CNNPilot("small", epochs=3).fit(s)
+    q = pilot.quantized()
+    assert any("quantized" in type(m).__module__ for m in q.net_.modules())
+    assert np.abs(q.scores(s) - pilot.scores(s)).max() < 0.05
+    assert pilot.net_ is not q.net_  # the float model is untouched
+    assert not any("quantized" in type(m).__module__ for m in pilot.net_.modules())
+
+
+def test_bad_files_and_parameters_are_refused(tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        CNNPilot.load(tmp_path / "missing")
+    s = _learnable(n_episodes=1)
+    CNNPilot("small", epochs=1).fit(s).save(tmp_path / "m")
+    doc = json.loads((tmp_path / "m.json").read_text())
+    doc["params"]["arch"] = "fumebot"  # the weights are the small network's
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    (tmp_path / "bad.npz").write_bytes((tmp_path / "m.npz").read_bytes())
+    with pytest.raises(CheckpointError, match=r"different models|holds arrays"):
+        CNNPilot.load(tmp_path / "bad")
+    doc["format"] = "something-else"
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(CheckpointError, match="not a visavoid CNN"):
+        CNNPilot.load(tmp_path / "bad")
+    for kwargs, match in (
+        ({"arch": "vgg"}, "arch"),
+        ({"memory": "lstm"}, "memory"),
+        ({"epochs": 0}, "epochs"),
+        ({"stack_offsets": (0, 0)}, "distinct"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            CNNPilot(**kwargs)
+    with pytest.raises(RuntimeError, match="not trained"):
+        CNNPilot().scores_of_inputs(np.zeros((1, 1, 60, 80), np.uint8))

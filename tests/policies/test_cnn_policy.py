@@ -1,0 +1,69 @@
+"""The cnn policy: keys to commands, the paper's rejection rule, memory over an episode."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from tests.models.test_cnn import _learnable
+
+from visavoid.data.key_driving import fumebot_config
+from visavoid.models.cnn import CNNPilot
+from visavoid.policies import make_policy
+from visavoid.robot.interfaces import Command, Observation
+from visavoid.sim.robots.fumebot import motion_command
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cnn") / "m"
+    CNNPilot("small", "concat", epochs=4, past_frames=3).fit(_learnable()).save(path)
+    return path
+
+
+def _frame(bar_x):
+    rgb = np.full((120, 160, 3), 20, np.uint8)
+    rgb[40:, 2 * bar_x : 2 * bar_x + 12] = 230
+    return rgb
+
+
+def test_keys_become_fumebot_motions_with_their_scores(model):
+    config = fumebot_config()
+    policy = make_policy("cnn", config, model=str(model), threshold=0.0)
+    policy.reset()
+    cmd = policy.act(Observation(0.0, {"front": _frame(10)}))
+    assert policy.info["key"] == "W+D" and cmd == motion_command("W+D", config)
+    assert set(policy.info["scores"]) == {"W+A", "W", "W+D"}
+    assert sum(policy.info["scores"].values()) == pytest.approx(1.0, abs=1e-3)
+    for _ in range(4):  # the memory needs the past frames to see the bar in both halves
+        policy.act(Observation(0.0, {"front": _frame(65)}))
+    assert policy.info["key"] == "W+A"
+
+
+def test_an_uncertain_prediction_is_rejected_and_the_robot_stops(model):
+    policy = make_policy("cnn", fumebot_config(), model=str(model), threshold=1.0)
+    cmd = policy.act(Observation(0.0, {"front": _frame(40)}))
+    assert cmd == Command(0.0, 0.0)
+    assert policy.info["rejected"] and policy.info["key"] is None
+    assert policy.info["mode"] == "rejected"
+
+
+def test_reset_forgets_the_past_frames(model):
+    policy = make_policy("cnn", fumebot_config(), model=str(model), threshold=0.0)
+    for _ in range(5):
+        policy.act(Observation(0.0, {"front": _frame(65)}))
+    policy.reset()
+    assert len(policy._frames) == 0
+    policy.act(Observation(0.0, {"front": _frame(10)}))
+    assert len(policy._frames) == 1
+
+
+def test_bad_options_are_refused(model):
+    with pytest.raises(ValueError, match="needs a trained model"):
+        make_policy("cnn", fumebot_config())
+    with pytest.raises(ValueError, match="threshold"):
+        make_policy("cnn", fumebot_config(), model=str(model), threshold=2.0)
+    with pytest.raises(ValueError, match="Camera 'rear'"):
+        make_policy("cnn", fumebot_config(), model=str(model), camera="rear")
+    policy = make_policy("cnn", fumebot_config(), model=str(model))
+    with pytest.raises(ValueError, match="observation has"):
+        policy.act(Observation(0.0, {"left": _frame(10)}))
