@@ -62,6 +62,39 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
             )
         )
 
+    # DAgger: the network drives, the operator labels; the next model trains on both
+    dagger = tmp_path / "keys-dagger"
+    collect_keys.run(
+        collect_keys.Config(
+            out=dagger,
+            courses="gate:standing",
+            episodes=1,
+            seconds=4.0,
+            raw_size="64x48",
+            workers=1,
+            driver=model,
+            progress=False,
+        )
+    )
+    from visavoid.data import Dataset
+
+    with Dataset(dagger).episode(0) as ep:
+        assert ep.attrs["driver"] == str(model)
+        driven, labels = ep["extra/driven"][:], ep["extra/key"][:]
+    assert (driven != labels).any()  # the network's keys are executed, the operator's stored
+    both = train.run(
+        train.Config(
+            model="cnn",
+            data=data,
+            extra=str(dagger),
+            out=tmp_path / "b",
+            epochs=1,
+            test_fraction=0.34,
+        )
+    )
+    assert both["train_frames"] == 240 + len(labels)
+    assert both["test_frames"] == 120  # the test set stays the operator's own episodes
+
     out = tmp_path / "eval"
     table = evaluate.run(
         evaluate.Config(

@@ -90,9 +90,12 @@ def test_a_dataset_without_keys_is_refused(tmp_path):
     from visavoid.robot.interfaces import Command, Observation
 
     obs = Observation(0.0, {"front": np.zeros((4, 6, 3), np.uint8)})
-    with Recorder(
-        tmp_path, DatasetMeta.from_observation(obs, robot="fumebot", action_names=["v", "w"])
-    ) as rec, rec.episode() as ep:
+    with (
+        Recorder(
+            tmp_path, DatasetMeta.from_observation(obs, robot="fumebot", action_names=["v", "w"])
+        ) as rec,
+        rec.episode() as ep,
+    ):
         ep.add(obs, executed=Command(0.0, 0.0))
     with pytest.raises(DatasetError, match="not a key-driving dataset"):
         load_key_samples(tmp_path)

@@ -9,6 +9,7 @@ Example:
     visavoid collect-keys --out data/keys-corridor --courses corridor-obstacles --frames 45000
     visavoid collect-keys --out data/keys-lab --courses cylinder-course:plain --frames 63000
     visavoid collect-keys --out /tmp/keys --episodes 4
+    visavoid collect-keys --out data/keys-dagger --driver models/cnn --frames 20000
 """
 
 from __future__ import annotations
@@ -40,6 +41,12 @@ class Config:
     slip_rate: float = opt(0.02, "operator slips (a random key held briefly) per frame")
     world_seed: int = opt(0, "first world seed (evaluation uses 1000 and up)")
     seed: int = opt(0, "seed of the starts and slips")
+    driver: Path | None = opt(
+        None,
+        "a CNN model that drives while the operator only labels (dataset aggregation, DAgger: "
+        "then train on both sets with `visavoid train cnn --extra`)",
+    )
+    driver_threshold: float = opt(0.0, "the driver's rejection threshold (0: never stops)")
     workers: int = opt(2, "worker processes")
     compression: str = opt("lzf", "image compression in the episode files", choices=["lzf", "none"])
     progress: bool = opt(True, "show a progress bar")
@@ -90,7 +97,13 @@ def run(cfg: Config) -> dict:
         raw_size=raw,
         lag_frames=cfg.lag_frames,
         slip_rate=cfg.slip_rate,
+        driver=None if cfg.driver is None else str(cfg.driver),
+        driver_options={"threshold": cfg.driver_threshold},
     )
+    if cfg.driver is not None:
+        from visavoid.models.cnn import CNNPilot
+
+        CNNPilot.load(cfg.driver)  # a bad model fails here, not in every worker
     plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
     config = fumebot_config(cfg.fps, raw)
     rec = Recorder(

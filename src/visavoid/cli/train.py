@@ -48,8 +48,9 @@ class Config:
     )
     extra: str = opt(
         "",
-        "more training sets to add, comma-separated folders holding train/ (the rounds of "
-        "`visavoid collect --driver`)",
+        "more training sets to add, comma-separated: nnoa, folders holding train/ (the rounds "
+        "of `visavoid collect --driver`); cnn, key-driving datasets (`visavoid collect-keys "
+        "--driver`), all their episodes for training",
     )
     extra_weight: float = opt(
         0.3,

@@ -22,6 +22,7 @@ def run(cfg) -> dict:
         class_counts,
         episode_split,
         load_key_samples,
+        concat_samples,
         undersample,
     )
     from visavoid.models.cnn import CNNPilot
@@ -44,7 +45,12 @@ def run(cfg) -> dict:
         )
         train, test = load_key_samples(data, train_eps), load_key_samples(data, test_eps)
         train_idx = test_idx = None
+        extra = [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
+        if extra:  # aggregated sets (DAgger rounds): all their episodes train
+            train = concat_samples([train] + [load_key_samples(p) for p in extra])
     else:
+        if cfg.extra.strip():
+            raise ValueError("--extra works with --split episodes only.")
         # the paper's protocol: balance the whole set, shuffle, hold out `test_frames`
         train = test = load_key_samples(data)
         order = (
@@ -61,6 +67,7 @@ def run(cfg) -> dict:
         train_eps = test_eps = sorted(e.index for e in ds.episodes)
     model.meta_ = {
         "dataset": str(data),
+        "extra": cfg.extra,
         "split": cfg.split,
         "fps": ds.meta.label_semantics.get("fps"),
         "robot_config": ds.meta.robot_config,

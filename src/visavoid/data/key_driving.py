@@ -103,6 +103,10 @@ class KeyEpisodeSpec:
         raw_size: (width, height) of the stored camera frame, pixels.
         lag_frames: the operator's reaction lag, frames.
         slip_rate: the operator's slip chance per frame.
+        driver: a CNN model (`visavoid train cnn`) that drives while the operator only
+            labels: dataset aggregation (DAgger), the states the network drives into
+            labelled with what the operator would press. None: the operator drives.
+        driver_options: options of the driver's `cnn` policy (threshold, int8...).
     """
 
     world: str
@@ -115,13 +119,16 @@ class KeyEpisodeSpec:
     raw_size: tuple[int, int] = (160, 120)
     lag_frames: int = 5
     slip_rate: float = 0.02
+    driver: str | None = None
+    driver_options: dict = field(default_factory=dict)
 
 
 def drive_episode(spec: KeyEpisodeSpec) -> dict:
     """Drive one episode; return its frames: "raw" (n, H, W, 3) uint8, "gray" (n, 60, 80)
     uint8, "key" (n,) int8 (index into `KEYS`), "planned" (n,) int8 (the key without lag or
-    slips), "v"/"w" (n,) executed command, "pose" (n, 3), "collision" (n,) bool, "t_s" (n,),
-    and "outcome": "goal", "collision" or "timeout".
+    slips), "driven" (n,) int8 (the key executed: the operator's, or the driver's, -1 when
+    the driver stopped), "v"/"w" (n,) executed command, "pose" (n, 3), "collision" (n,)
+    bool, "t_s" (n,), and "outcome": "goal", "collision" or "timeout".
 
     Frame i is the image seen before key i was pressed.
     """
@@ -132,15 +139,28 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
     config = fumebot_config(spec.fps, spec.raw_size)
     operator = CourseOperator(world, config, lag_frames=spec.lag_frames, slip_rate=spec.slip_rate)
     operator.reset(spec.seed)
+    driver = None
+    if spec.driver is not None:
+        from visavoid.policies.cnn import CNNPolicy
+
+        driver = CNNPolicy(config, spec.driver, **spec.driver_options)
+        driver.reset(spec.seed)
     robot = make_sim_robot(world, config, seed=spec.seed, start=spec.start % len(world.starts))
-    out: dict[str, list] = {k: [] for k in ("raw", "gray", "key", "planned", "v", "w", "pose")}
+    names = ("raw", "gray", "key", "planned", "driven", "v", "w", "pose")
+    out: dict[str, list] = {k: [] for k in names}
     out |= {"collision": [], "t_s": []}
     outcome = "timeout"
     try:
         obs = robot.observe()
         for _ in range(max(1, round(spec.seconds * spec.fps))):
             key = operator.press(obs.truth.pose)
-            executed = robot.apply(motion_command(key, config))
+            if driver is None:
+                driven = key
+                executed = robot.apply(motion_command(key, config))
+            else:
+                executed = robot.apply(driver.act(obs))
+                driven = driver.info["key"]
+            out["driven"].append(KEYS.index(driven) if driven in KEYS else -1)
             image = obs.images["front"]
             out["raw"].append(image)
             out["gray"].append(gray_input(image))
@@ -165,6 +185,7 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
         "gray": np.stack(out["gray"]).astype(np.uint8),
         "key": np.asarray(out["key"], np.int8),
         "planned": np.asarray(out["planned"], np.int8),
+        "driven": np.asarray(out["driven"], np.int8),
         "v": np.asarray(out["v"], np.float32),
         "w": np.asarray(out["w"], np.float32),
         "pose": np.asarray(out["pose"], np.float64),
@@ -195,8 +216,14 @@ def key_meta(config, gray_size: tuple[int, int] = GRAY_SIZE, *, simulated: bool 
             "fps": round(1.0 / config.control_period_s, 6),
             "gray": f"extra/gray: the CNN input, {w}x{h} grayscale (cv2.INTER_AREA)",
             "key": "extra/key: index into key_order of the key pressed after this frame",
+            "driven": "extra/driven: the key executed (the driver's under DAgger; -1: stop)",
         },
-        extras={"gray": np.zeros((h, w), np.uint8), "key": np.int8(0), "planned": np.int8(0)},
+        extras={
+            "gray": np.zeros((h, w), np.uint8),
+            "key": np.int8(0),
+            "planned": np.int8(0),
+            "driven": np.int8(0),
+        },
     )
 
 
@@ -212,7 +239,7 @@ def write_key_episode(rec, spec: KeyEpisodeSpec, frames: dict) -> int:
         "seed": spec.seed,
         "lag_frames": spec.lag_frames,
         "slip_rate": spec.slip_rate,
-        "driver": "course-operator",
+        "driver": spec.driver or "course-operator",
         "outcome": frames["outcome"],
     }
     with rec.episode(**attrs) as ep:
@@ -231,6 +258,7 @@ def write_key_episode(rec, spec: KeyEpisodeSpec, frames: dict) -> int:
                     "gray": frames["gray"][i],
                     "key": frames["key"][i],
                     "planned": frames["planned"][i],
+                    "driven": frames["driven"][i],
                 },
             )
         return ep.index

@@ -93,6 +93,19 @@ def load_key_samples(root, episodes: Sequence[int] | None = None, *, progress=Fa
     return samples
 
 
+def concat_samples(parts: Sequence[KeySamples]) -> KeySamples:
+    """One sample set from several (each in episode order); episode ids of part k are
+    offset by k * 1,000,000 so that they stay distinct."""
+    if not parts:
+        raise ValueError("No sample sets to join.")
+    return KeySamples(
+        gray=np.concatenate([p.gray for p in parts]),
+        key=np.concatenate([p.key for p in parts]),
+        episode=np.concatenate([p.episode + k * 1_000_000 for k, p in enumerate(parts)]),
+        frame=np.concatenate([p.frame for p in parts]),
+    )
+
+
 def class_counts(keys: np.ndarray) -> np.ndarray:
     """(3,) frames per key class."""
     return np.bincount(np.asarray(keys, np.int64), minlength=len(KEYS))
