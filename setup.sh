@@ -4,7 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-GL_PACKAGES="libegl1 libegl-mesa0 libopengl0 libgl1-mesa-dri"
+# GL for headless MuJoCo; chromium for the web UI's browser test (Playwright drives it)
+GL_PACKAGES="libegl1 libegl-mesa0 libopengl0 libgl1-mesa-dri chromium"
 # shellcheck disable=SC2086
 if ! dpkg -s $GL_PACKAGES >/dev/null 2>&1; then
   SUDO=""

@@ -26,6 +26,7 @@ COMMANDS = {
     "analyze": ("visavoid.cli.analyze", "weights analysis of a trained model (nnoa)"),
     "keys": ("visavoid.cli.keys", "make CurveZMQ key pairs for the robot link"),
     "robot-agent": ("visavoid.cli.robot_agent", "serve a robot over the link (sim or hardware)"),
+    "ui": ("visavoid.cli.ui", "the web UI: drive, record and supervise a robot agent"),
 }
 
 

@@ -20,9 +20,9 @@ def run(cfg) -> dict:
     from visavoid.data import Dataset
     from visavoid.data.key_samples import (
         class_counts,
+        concat_samples,
         episode_split,
         load_key_samples,
-        concat_samples,
         undersample,
     )
     from visavoid.models.cnn import CNNPilot
@@ -85,7 +85,13 @@ def run(cfg) -> dict:
         )
     )
     t0 = time.perf_counter()
-    model.fit(train, test, train_idx=train_idx, test_idx=test_idx, progress=True)
+
+    def checkpoint(m, record):  # a long run keeps every finished epoch
+        m.save(cfg.out)
+
+    model.fit(
+        train, test, train_idx=train_idx, test_idx=test_idx, progress=True, on_epoch=checkpoint
+    )
     seconds = time.perf_counter() - t0
     json_path, _ = model.save(cfg.out)
     test_keys = test.key if test_idx is None else test.key[test_idx]

@@ -141,8 +141,11 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
     operator.reset(spec.seed)
     driver = None
     if spec.driver is not None:
+        import torch
+
         from visavoid.policies.cnn import CNNPolicy
 
+        torch.set_num_threads(1)  # one worker per core
         driver = CNNPolicy(config, spec.driver, **spec.driver_options)
         driver.reset(spec.seed)
     robot = make_sim_robot(world, config, seed=spec.seed, start=spec.start % len(world.starts))
@@ -301,7 +304,13 @@ def collect_key_episodes(specs: Sequence[KeyEpisodeSpec], workers: int = 2) -> I
         for spec in specs:
             yield spec, drive_episode(spec)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    import multiprocessing
+
+    # a forked child of a process that has run torch can hang in its thread pool: workers
+    # that run a network start fresh
+    uses_torch = any(s.driver is not None for s in specs)
+    context = multiprocessing.get_context("spawn" if uses_torch else None)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         yield from zip(specs, pool.map(drive_episode, specs), strict=True)
 
 

@@ -271,7 +271,16 @@ def run_course_trials(
     """Run `specs` in worker processes; results in spec order."""
     from visavoid.evaluation.trials import run_parallel
 
-    return run_parallel(run_course_trial, specs, workers=workers, progress=progress, desc="course")
+    fn = run_course_trial if workers == 1 else _run_on_one_core
+    return run_parallel(fn, specs, workers=workers, progress=progress, desc="course")
+
+
+def _run_on_one_core(spec: CourseTrialSpec) -> CourseTrialResult:
+    """`run_course_trial` in a worker process: torch on one thread, one worker per core."""
+    import torch
+
+    torch.set_num_threads(1)
+    return run_course_trial(spec)
 
 
 def summarize_courses(results: Sequence[CourseTrialResult]) -> dict[str, dict[str, dict]]:

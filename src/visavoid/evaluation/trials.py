@@ -218,7 +218,12 @@ def run_parallel(fn, specs: Sequence, *, workers: int = 2, progress: bool = True
                 results.append(fn(spec))
                 bar.update(1)
             return results
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        import multiprocessing
+        import sys
+
+        # a forked child of a process whose torch thread pool has run can hang in it
+        context = multiprocessing.get_context("spawn" if "torch" in sys.modules else None)
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             for result in pool.map(fn, specs):
                 results.append(result)
                 bar.update(1)

@@ -260,11 +260,13 @@ class CNNPilot:
         train_idx: np.ndarray | None = None,
         test_idx: np.ndarray | None = None,
         progress=False,
+        on_epoch=None,
     ):
         """Train on the samples `train_idx` of `train` (all by default), balanced per
         `balance`; report accuracy on the samples `test_idx` of `test` per epoch. Past
         frames of the memory models come from the whole arrays, so a split by frames
-        (the paper's) passes the same samples twice with disjoint indices."""
+        (the paper's) passes the same samples twice with disjoint indices. `on_epoch(self,
+        record)` runs after every epoch (to save a long run as it goes)."""
         from tqdm import tqdm
 
         if len(train) == 0:
@@ -320,6 +322,9 @@ class CNNPilot:
             if test is not None and len(test):
                 record["test_accuracy"] = self.accuracy(test, test_idx)
             self.history_.append(record)
+            if on_epoch is not None:
+                self.net_.eval()
+                on_epoch(self, record)
             if progress:
                 shown = {k: round(v, 4) for k, v in record.items() if k != "epoch"}
                 tqdm.write(f"epoch {epoch + 1}: {shown}")

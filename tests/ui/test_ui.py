@@ -1,0 +1,307 @@
+"""The web UI in a real headless Chromium: video arrives, W moves the simulated robot, T
+records an episode to disk, N switches the autopilot, an alert shows, settings are saved;
+and a killed UI keeps every finished episode."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+
+import pytest
+from tests.robot.test_link import TOKEN, _free_address
+
+from visavoid.data import Dataset
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+needs_browser = pytest.mark.skipif(
+    CHROMIUM is None, reason="Debian's chromium is not installed (./setup.sh installs it)"
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def agent(tmp_path):
+    """A simulated FumeBot at the gate course: a robot agent process on a free address."""
+    address = _free_address()
+    env = dict(os.environ, VISAVOID_LINK_TOKEN=TOKEN, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    log = open(tmp_path / "agent.log", "wb")  # noqa: SIM115 - closed below
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "visavoid.cli",
+            "robot-agent",
+            "--backend",
+            "sim",
+            "--robot",
+            "fumebot",
+            "--world",
+            "gate",
+            "--address",
+            address,
+            "--rate-hz",
+            "20",
+        ],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    yield address, proc
+    proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    log.close()
+
+
+def _pose(session):
+    r = session.status()["readings"]
+    return r.get("truth_x_m"), r.get("truth_y_m")
+
+
+def _wait(predicate, timeout_s=10.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.slow
+@needs_browser
+def test_the_page_drives_records_and_switches_the_autopilot(agent, tmp_path):
+    import uvicorn
+    from playwright.sync_api import sync_playwright
+
+    from visavoid.sim.robots import robot_config
+    from visavoid.ui import UISession, UISettings
+    from visavoid.ui.server import make_app
+
+    address, _ = agent
+    settings = UISettings(agent=address, out=str(tmp_path / "out"), thresholds={"eco2_ppm": 1500.0})
+    session = UISession(settings, robot_config("fumebot"), token=TOKEN)
+    assert _wait(lambda: session.status()["frames"] > 0, 30), "no frames from the agent"
+    port = _free_port()
+    server = uvicorn.Server(
+        uvicorn.Config(
+            make_app(session, tmp_path / "ui.json"),
+            host="127.0.0.1",
+            port=port,
+            log_level="warning",
+        )
+    )
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    assert _wait(lambda: server.started)
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(
+                executable_path=CHROMIUM,
+                args=[
+                    "--no-sandbox",
+                    "--disable-gpu",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--disable-sync",
+                    "--no-first-run",
+                ],
+            )
+            page = browser.new_page()
+            page.goto(f"http://127.0.0.1:{port}/")
+            # video frames arrive: the <img> decodes the MJPEG stream, the HUD counts them
+            page.wait_for_function(
+                "document.getElementById('video').naturalWidth > 0", timeout=15_000
+            )
+            assert page.evaluate("document.getElementById('video').naturalWidth") == 320
+            page.wait_for_function(
+                "document.getElementById('hud').textContent.includes('fps')", timeout=5_000
+            )
+            assert _wait(lambda: session.status()["fps"] >= 10)
+            assert "connected" in page.text_content("#connection")
+
+            # W drives the robot forward
+            page.click("body")
+            x0, y0 = _pose(session)
+            page.keyboard.down("w")
+            time.sleep(1.5)
+            assert session.keys == "W"
+            page.keyboard.up("w")
+            assert _wait(lambda: session.keys == "")
+            x1, y1 = _pose(session)
+            assert ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 > 0.2
+
+            # T records frames and keys; T again finishes the episode on disk
+            page.keyboard.press("t")
+            assert _wait(lambda: session.recording)
+            page.keyboard.down("w")
+            time.sleep(1.0)
+            page.keyboard.down("a")
+            time.sleep(0.5)
+            page.keyboard.up("a")
+            page.keyboard.up("w")
+            page.keyboard.press("t")
+            assert _wait(lambda: not session.recording)
+            ds = Dataset(tmp_path / "out" / "keys")
+            assert len(ds) == 1
+            with ds.episode(ds.episodes[0].index) as ep:
+                keys = ep["extra/key"][:].tolist()
+                assert ep.attrs["driver"] == "web-ui"
+            assert len(keys) >= 15
+            assert set(keys) <= {0, 1} and 1 in keys and 0 in keys  # W, then W+A
+            assert "frames recorded" in page.text_content("#rec-status")
+
+            # N switches the autopilot on with the picked policy, and off again
+            page.select_option("#policy", "constant")
+            page.keyboard.press("n")
+            assert _wait(lambda: session.autopilot)
+            page.wait_for_function(
+                "document.getElementById('hud').textContent.includes('autopilot')"
+            )
+            x0, y0 = _pose(session)
+            time.sleep(1.0)
+            x1, y1 = _pose(session)
+            assert ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 > 0.1  # it drives by itself
+            page.keyboard.press("n")
+            assert _wait(lambda: not session.autopilot)
+
+            # an alert threshold crossed shows a visible alert; settings are saved
+            page.fill("#thresholds", '{"truth_x_m": 0.0}')
+            page.click("#save")
+            page.wait_for_selector("#alerts", state="visible", timeout=5_000)
+            assert "truth_x_m" in page.text_content("#alerts")
+            saved = json.loads((tmp_path / "ui.json").read_text())
+            assert saved["thresholds"] == {"truth_x_m": 0.0}
+            browser.close()
+    finally:
+        server.should_exit = True
+        thread.join(timeout=5)
+        session.close()
+
+
+def _post(port, path, body=None):
+    req = urllib.request.Request(
+        f"http://127.0.0.1:{port}{path}",
+        method="POST",
+        data=json.dumps(body or {}).encode(),
+        headers={"Content-Type": "application/json"},
+    )
+    with urllib.request.urlopen(req, timeout=5) as r:
+        return json.loads(r.read())
+
+
+def _get(port, path):
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=5) as r:
+        return json.loads(r.read())
+
+
+@pytest.mark.slow
+def test_a_killed_ui_keeps_every_finished_episode(agent, tmp_path):
+    address, _ = agent
+    port = _free_port()
+    out = tmp_path / "out"
+    env = dict(os.environ, VISAVOID_LINK_TOKEN=TOKEN)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "visavoid.cli",
+            "ui",
+            "--agent",
+            address,
+            "--port",
+            str(port),
+            "--settings",
+            str(tmp_path / "ui.json"),
+            "--out",
+            str(out),
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+
+        def up():
+            try:
+                return _get(port, "/api/status")["frames"] > 5
+            except OSError:
+                return False
+
+        assert _wait(up, 40), "the UI did not come up"
+        for _ in range(2):  # two finished episodes
+            _post(port, "/api/record")
+            _post(port, "/api/keys", {"keys": "W"})
+            time.sleep(0.8)
+            _post(port, "/api/keys", {"keys": ""})
+            _post(port, "/api/record")
+        _post(port, "/api/record")  # a third, still being recorded when the UI dies
+        _post(port, "/api/keys", {"keys": "WD"})
+        time.sleep(0.8)
+        assert _get(port, "/api/status")["recording"]
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    ds = Dataset(out / "keys")
+    assert len(ds) == 2 and all(e.n_frames >= 8 for e in ds.episodes)
+    assert len(ds.dropped) == 1 and "interrupted" in ds.dropped[0][1]
+
+
+def test_bad_requests_and_settings_are_refused(tmp_path):
+    from visavoid.ui import UISettings
+
+    with pytest.raises(ValueError, match="tcp://"):
+        UISettings(agent="localhost:5555").check()
+    (tmp_path / "ui.json").write_text('{"agnet": "tcp://x:1"}')
+    with pytest.raises(ValueError, match="unknown settings"):
+        UISettings.load(tmp_path / "ui.json")
+    (tmp_path / "ui.json").write_text("{not json")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        UISettings.load(tmp_path / "ui.json")
+    s = UISettings(agent="tcp://127.0.0.1:6000", rate_hz=10.0)
+    s.save(tmp_path / "saved.json")
+    assert UISettings.load(tmp_path / "saved.json") == s
+    assert UISettings.load(tmp_path / "missing.json") == UISettings()
+
+
+def test_the_api_validates_what_the_page_sends(agent, tmp_path):
+    from fastapi.testclient import TestClient
+
+    from visavoid.sim.robots import robot_config
+    from visavoid.ui import UISession, UISettings
+    from visavoid.ui.server import make_app
+
+    address, _ = agent
+    session = UISession(
+        UISettings(agent=address, out=str(tmp_path)), robot_config("fumebot"), token=TOKEN
+    )
+    try:
+        client = TestClient(make_app(session))
+        assert client.post("/api/keys", json={"keys": "WX"}).status_code == 422
+        assert client.post("/api/keys", json={"keys": "wd", "shift": True}).json() == {"keys": "DW"}
+        r = client.post("/api/autopilot", json={"on": True, "policy": "vff"})
+        assert r.status_code == 400 and "autopilot runs" in r.json()["detail"]
+        r = client.post("/api/autopilot", json={"on": True, "policy": "cnn", "model": ""})
+        assert r.status_code == 400 and "model" in r.json()["detail"]
+        r = client.post("/api/settings", json={"rate_hz": 500})
+        assert r.status_code == 400 and "rate_hz" in r.json()["detail"]
+        r = client.post("/api/settings", json={"colour": "red"})
+        assert r.status_code == 400 and "Unknown settings" in r.json()["detail"]
+        assert client.get("/video/rear").status_code == 404
+        assert "W" in session.status()["keys"] and session.shift
+    finally:
+        session.close()
