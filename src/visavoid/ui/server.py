@@ -3,7 +3,7 @@
 | route | what |
 |---|---|
 | `GET /` | the page (`static/index.html`) |
-| `GET /video/{camera}` | `multipart/x-mixed-replace` stream of the camera's JPEG frames, as they arrive |
+| `GET /video/{camera}` | the camera's JPEG frames as they arrive (MJPEG stream) |
 | `GET /api/status` | HUD, telemetry, alerts, recording state (`UISession.status`) |
 | `POST /api/keys` | `{"keys": "WA", "shift": false, "ctrl": false}`: the keys held now |
 | `POST /api/record`, `POST /api/video` | toggle recording to the dataset / to a video file |
