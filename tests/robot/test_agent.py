@@ -124,18 +124,21 @@ def test_robot_agent_command_serves_a_sim_robot_to_a_remote_client(tmp_path):
     token_file.write_text(TOKEN + "\n")
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = [sys.executable, "-m", "visavoid.cli", "robot-agent", "--address", address,
-           "--world", "corridor", "--seconds", "4", "--token-file", str(token_file)]  # fmt: skip
+           "--world", "corridor", "--seconds", "6", "--token-file", str(token_file)]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         with ClientLink(address, token=TOKEN) as client:
             cameras, xs, executed = set(), [], []
+            started = time.monotonic()  # the agent takes a few seconds to build its world
+            while client.recv(timeout_s=0.5) is None:
+                assert time.monotonic() - started < 60, "the agent sent nothing for 60 s"
             t0 = time.monotonic()
             while time.monotonic() - t0 < 3.0:
                 client.send_command("velocity", v_m_s=0.2, w_rad_s=0.0)
                 while (msg := client.recv(timeout_s=0.05)) is not None:
                     if msg.type == "frame":
                         cameras.add(msg.header["camera"])
-                    else:
+                    elif msg.header["executed"]["frame"] is not None:  # not a command ack
                         xs.append(msg.header["readings"]["truth_x_m"])
                         executed.append(msg.header["executed"]["v_m_s"])
         out, _ = proc.communicate(timeout=30)

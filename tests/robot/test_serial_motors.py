@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+import time
 
 import pytest
 
@@ -146,6 +147,9 @@ def test_robot_agent_hardware_backend_streams_a_camera_and_drives_the_serial_mot
     try:
         with ClientLink(address) as client:
             frames = 0
+            started = time.monotonic()  # the agent needs a moment to open camera and line
+            while client.recv(timeout_s=0.5) is None:
+                assert time.monotonic() - started < 60, "the agent sent nothing for 60 s"
             for _ in range(40):
                 client.send_command("keys", keys="W")
                 while (msg := client.recv(timeout_s=0.05)) is not None:

@@ -159,6 +159,28 @@ class RobotAgent:
         self.frame += 1
         return self.executed
 
+    def _between_cycles(self, t_next: float) -> None:
+        """Until `t_next`: take commands as they come. A backend with `command_now` (real
+        motors) is commanded at once, without waiting for the next cycle; a telemetry
+        message (`executed` with `"frame": None`) says when."""
+        while (left := t_next - time.monotonic()) > 0:
+            msg = self.link.recv_command(left)
+            if msg is None:
+                return
+            try:
+                command = command_of(msg, self.motion_config)
+            except ValueError as exc:
+                log.warning("command not obeyed: %s", exc)
+                continue
+            self.command = command
+            self.watchdog.feed()
+            now = getattr(self.backend, "command_now", None)
+            executed = now(command) if now is not None else command
+            self.link.send_telemetry(
+                {"between_cycles": 1.0},
+                executed={"v_m_s": executed.v_m_s, "w_rad_s": executed.w_rad_s, "frame": None},
+            )
+
     def run(self, *, seconds: float | None = None, stop=None) -> None:
         """Cycle at `rate_hz` for `seconds` (None: until `stop()` returns True or Ctrl-C)."""
         t_end = None if seconds is None else time.monotonic() + seconds
@@ -167,7 +189,7 @@ class RobotAgent:
             while (t_end is None or time.monotonic() < t_end) and not (stop and stop()):
                 self.step()
                 t_next += self.period_s
-                time.sleep(max(0.0, t_next - time.monotonic()))
+                self._between_cycles(t_next)
         except KeyboardInterrupt:  # pragma: no cover - interactive
             log.info("agent stopped by the user")
         finally:

@@ -116,6 +116,11 @@ class HardwareBackend:
             return Command(0.0, 0.0)
         return self.motors.drive(command)
 
+    def command_now(self, command: Command) -> Command:
+        """Set the motors at once (the agent calls this when a command arrives between
+        cycles)."""
+        return self.drive(command)
+
     def readings(self) -> dict[str, float]:
         return {}
 

@@ -73,9 +73,12 @@ def make_app(session: UISession, settings_path: Path | None = None):
                 jpeg = session.jpeg.get(camera)
                 if jpeg is not None and seq != seen:
                     seen = seq
+                    stamp = session.capture_t.get(camera, 0.0)  # for latency measurements
                     yield (
                         b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
                         + str(len(jpeg)).encode()
+                        + b"\r\nX-Capture-T: "
+                        + f"{stamp:.6f}".encode()
                         + b"\r\n\r\n"
                         + jpeg
                         + b"\r\n"

@@ -143,7 +143,9 @@ class UISession:
         self._rec_lock = threading.Lock()  # recorder and video writer: page vs. receiver
         self.jpeg: dict[str, bytes] = {}  # camera -> newest JPEG
         self.image_seq: dict[str, int] = {}
+        self.capture_t: dict[str, float] = {}  # camera -> capture time of the newest frame
         self.telemetry: dict = {}
+        self.command_ack: dict = {}  # the agent's last between-cycles command telemetry
         self.frames_received = 0
         self.latency_ms: float | None = None
         self._frame_times: list[float] = []
@@ -186,6 +188,7 @@ class UISession:
             if msg.type == "frame":
                 with self._lock:
                     self.jpeg[h["camera"]] = msg.payload
+                    self.capture_t[h["camera"]] = float(h["capture_t"])
                     self.image_seq[h["camera"]] = self.image_seq.get(h["camera"], 0) + 1
                     self.frames_received += 1
                     self.latency_ms = 1000 * (now - float(h["capture_t"]))
@@ -193,6 +196,10 @@ class UISession:
                 if h["camera"] == self.config.cameras[0].name:
                     self._on_frame(msg, now)
             elif msg.type == "telemetry":
+                executed = h.get("executed") or {}
+                if "frame" in executed and executed["frame"] is None:
+                    self.command_ack = h  # a command obeyed between cycles
+                    continue
                 with self._lock:
                     self.telemetry = h
                 self._check_alerts(h.get("readings") or {})
