@@ -183,3 +183,45 @@ print("agent ok")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "agent ok" in out.stdout
+
+
+def test_a_command_between_cycles_reaches_real_motors_at_once():
+    import numpy as np
+
+    class Motors:  # hardware that takes a command at once
+        def __init__(self):
+            self.now = []
+
+        def capture(self):
+            return {"front": np.zeros((24, 32, 3), np.uint8)}
+
+        def drive(self, command):
+            return command
+
+        def command_now(self, command):
+            self.now.append((time.monotonic(), command))
+            return command
+
+        def readings(self):
+            return {}
+
+        def close(self):
+            pass
+
+    address = _free_address()
+    backend = Motors()
+    with AgentLink(address, token=TOKEN) as link, ClientLink(address, token=TOKEN) as client:
+        agent = RobotAgent(backend, link, rate_hz=2)  # cycles 0.5 s apart
+        agent.step()
+        time.sleep(0.3)  # let the client connect
+        sent = time.monotonic()
+        client.send_command("velocity", v_m_s=0.2, w_rad_s=0.0)
+        agent._between_cycles(time.monotonic() + 0.4)
+        assert backend.now and backend.now[0][1] == Command(0.2, 0.0)
+        assert backend.now[0][0] - sent < 0.1  # not at the next cycle, 0.4 s later
+        assert agent.command == Command(0.2, 0.0)
+        acks = []
+        while (msg := client.recv(timeout_s=0.2)) is not None:
+            if msg.type == "telemetry" and msg.header["executed"]["frame"] is None:
+                acks.append(msg.header["executed"]["v_m_s"])
+        assert acks == [0.2]

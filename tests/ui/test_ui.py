@@ -305,3 +305,59 @@ def test_the_api_validates_what_the_page_sends(agent, tmp_path):
         assert "W" in session.status()["keys"] and session.shift
     finally:
         session.close()
+
+
+def _start_agent(address, log_path):
+    env = dict(os.environ, VISAVOID_LINK_TOKEN=TOKEN, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    log = open(log_path, "ab")  # noqa: SIM115 - the child keeps it
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "visavoid.cli",
+            "robot-agent",
+            "--backend",
+            "sim",
+            "--robot",
+            "fumebot",
+            "--world",
+            "gate",
+            "--address",
+            address,
+            "--rate-hz",
+            "20",
+        ],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+
+
+@pytest.mark.slow
+def test_the_ui_reconnects_by_itself_when_the_agent_comes_back(tmp_path):
+    from visavoid.sim.robots import robot_config
+    from visavoid.ui import UISession, UISettings
+
+    address = _free_address()
+    first = _start_agent(address, tmp_path / "agent.log")
+    session = UISession(
+        UISettings(agent=address, out=str(tmp_path)), robot_config("fumebot"), token=TOKEN
+    )
+    second = None
+    try:
+        assert _wait(lambda: session.status()["connected"], 60), "no frames from the agent"
+        first.send_signal(signal.SIGKILL)  # the robot's program dies: the link drops
+        first.wait(timeout=10)
+        assert _wait(lambda: not session.status()["connected"], 5)
+        before = session.frames_received
+        second = _start_agent(address, tmp_path / "agent.log")  # and comes back
+        assert _wait(lambda: session.frames_received > before + 20, 60)
+        assert session.status()["connected"]
+        session.set_keys("W")  # and obeys the UI again
+        assert _wait(lambda: (session.telemetry.get("executed") or {}).get("v_m_s", 0) > 0, 10)
+    finally:
+        session.close()
+        for proc in (first, second):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)

@@ -363,7 +363,8 @@ def run_courses(cfg: Config) -> dict:
 def courses_markdown(table: dict) -> str:
     """Completed share / collisions (out of view) / key switches per s, per test and policy."""
     policies = list(table)
-    tests = list(dict.fromkeys(t for p in policies for t in table[p]))
+    tests = [t for t in dict.fromkeys(t for p in policies for t in table[p]) if t != "all"]
+    tests.append("all")
     head = "| test | " + " | ".join(policies) + " |"
     rule = "|---|" + "---|" * len(policies)
     rows = []

@@ -82,6 +82,8 @@ class Config:
     )
     memory: str = opt("none", "cnn: memory model", choices=["none", "concat", "stack", "recurrent"])
     epochs: int = opt(15, "cnn: epochs (the paper: 12, 15, 20, 40)")
+    seq_len: int = opt(8, "cnn, recurrent memory: frames per window")
+    seq_stride: int = opt(2, "cnn, recurrent memory: frames between the window's frames")
     lr: float = opt(0.0, "cnn: Adam learning rate (0: 1e-4 for fumebot, 1e-3 for the others)")
     batch_size: int = opt(32, "cnn: batch size")
     balance: str = opt(

@@ -36,6 +36,8 @@ def run(cfg) -> dict:
         lr=cfg.lr or None,
         batch_size=cfg.batch_size,
         balance=cfg.balance,
+        seq_len=cfg.seq_len,
+        seq_stride=cfg.seq_stride,
         seed=cfg.seed,
         threads=cfg.threads or None,
     )

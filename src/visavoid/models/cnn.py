@@ -134,8 +134,8 @@ class CNNPilot:
             small and recurrent networks.
         batch_size: the paper's 32 (windows of frames for "recurrent").
         balance: "undersample" (the paper: every class cut to the smallest), "weights"
-            (class-weighted loss) or "none". "recurrent" always uses weights, since its
-            windows cannot be undersampled frame by frame.
+            (class-weighted loss) or "none". Undersampling picks which frames are trained
+            on; their memory inputs (past frames, windows) still come from whole episodes.
         past_frames: frames back of the "concat" memory (the paper: 10, 0.5 s at 20 fps).
         stack_offsets: frames back of each channel of the "stack" memory.
         seq_len: frames per window of the "recurrent" memory.
@@ -191,7 +191,7 @@ class CNNPilot:
             if lr is not None
             else (1e-4 if arch == "fumebot" and memory != "recurrent" else 1e-3)
         )
-        self.balance = "weights" if memory == "recurrent" and balance == "undersample" else balance
+        self.balance = balance
         self.past_frames, self.stack_offsets = past_frames, offsets
         self.seq_len, self.seq_stride, self.seed, self.threads = seq_len, seq_stride, seed, threads
         self.net_: nn.Module | None = None
