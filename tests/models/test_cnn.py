@@ -148,3 +148,24 @@ def test_bad_files_and_parameters_are_refused(tmp_path):
             CNNPilot(**kwargs)
     with pytest.raises(RuntimeError, match="not trained"):
         CNNPilot().scores_of_inputs(np.zeros((1, 1, 60, 80), np.uint8))
+
+
+def test_unfolded_convolutions_compute_the_same_as_the_convolutions():
+    import torch
+
+    from visavoid.models.cnn import UnfoldConv, _unfold_convs
+
+    torch.manual_seed(0)
+    conv = torch.nn.Conv2d(8, 5, 3, stride=2)
+    x = torch.randn(2, 8, 9, 11)
+    with torch.no_grad():
+        torch.testing.assert_close(UnfoldConv(conv)(x), conv(x), rtol=1e-5, atol=1e-5)
+        net = build_network("fumebot").eval()
+        frames = torch.rand(3, 1, 60, 80)
+        before = net(frames)
+        _unfold_convs(net)
+        kinds = [type(m).__name__ for m in net.modules()]
+        assert kinds.count("Conv2d") == 1 and kinds.count("UnfoldConv") == 4  # conv1 stays
+        torch.testing.assert_close(net(frames), before, rtol=1e-4, atol=1e-5)
+    with pytest.raises(ValueError, match="unpadded"):
+        UnfoldConv(torch.nn.Conv2d(2, 2, 3, padding=1))

@@ -83,6 +83,42 @@ def _small_blocks(c: int) -> nn.Sequential:
     )
 
 
+class UnfoldConv(nn.Module):
+    """A convolution computed as unfold + `nn.Linear` (the same numbers), so that dynamic
+    int8 quantisation, which covers linear layers only, covers it too. On the FumeBot
+    network's small late maps (3x4 in, 1x2 out) the convolutions read more weight bytes
+    than they compute with, so int8 weights are what makes them fast."""
+
+    def __init__(self, conv: nn.Conv2d):
+        super().__init__()
+        if conv.groups != 1 or conv.dilation != (1, 1) or conv.padding != (0, 0):
+            raise ValueError("UnfoldConv takes plain, unpadded, ungrouped convolutions.")
+        self.kernel, self.stride = conv.kernel_size, conv.stride
+        out_c = conv.out_channels
+        self.linear = nn.Linear(conv.in_channels * self.kernel[0] * self.kernel[1], out_c)
+        with torch.no_grad():
+            self.linear.weight.copy_(conv.weight.reshape(out_c, -1))
+            self.linear.bias.copy_(conv.bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        n, _, h, w = x.shape
+        ho = (h - self.kernel[0]) // self.stride[0] + 1
+        wo = (w - self.kernel[1]) // self.stride[1] + 1
+        cols = nn.functional.unfold(x, self.kernel, stride=self.stride)  # (N, C*k*k, L)
+        out = self.linear(cols.transpose(1, 2))  # (N, L, out)
+        return out.transpose(1, 2).reshape(n, -1, ho, wo)
+
+
+def _unfold_convs(module: nn.Module, min_in_channels: int = 2) -> None:
+    """Replace, in place, every Conv2d with at least `min_in_channels` inputs by an
+    `UnfoldConv` (the 1-channel first layer stays a convolution: it is compute-bound)."""
+    for name, child in module.named_children():
+        if isinstance(child, nn.Conv2d) and child.in_channels >= min_in_channels:
+            setattr(module, name, UnfoldConv(child))
+        else:
+            _unfold_convs(child, min_in_channels)
+
+
 class RecurrentNet(nn.Module):
     """Small conv trunk per frame -> GRU -> 3 logits per time step; input (N, T, 60, 80)."""
 
@@ -369,8 +405,9 @@ class CNNPilot:
         return float(np.mean(self.scores(samples, idx).argmax(1) == samples.key[idx]))
 
     def quantized(self) -> CNNPilot:
-        """A copy whose dense layers run in int8 (PyTorch dynamic quantisation), for fast
-        CPU inference; convolutions stay float32."""
+        """A copy whose dense layers, and convolutions with more than one input channel
+        (as `UnfoldConv`), run with int8 weights (PyTorch dynamic quantisation), for fast
+        CPU inference; the first convolution stays float32."""
         import copy
 
         self._check_fitted()
@@ -379,7 +416,9 @@ class CNNPilot:
             from torch.ao.quantization import quantize_dynamic
 
             q = copy.copy(self)
-            q.net_ = quantize_dynamic(copy.deepcopy(self.net_).eval(), {nn.Linear}, torch.qint8)
+            net = copy.deepcopy(self.net_).eval()
+            _unfold_convs(net)
+            q.net_ = quantize_dynamic(net, {nn.Linear}, torch.qint8)
         return q
 
     def new_history(self) -> deque:
