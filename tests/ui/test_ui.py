@@ -32,13 +32,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def agent(tmp_path):
-    """A simulated FumeBot at the gate course: a robot agent process on a free address."""
-    address = _free_address()
+def _start_agent(address, log_path):
     env = dict(os.environ, VISAVOID_LINK_TOKEN=TOKEN, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    log = open(tmp_path / "agent.log", "wb")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen(
+    log = open(log_path, "ab")  # noqa: SIM115 - the child keeps it
+    return subprocess.Popen(
         [
             sys.executable,
             "-m",
@@ -59,13 +56,19 @@ def agent(tmp_path):
         stdout=log,
         stderr=subprocess.STDOUT,
     )
+
+
+@pytest.fixture
+def agent(tmp_path):
+    """A simulated FumeBot at the gate course: a robot agent process on a free address."""
+    address = _free_address()
+    proc = _start_agent(address, tmp_path / "agent.log")
     yield address, proc
     proc.terminate()
     try:
         proc.wait(timeout=10)
     except subprocess.TimeoutExpired:
         proc.kill()
-    log.close()
 
 
 def _pose(session):
@@ -305,32 +308,6 @@ def test_the_api_validates_what_the_page_sends(agent, tmp_path):
         assert "W" in session.status()["keys"] and session.shift
     finally:
         session.close()
-
-
-def _start_agent(address, log_path):
-    env = dict(os.environ, VISAVOID_LINK_TOKEN=TOKEN, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    log = open(log_path, "ab")  # noqa: SIM115 - the child keeps it
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "visavoid.cli",
-            "robot-agent",
-            "--backend",
-            "sim",
-            "--robot",
-            "fumebot",
-            "--world",
-            "gate",
-            "--address",
-            address,
-            "--rate-hz",
-            "20",
-        ],
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
 
 
 @pytest.mark.slow
