@@ -3,7 +3,7 @@
 A simulated FumeBot agent (`visavoid robot-agent --backend sim`, 320x240 JPEG frames at
 20 fps) runs in its own process; the UI (session + FastAPI server) runs here.
 
-- capture to display: an HTTP client reads `/video/front` as the browser does; each MJPEG
+- capture to display: an HTTP client reads `/video/view` as the page does; each MJPEG
   part carries the frame's capture time (`X-Capture-T`), compared with the time the part
   arrives (the browser then only decodes it);
 - key press to motor command: `POST /api/keys {"keys": "W"}` as the page sends it, until
@@ -54,7 +54,7 @@ def _post(port, path, body):
 
 def display_latencies(port: int, seconds: float) -> list[float]:
     conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
-    conn.request("GET", "/video/front")
+    conn.request("GET", "/video/view")  # what the page shows
     resp = conn.getresponse()
     out, t_end = [], time.monotonic() + seconds
     while time.monotonic() < t_end:

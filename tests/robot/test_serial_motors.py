@@ -166,3 +166,43 @@ def test_robot_agent_hardware_backend_streams_a_camera_and_drives_the_serial_mot
     assert moves and all(line.split()[1] == line.split()[2] for line in moves)  # straight on
     assert float(moves[-1].split()[1]) > 20  # W: 0.2 m/s on 35 mm wheels, about 27 rpm
     assert m.lines[-1] == "S"  # stopped at the end
+
+
+def test_the_camera_mount_moves_over_the_serial_line(mcu):
+    from visavoid.robot.hardware import HardwareBackend
+
+    m = mcu()
+    motors = SerialMotors(m.device, FumeBotConfig())
+    assert motors.point_camera(30.0, 200.0) == (30.0, 45.0)  # clipped to the mount's range
+    assert m.lines[-1] == "P 30.0 45.0"
+    backend = HardwareBackend({"front": object()}, motors)
+    assert backend.point_camera(-12.34, -5.0) == (-12.3, -5.0)
+    with pytest.raises(SerialMotorsError, match="no pan/tilt mount"):
+        SerialMotors(m.device, PioneerConfig()).point_camera(0.0, 0.0)
+    assert not hasattr(HardwareBackend({"front": object()}, None), "point_camera")
+    refusing = mcu("refuse")
+    with pytest.raises(SerialMotorsError, match="refused"):
+        SerialMotors(refusing.device, FumeBotConfig()).point_camera(0.0, 0.0)
+
+
+def test_a_thermal_camera_joins_the_hardware_backend():
+    import numpy as np
+
+    from visavoid.robot.hardware import CameraError, HardwareBackend, LeptonUVCCamera
+
+    class Lepton:  # a radiometric frame source standing in for the USB board
+        fps = 9.0
+
+        def read(self):
+            return LeptonUVCCamera.to_celsius(np.full((120, 160), 29315 + 1500, np.uint16))
+
+        def close(self):
+            self.closed = True
+
+    lepton = Lepton()
+    backend = HardwareBackend({"front": object()}, None, thermal=lepton)
+    assert backend.thermal_fps == 9.0
+    frame = backend.capture_thermal()["thermal"]
+    assert frame.shape == (120, 160) and float(frame[0, 0]) == pytest.approx(35.0)
+    with pytest.raises(CameraError, match="radiometry"):
+        LeptonUVCCamera.to_celsius(np.zeros((120, 160, 3), np.uint8))

@@ -37,11 +37,15 @@ class Config:
     height: int = opt(240, "hardware: frame height, px")
     grayscale: bool = opt(False, "hardware: grey frames")
     serial: str = opt("", "hardware: the motor controller's serial device (none: no motors)")
+    thermal: str = opt("", "hardware: a Lepton UVC thermal camera's index or device (none: no)")
     baud: int = opt(115200, "hardware: serial line speed")
     world: str = opt("office", "sim: world", choices=world_names)
     world_seed: int = opt(0, "sim: world seed")
     robot: str = opt("pioneer", "sim: ground robot", choices=["pioneer", "fumebot"])
     start: int = opt(0, "sim: index of the world's start pose")
+    sources: str = opt(
+        "", "sim: sensor sources 'SENSOR:X,Y,PEAK[,RADIUS];...', e.g. 'temperature_c:2,1,30'"
+    )
     rate_hz: float = opt(0.0, "cycles (frames per camera) per second; 0: the robot's control rate")
     watchdog_s: float = opt(0.5, "stop the motors when no valid command came for this long, s")
     encoding: str = opt("jpeg", "frame encoding", choices=["jpeg", "png"])
@@ -64,6 +68,30 @@ def read_token(token_file) -> str | None:
     return os.environ.get(TOKEN_ENV) or None
 
 
+def parse_sources(text: str) -> list:
+    """`SensorSource`s of 'SENSOR:X,Y,PEAK[,RADIUS];...'.
+
+    >>> [(s.sensor, s.peak) for s in parse_sources("temperature_c:2,1,30; eco2_ppm:0,0,900,2")]
+    [('temperature_c', 30.0), ('eco2_ppm', 900.0)]
+    """
+    from visavoid.robot.telemetry import SensorSource
+
+    out = []
+    for item in filter(None, (part.strip() for part in text.split(";"))):
+        sensor, _, numbers = item.partition(":")
+        try:
+            values = [float(v) for v in numbers.split(",")]
+        except ValueError:
+            values = []
+        if len(values) not in (3, 4):
+            raise ValueError(
+                f"--sources item {item!r} must be SENSOR:X,Y,PEAK[,RADIUS], e.g. "
+                "temperature_c:2,1,30."
+            )
+        out.append(SensorSource(sensor.strip(), *values))
+    return out
+
+
 def run(cfg: Config) -> dict:
     """Serve until `seconds` pass (or Ctrl-C); return the agent's counts."""
     from visavoid.robot.agent import RobotAgent, SimBackend
@@ -78,7 +106,8 @@ def run(cfg: Config) -> dict:
     config = robot_config(cfg.robot)
     rate = cfg.rate_hz or 1.0 / config.control_period_s
     if cfg.backend == "sim":
-        backend = SimBackend(make_world(cfg.world, cfg.world_seed), config, start=cfg.start)
+        backend = SimBackend(make_world(cfg.world, cfg.world_seed), config, start=cfg.start,
+                             sources=parse_sources(cfg.sources))  # fmt: skip
     else:
         backend = _hardware(cfg, config)
     try:
@@ -107,7 +136,12 @@ def run(cfg: Config) -> dict:
 
 
 def _hardware(cfg: Config, config):
-    from visavoid.robot.hardware import HardwareBackend, OpenCVCamera, Picamera2Camera
+    from visavoid.robot.hardware import (
+        HardwareBackend,
+        LeptonUVCCamera,
+        OpenCVCamera,
+        Picamera2Camera,
+    )
     from visavoid.robot.serial_motors import SerialMotors
 
     size = {"width": cfg.width, "height": cfg.height, "grayscale": cfg.grayscale}
@@ -115,11 +149,15 @@ def _hardware(cfg: Config, config):
         camera = Picamera2Camera(**size)
     else:
         camera = OpenCVCamera(int(cfg.camera) if cfg.camera.isdigit() else cfg.camera, **size)
-    motors = None
-    if cfg.serial:
-        try:
+    motors = thermal = None
+    try:
+        if cfg.serial:
             motors = SerialMotors(cfg.serial, config, baud=cfg.baud)
-        except BaseException:
-            camera.close()
-            raise
-    return HardwareBackend({cfg.camera_name: camera}, motors)
+        if cfg.thermal:
+            thermal = LeptonUVCCamera(int(cfg.thermal) if cfg.thermal.isdigit() else cfg.thermal)
+    except BaseException:
+        camera.close()
+        if motors is not None:
+            motors.close()
+        raise
+    return HardwareBackend({cfg.camera_name: camera}, motors, thermal=thermal)

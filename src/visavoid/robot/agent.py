@@ -8,9 +8,15 @@ drives the motors with it, or stops them when no valid command arrived for `watc
 
 A backend is the robot's hardware behind three calls: `capture() -> {camera: RGB image}`,
 `drive(Command) -> Command` (returns what the motors execute) and `readings() -> {name:
-number}`, plus `close()`. `SimBackend` wraps a simulated robot, so the whole path runs on
-one machine; in its readings it also reports the simulator's truth (pose, collision) for
-evaluation.
+number}`, plus `close()`. Optional: `point_camera(pan_deg, tilt_deg)` for a pan/tilt mount
+(the link's "camera" commands), and `capture_thermal() -> {camera: temperatures, degrees C}`
+with `thermal_fps` for a thermal camera (sent as grey PNG frames with their scale, at that
+rate). `SimBackend` wraps a simulated robot, so the whole path runs on one machine; in its
+readings it also reports the simulator's truth (pose, collision) for evaluation.
+
+A "capture" command sets the frames sent: their size (resized on the robot), grey or
+colour (grey frames go as one-channel images, about a third smaller), and frames per
+second (at most the cycle rate; the motors still run every cycle).
 
 The agent needs only numpy, OpenCV and pyzmq, plus the backend's own packages.
 """
@@ -119,30 +125,87 @@ class RobotAgent:
         self.period_s = 1.0 / rate_hz
         self.watchdog = Watchdog(watchdog_s)
         self.encoding, self.motion_config, self.monitor = encoding, motion_config, monitor
+        self.rate_hz = float(rate_hz)
         self._t0 = time.monotonic()
         self.command = STOP
         self.executed = STOP
         self.frame = 0
         self.stops = 0  # cycles driven with the motors stopped by the watchdog
+        #: the frames sent: size (None: as captured), grey or colour, frames per second
+        self.capture = {"width": None, "height": None, "grayscale": False, "fps": self.rate_hz}
+        self.camera_target: tuple[float, float] | None = None  # the mount's last target
+        self.thermal_frames = 0
+
+    def _take(self, msg: Message) -> Command | None:
+        """Obey one valid command: a motion command is returned (it feeds the watchdog); a
+        camera or capture command is carried out here and None returned."""
+        kind = msg.header["kind"]
+        if kind == "camera":
+            point = getattr(self.backend, "point_camera", None)
+            if point is None:
+                log.warning("camera command not obeyed: this robot has no pan/tilt mount")
+                return None
+            try:
+                self.camera_target = point(msg.header["pan_deg"], msg.header["tilt_deg"])
+            except ValueError as exc:
+                log.warning("camera command not obeyed: %s", exc)
+            return None
+        if kind == "capture":
+            h = msg.header
+            fps = min(float(h["fps"]), self.rate_hz)
+            self.capture = {"width": h["width"], "height": h["height"],
+                            "grayscale": h["grayscale"], "fps": fps}  # fmt: skip
+            log.info("capture set to %s", self.capture)
+            return None
+        try:
+            return command_of(msg, self.motion_config)
+        except ValueError as exc:
+            log.warning("command not obeyed: %s", exc)
+            return None
+
+    def _due(self, fps: float) -> bool:
+        """Whether this cycle sends a frame of a stream at `fps` (evenly spread over cycles)."""
+        ratio = min(1.0, fps / self.rate_hz)
+        return int((self.frame + 1) * ratio) > int(self.frame * ratio)
+
+    def _prepare(self, image: np.ndarray) -> np.ndarray:
+        import cv2
+
+        c = self.capture
+        if c["width"] and (image.shape[1], image.shape[0]) != (c["width"], c["height"]):
+            image = cv2.resize(image, (c["width"], c["height"]), interpolation=cv2.INTER_AREA)
+        if c["grayscale"] and image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+        return image
+
+    def _send_frames(self, now: float) -> None:
+        if self._due(self.capture["fps"]):
+            for camera, image in self.backend.capture().items():
+                self.link.send_frame(self._prepare(image), camera=camera, frame=self.frame,
+                                     capture_t=now, encoding=self.encoding)  # fmt: skip
+        thermal = getattr(self.backend, "capture_thermal", None)
+        if thermal is not None and self._due(float(getattr(self.backend, "thermal_fps", 9.0))):
+            from visavoid.robot.thermal import to_grey
+
+            for camera, temperature in thermal().items():
+                grey, scale = to_grey(temperature)
+                self.link.send_frame(grey, camera=camera, frame=self.frame, capture_t=now,
+                                     encoding="png", scale_c=scale)  # fmt: skip
+                self.thermal_frames += 1
 
     def step(self) -> Command:
         """One cycle: commands in, motors, frames and telemetry out; returns what executed."""
         while (msg := self.link.recv_command(0.0)) is not None:
-            try:
-                self.command = command_of(msg, self.motion_config)
-            except ValueError as exc:
-                log.warning("command not obeyed: %s", exc)
-                continue
-            self.watchdog.feed()
+            command = self._take(msg)
+            if command is not None:
+                self.command = command
+                self.watchdog.feed()
         stopped = self.watchdog.expired
         if stopped:
             self.command = STOP
             self.stops += 1
         self.executed = self.backend.drive(self.command)
-        now = time.time()
-        for camera, image in self.backend.capture().items():
-            self.link.send_frame(image, camera=camera, frame=self.frame, capture_t=now,
-                                 encoding=self.encoding)  # fmt: skip
+        self._send_frames(time.time())
         readings = dict(self.backend.readings())
         readings["watchdog_stopped"] = float(stopped)
         if self.monitor is not None:
@@ -167,10 +230,8 @@ class RobotAgent:
             msg = self.link.recv_command(left)
             if msg is None:
                 return
-            try:
-                command = command_of(msg, self.motion_config)
-            except ValueError as exc:
-                log.warning("command not obeyed: %s", exc)
+            command = self._take(msg)
+            if command is None:
                 continue
             self.command = command
             self.watchdog.feed()
@@ -217,6 +278,13 @@ class SimBackend:
         self.robot = make_sim_robot(world, config, seed=seed, start=start)
         self.sources = tuple(sources)
         self.obs = self.robot.observe()
+        if config.pan_tilt is not None:
+            self.point_camera = self.robot.point_camera
+        if config.thermal is not None:
+            self.thermal_fps = config.thermal.fps
+            self.capture_thermal = lambda: {
+                config.thermal.camera.name: self.robot.thermal_image(self.sources)
+            }
 
     def capture(self) -> dict[str, np.ndarray]:
         return dict(self.obs.images)
@@ -233,6 +301,9 @@ class SimBackend:
             out["odometry_v_m_s"] = float(obs.odometry.v_m_s)
             out["odometry_w_rad_s"] = float(obs.odometry.w_rad_s)
         out["gyro_z_rad_s"] = float(obs.gyro_rad_s[2])
+        angles = self.robot.camera_angles_deg
+        if angles is not None:
+            out["camera_pan_deg"], out["camera_tilt_deg"] = angles
         if obs.truth is not None:
             x, y, yaw = (float(v) for v in obs.truth.pose)
             out.update(truth_x_m=x, truth_y_m=y, truth_yaw_rad=yaw,

@@ -94,19 +94,78 @@ class Picamera2Camera:
         self.cam.stop()
 
 
+class LeptonUVCCamera:
+    """A FLIR Lepton 3 on a USB (UVC) breakout board, radiometric: 160x120 frames of 16-bit
+    centikelvin through OpenCV (`CAP_PROP_CONVERT_RGB` off, Y16).
+
+    Args:
+        source: the device index or path (`v4l2-ctl --list-devices`).
+        fps: the frames per second the agent sends (the Lepton delivers about 9).
+    """
+
+    def __init__(self, source=1, *, fps: float = 9.0):
+        import cv2
+
+        self.cap = cv2.VideoCapture(source)
+        if not self.cap.isOpened():
+            raise CameraError(
+                f"Cannot open the thermal camera {source!r}: check that it is connected "
+                "(`v4l2-ctl --list-devices`), or leave --thermal out."
+            )
+        self.cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"Y16 "))
+        self.cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
+        self.source, self.fps = source, fps
+
+    @staticmethod
+    def to_celsius(raw: np.ndarray) -> np.ndarray:
+        """(H, W) float32 degrees C of a radiometric frame in centikelvin.
+
+        >>> LeptonUVCCamera.to_celsius(np.array([[29315, 30815]], np.uint16)).tolist()
+        [[20.0, 35.0]]
+
+        Raises:
+            CameraError: the frame is not 16-bit single-channel (radiometry is off).
+        """
+        raw = np.asarray(raw)
+        if raw.dtype != np.uint16 or raw.ndim != 2:
+            raise CameraError(
+                f"The thermal camera sent {raw.dtype} {raw.shape} frames, not 16-bit "
+                "radiometric ones: enable radiometry (TLinear) on the Lepton's board."
+            )
+        return (raw.astype(np.float32) / 100.0 - 273.15).round(2)
+
+    def read(self) -> np.ndarray:  # pragma: no cover - needs a Lepton
+        ok, raw = self.cap.read()
+        if not ok or raw is None:
+            raise CameraError(f"The thermal camera {self.source!r} delivered no frame.")
+        return self.to_celsius(raw.reshape(raw.shape[0], -1).view(np.uint16)
+                               if raw.dtype == np.uint8 else raw)  # fmt: skip
+
+    def close(self) -> None:
+        self.cap.release()
+
+
 class HardwareBackend:
     """Cameras and motors of a real robot, for `RobotAgent`.
 
     Args:
         cameras: camera name -> camera (`OpenCVCamera`, `Picamera2Camera`).
         motors: the motor controller (`SerialMotors`), or None to drive nothing (a camera
-            rig on a bench).
+            rig on a bench). When its config has a pan/tilt mount, the agent's camera
+            commands move it.
+        thermal: a thermal camera (`LeptonUVCCamera`, or anything with `read() -> degrees
+            C` and `fps`), sent as the camera "thermal", or None.
     """
 
-    def __init__(self, cameras: dict, motors=None):
+    def __init__(self, cameras: dict, motors=None, *, thermal=None):
         if not cameras:
             raise ValueError("HardwareBackend needs at least one camera.")
-        self.cameras, self.motors = dict(cameras), motors
+        self.cameras, self.motors, self.thermal = dict(cameras), motors, thermal
+        if motors is not None and getattr(motors.config, "pan_tilt", None) is not None:
+            self.point_camera = motors.point_camera
+        if thermal is not None:
+            self.thermal_fps = float(thermal.fps)
+            self.capture_thermal = lambda: {"thermal": thermal.read()}
 
     def capture(self) -> dict[str, np.ndarray]:
         return {name: cam.read() for name, cam in self.cameras.items()}
@@ -127,8 +186,10 @@ class HardwareBackend:
     def close(self) -> None:
         for cam in self.cameras.values():
             cam.close()
+        if self.thermal is not None:
+            self.thermal.close()
         if self.motors is not None:
             self.motors.close()
 
 
-__all__ = ["CameraError", "HardwareBackend", "OpenCVCamera", "Picamera2Camera"]
+__all__ = ["CameraError", "HardwareBackend", "LeptonUVCCamera", "OpenCVCamera", "Picamera2Camera"]

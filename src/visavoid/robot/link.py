@@ -6,13 +6,16 @@ most `MAX_HEADER_BYTES`, the payload raw bytes (an encoded image) of at most
 `seq` (a counter per sender and type, from 0), `t` (the sender's clock, s). By type:
 
 - `frame` (robot -> client): `camera`, `frame` (index), `capture_t`, `encoding` ("jpeg" or
-  "png"), `width`, `height`; the payload is the encoded image. Each camera is its own
-  sequence.
+  "png"), `width`, `height`, and for a thermal camera `scale_c` ([low, high] degrees C of
+  grey 0 and 255, see `visavoid.robot.thermal`); the payload is the encoded image (colour,
+  or one grey channel). Each camera is its own sequence.
 - `telemetry` (robot -> client): `readings` (name -> number, e.g. temperature_c),
   `executed` (the command the motors run, or null), `battery_v` (or null).
 - `command` (client -> robot): `session` (hex id of the client run), `kind` ("velocity"
   with `v_m_s`, `w_rad_s`; "keys" with `keys`, a string of W/A/S/D; "manoeuvre" with
-  `manoeuvre`; or "stop"), `issued_t`.
+  `manoeuvre`; "stop"; "camera" with `pan_deg`, `tilt_deg` for the pan/tilt mount;
+  "capture" with `width`, `height`, `grayscale`, `fps` for the frames sent), `issued_t`.
+  The watchdog is fed by motion commands only (velocity, keys, manoeuvre, stop).
 
 Commands are authenticated before they are obeyed. With a shared token each command carries
 `mac`, an HMAC-SHA256 (hex) of the header without `mac` (canonical JSON) and the payload;
@@ -57,7 +60,11 @@ PROTOCOL_VERSION = 1
 MAX_HEADER_BYTES = 4096
 MAX_PAYLOAD_BYTES = 4 * 1024 * 1024
 TYPES = ("frame", "telemetry", "command")
-COMMAND_KINDS = ("velocity", "keys", "manoeuvre", "stop")
+COMMAND_KINDS = ("velocity", "keys", "manoeuvre", "stop", "camera", "capture")
+#: the largest pan or tilt angle a camera command may carry, degrees (the mount clips further)
+MAX_CAMERA_DEG = 180.0
+#: the capture settings a client may ask for: frame size, px, and frames per second
+CAPTURE_SIZE_PX, CAPTURE_FPS = (16, 1920), (0.5, 120.0)
 ENCODINGS = ("jpeg", "png")
 #: the largest magnitudes a velocity command may carry (a robot clamps to its own limits)
 MAX_V_M_S, MAX_W_RAD_S = 5.0, 10.0
@@ -124,17 +131,20 @@ def encode_frame(
     seq: int,
     encoding: str = "jpeg",
     quality: int = 85,
+    scale_c: tuple[float, float] | None = None,
 ) -> list[bytes]:
-    """`[header, payload]` of one camera frame ((H, W, 3) uint8 RGB)."""
+    """`[header, payload]` of one camera frame ((H, W, 3) uint8 RGB, or (H, W) uint8 grey,
+    sent as one channel); `scale_c` marks a thermal frame (see the module docstring)."""
     import cv2
 
     image = np.asarray(image)
-    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
-        raise LinkError(f"A frame must be an (H, W, 3) uint8 RGB image; got {image.dtype} "
-                        f"{image.shape}.")  # fmt: skip
+    grey = image.ndim == 2
+    if image.dtype != np.uint8 or not (grey or (image.ndim == 3 and image.shape[2] == 3)):
+        raise LinkError(f"A frame must be an (H, W, 3) uint8 RGB or (H, W) uint8 grey image; "
+                        f"got {image.dtype} {image.shape}.")  # fmt: skip
     if encoding not in ENCODINGS:
         raise LinkError(f"Frame encoding must be one of {ENCODINGS}; got {encoding!r}.")
-    bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    bgr = image if grey else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
     params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if encoding == "jpeg" else []
     ok, buf = cv2.imencode(".jpg" if encoding == "jpeg" else ".png", bgr, params)
     if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
@@ -151,6 +161,9 @@ def encode_frame(
         "width": int(image.shape[1]),
         "height": int(image.shape[0]),
     }
+    if scale_c is not None:
+        header["scale_c"] = [float(scale_c[0]), float(scale_c[1])]
+        _check_scale(header["scale_c"])
     return [_header_bytes(header), buf.tobytes()]
 
 
@@ -182,7 +195,8 @@ def encode_command(
     """`[header]` of one command, signed with `token` when given.
 
     `kind` "velocity" takes `v_m_s` and `w_rad_s`; "keys" takes `keys` (e.g. "WA");
-    "manoeuvre" takes `manoeuvre`; "stop" nothing.
+    "manoeuvre" takes `manoeuvre`; "stop" nothing; "camera" `pan_deg` and `tilt_deg`;
+    "capture" `width`, `height`, `grayscale` and `fps`.
     """
     now = time.time()
     header = {
@@ -216,6 +230,20 @@ def _need(header: dict, name: str, kinds, what: str) -> object:
     return value
 
 
+def _check_scale(scale) -> None:
+    if not (
+        isinstance(scale, list)
+        and len(scale) == 2
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in scale)
+        and all(math.isfinite(v) and -273.15 <= v <= 2000.0 for v in scale)
+        and scale[0] < scale[1]
+    ):
+        raise LinkError(
+            "A thermal frame's 'scale_c' must be [low, high] degrees C, finite, within "
+            f"[-273.15, 2000], low < high; got {scale!r}."
+        )
+
+
 def _check_command(h: dict) -> None:
     session = _need(h, "session", str, "a hex session id")
     if not (1 <= len(session) <= 64 and all(c in "0123456789abcdef" for c in session)):
@@ -246,6 +274,25 @@ def _check_command(h: dict) -> None:
         if name not in MANOEUVRES:
             raise LinkError(f"Unknown manoeuvre {name!r}; expected one of {MANOEUVRES}.")
         allowed.add("manoeuvre")
+    elif kind == "camera":
+        for name in ("pan_deg", "tilt_deg"):
+            angle = _need(h, name, (int, float), "an angle, degrees")
+            if abs(angle) > MAX_CAMERA_DEG:
+                raise LinkError(f"'{name}' must be within +-{MAX_CAMERA_DEG} degrees; got {angle}.")
+        allowed |= {"pan_deg", "tilt_deg"}
+    elif kind == "capture":
+        lo, hi = CAPTURE_SIZE_PX
+        for name in ("width", "height"):
+            size = _need(h, name, int, "a size, px")
+            if not lo <= size <= hi:
+                raise LinkError(f"Capture '{name}' must be {lo}-{hi} px; got {size}.")
+        gray = h.get("grayscale")
+        if not isinstance(gray, bool):
+            raise LinkError("A capture command needs 'grayscale', true or false.")
+        fps = _need(h, "fps", (int, float), "frames per second")
+        if not CAPTURE_FPS[0] <= fps <= CAPTURE_FPS[1]:
+            raise LinkError(f"Capture 'fps' must be in {list(CAPTURE_FPS)}; got {fps}.")
+        allowed |= {"width", "height", "grayscale", "fps"}
     extra = set(h) - allowed
     if extra:
         raise LinkError(f"A {kind} command has unexpected fields {sorted(extra)}.")
@@ -304,6 +351,8 @@ def decode(parts, *, expect: str | None = None) -> Message:
             )
         if not payload:
             raise LinkError("A frame message needs its image as the second part.")
+        if "scale_c" in header:
+            _check_scale(header["scale_c"])
     elif kind == "telemetry":
         readings = _need(header, "readings", dict, "an object of numbers")
         for name, value in readings.items():
@@ -689,6 +738,7 @@ class ClientLink:
 __all__ = [
     "COMMAND_KINDS",
     "DEFAULT_PORT",
+    "MAX_CAMERA_DEG",
     "MAX_HEADER_BYTES",
     "MAX_PAYLOAD_BYTES",
     "PROTOCOL_VERSION",

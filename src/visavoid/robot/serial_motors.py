@@ -7,7 +7,10 @@ other end):
 - `M <left_rpm> <right_rpm>`: run the wheels at these speeds (signed, rpm, 2 decimals);
   the reply is `OK <left_rpm> <right_rpm>` with what the wheels now run, or
   `ERR <reason>`;
-- `S`: stop both wheels; the reply is `OK 0 0`.
+- `S`: stop both wheels; the reply is `OK 0 0`;
+- `P <pan_deg> <tilt_deg>`: move the camera mount's two servos (FumeBot: SG90s on the same
+  microcontroller) to these angles (signed, degrees, 1 decimal, 0 0 looks straight ahead);
+  the reply is `OK <pan_deg> <tilt_deg>` with the angles the servos were sent to.
 
 The wheel speeds come from eq. A1 (`visavoid.robot.kinematics.wheel_speeds`) with the
 robot's wheel-speed limit, both wheels scaled together. POSIX only (termios); no pyserial.
@@ -42,6 +45,8 @@ class SerialMotors:
         config: the robot's differential-drive config (wheel radius, half axle, limits).
         baud: line speed, one of `BAUD_RATES`.
         timeout_s: how long to wait for a reply.
+
+    With a config whose `pan_tilt` is set, `point_camera` drives the camera mount too.
     """
 
     def __init__(self, device: str, config, *, baud: int = 115200, timeout_s: float = 0.2):
@@ -85,7 +90,7 @@ class SerialMotors:
         reply, _, self._buffer = self._buffer.partition(b"\n")
         return reply.decode("ascii", errors="replace").strip()
 
-    def _wheels(self, reply: str) -> tuple[float, float]:
+    def _wheels(self, reply: str, expected: str = "'OK <left_rpm> <right_rpm>'"):
         parts = reply.split()
         if len(parts) == 3 and parts[0] == "OK":
             try:
@@ -98,8 +103,7 @@ class SerialMotors:
         if parts and parts[0] == "ERR":
             raise SerialMotorsError(f"The motor controller refused: {reply[4:]!r}.")
         raise SerialMotorsError(
-            f"Unexpected reply {reply!r} from the motor controller; expected 'OK <left_rpm> "
-            "<right_rpm>'."
+            f"Unexpected reply {reply!r} from the motor controller; expected {expected}."
         )
 
     def drive(self, command: Command) -> Command:
@@ -118,6 +122,24 @@ class SerialMotors:
         if got != (0.0, 0.0):
             raise SerialMotorsError(f"The motor controller did not stop: it reports {got} rpm.")
         return Command(0.0, 0.0)
+
+    def point_camera(self, pan_deg: float, tilt_deg: float) -> tuple[float, float]:
+        """Send the pan/tilt servos to these angles (clipped to the mount's range); return
+        the angles the controller reports.
+
+        Raises:
+            SerialMotorsError: the robot config has no pan/tilt mount, or the controller
+                refused or did not answer.
+        """
+        mount = getattr(self.config, "pan_tilt", None)
+        if mount is None:
+            raise SerialMotorsError(
+                f"The {self.config.name} config has no pan/tilt mount (pan_tilt is None)."
+            )
+        if not (math.isfinite(pan_deg) and math.isfinite(tilt_deg)):
+            raise ValueError(f"Pan and tilt must be finite degrees. Got {pan_deg}, {tilt_deg}.")
+        pan, tilt = mount.clip(float(pan_deg), float(tilt_deg))
+        return self._wheels(self._request(f"P {pan:.1f} {tilt:.1f}"), "'OK <pan_deg> <tilt_deg>'")
 
     def close(self) -> None:
         try:

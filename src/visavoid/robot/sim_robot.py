@@ -65,6 +65,14 @@ class SimRobot:
         self._wheel_dofs = [m.jnt_dofadr[m.joint(f"wheel_{s}").id] for s in ("left", "right")]
         self._gyro_adr = m.sensor_adr[m.sensor("gyro").id]
         self._laser_dirs = self._ray_directions(config.laser or config.truth_laser)
+        self._mount = None
+        if config.pan_tilt is not None:
+            self._mount = (
+                [m.jnt_qposadr[m.joint(f"camera_{j}").id] for j in ("pan", "tilt")],
+                [m.actuator(f"camera_{j}").id for j in ("pan", "tilt")],
+            )
+        self._thermal = None
+        self._seed = seed
         self.reset(seed=seed, start=start)
 
     # ----------------------------------------------------------------- Robot protocol
@@ -84,6 +92,8 @@ class SimRobot:
         self.t_s = 0.0
         self._collision = False
         self._obs: Observation | None = None
+        self._pan_tilt_target = np.zeros(2)  # rad
+        self._pan_tilt_ctrl = np.zeros(2)  # the servo set points, slewing to the target
         return self.observe()
 
     def apply(self, command: Command) -> Command:
@@ -105,6 +115,11 @@ class SimRobot:
         v, w = executed.v_m_s, executed.w_rad_s
         d = self.sim.data
         d.ctrl[:2] = wheels
+        if self._mount is not None:
+            step = np.radians(self.config.pan_tilt.speed_deg_s) * self.config.control_period_s
+            delta = np.clip(self._pan_tilt_target - self._pan_tilt_ctrl, -step, step)
+            self._pan_tilt_ctrl = self._pan_tilt_ctrl + delta
+            d.ctrl[self._mount[1]] = self._pan_tilt_ctrl
         mujoco.mj_step(self.sim.model, d, nstep=self._n_substeps)
         self.t_s += self._n_substeps * self.sim.model.opt.timestep
         self._collision = self.sim.robot_collision()
@@ -155,6 +170,56 @@ class SimRobot:
             truth=truth,
         )
         return self._obs
+
+    # ----------------------------------------------------------------- camera mount
+    def point_camera(self, pan_deg: float, tilt_deg: float) -> tuple[float, float]:
+        """Send the pan/tilt servos to these angles (clipped to the mount's range); they get
+        there at the servo's slew rate over the next `apply` calls. Returns the target.
+
+        Raises:
+            ValueError: the robot has no pan/tilt mount, or an angle is not finite.
+        """
+        if self._mount is None:
+            raise ValueError(
+                f"The {self.config.name} robot has no pan/tilt mount (its config's `pan_tilt` "
+                "is None); use fumebot, or give the config a PanTiltConfig."
+            )
+        if not (math.isfinite(pan_deg) and math.isfinite(tilt_deg)):
+            raise ValueError(f"Pan and tilt must be finite degrees. Got {pan_deg}, {tilt_deg}.")
+        target = self.config.pan_tilt.clip(float(pan_deg), float(tilt_deg))
+        self._pan_tilt_target = np.radians(target)
+        return target
+
+    @property
+    def camera_angles_deg(self) -> tuple[float, float] | None:
+        """(pan, tilt) the mount is at now, degrees; None without a mount."""
+        if self._mount is None:
+            return None
+        pan, tilt = np.degrees(self.sim.data.qpos[self._mount[0]])
+        return float(pan), float(tilt)
+
+    def thermal_image(self, sources=()) -> np.ndarray:
+        """(H, W) float32 temperatures (degrees C) the thermal camera sees now.
+
+        Args:
+            sources: the world's `SensorSource`s; temperature sources warm what is near them
+                (read on the first call).
+
+        Raises:
+            ValueError: the robot has no thermal camera.
+        """
+        if self.config.thermal is None:
+            raise ValueError(
+                f"The {self.config.name} robot has no thermal camera (its config's `thermal` is "
+                "None); use fumebot, or give the config a ThermalCameraConfig."
+            )
+        if self._thermal is None:
+            from visavoid.sim.thermal import ThermalRenderer
+
+            self._thermal = ThermalRenderer(
+                self.sim, self.config.thermal, sources=sources, seed=self._seed
+            )
+        return self._thermal.render()
 
     def close(self) -> None:
         """Free the renderers."""

@@ -183,6 +183,14 @@ class Sim:
 
     def render(self, camera: str, height: int, width: int, *, labels: bool = False):
         """Render `camera`: (H, W, 3) uint8 RGB, and with `labels` also (H, W) uint8 classes."""
+        rgb, geoms = self._render(camera, height, width, labels)
+        return rgb, None if geoms is None else self.geom_class[geoms]
+
+    def render_geoms(self, camera: str, height: int, width: int) -> np.ndarray:
+        """(H, W) int32 id of the geom each pixel of `camera` sees (-1 for none)."""
+        return self._render(camera, height, width, True)[1]
+
+    def _render(self, camera: str, height: int, width: int, segmentation: bool):
         if camera not in self._camera_ids:
             import mujoco
 
@@ -191,10 +199,9 @@ class Sim:
             )
             if self._camera_ids[camera] < 0:
                 raise ValueError(f"The scene has no camera {camera!r}.")
-        rgb, geoms = self.renderer(height, width).render(
-            self.data, self._camera_ids[camera], segmentation=labels
+        return self.renderer(height, width).render(
+            self.data, self._camera_ids[camera], segmentation=segmentation
         )
-        return rgb, None if geoms is None else self.geom_class[geoms]
 
     # ------------------------------------------------------------------ sensing
     def ray_scan(self, origin: np.ndarray, directions: np.ndarray, max_range_m: float):

@@ -3,11 +3,13 @@
 | route | what |
 |---|---|
 | `GET /` | the page (`static/index.html`) |
-| `GET /video/{camera}` | the camera's JPEG frames as they arrive (MJPEG stream) |
+| `GET /video/view` | the page's view: optical (with the policy's overlay), thermal or blend |
+| `GET /video/{camera}` | one camera's JPEG frames as they arrive (thermal: colourized) |
 | `GET /api/status` | HUD, telemetry, alerts, recording state (`UISession.status`) |
 | `POST /api/keys` | `{"keys": "WA", "shift": false, "ctrl": false}`: the keys held now |
 | `POST /api/record`, `POST /api/video` | toggle recording to the dataset / to a video file |
 | `POST /api/autopilot` | `{"on": true, "policy": "cnn", "model": "models/cnn"}` |
+| `POST /api/camera` | `{"pan_deg": 10, "tilt_deg": 0}`, or a drag `{"dx_px": 5, "dy_px": -2}` |
 | `GET /api/policies` | the policies the autopilot can run (camera policies) |
 | `GET /api/settings`, `POST /api/settings` | read / change and save the settings |
 
@@ -27,7 +29,7 @@ from pydantic import BaseModel, Field
 from visavoid.ui.session import UISession, UISettings
 
 #: policies that drive from camera frames alone (no laser over the link)
-CAMERA_POLICIES = ("cnn", "nnoa", "constant")
+CAMERA_POLICIES = ("cnn", "nnoa", "mrf", "constant")
 STATIC = Path(__file__).parent / "static"
 
 
@@ -37,6 +39,15 @@ class Keys(BaseModel):
     keys: str = Field("", max_length=8, pattern=r"^[WASDwasd]*$")
     shift: bool = False
     ctrl: bool = False
+
+
+class CameraMove(BaseModel):
+    """Point the pan/tilt mount (degrees), or move it by a mouse drag (pixels)."""
+
+    pan_deg: float | None = Field(None, ge=-180, le=180)
+    tilt_deg: float | None = Field(None, ge=-180, le=180)
+    dx_px: float | None = Field(None, ge=-4000, le=4000)
+    dy_px: float | None = Field(None, ge=-4000, le=4000)
 
 
 class Autopilot(BaseModel):
@@ -60,20 +71,24 @@ def make_app(session: UISession, settings_path: Path | None = None):
 
     @app.get("/video/{camera}")
     async def video(camera: str, request: Request):
-        if camera not in [c.name for c in session.config.cameras]:
-            raise HTTPException(
-                404,
-                f"No camera {camera!r}; the robot has {[c.name for c in session.config.cameras]}.",
-            )
+        names = [c.name for c in session.config.cameras] + [session.thermal_camera] * bool(
+            session.thermal_camera
+        )
+        if camera != "view" and camera not in names:
+            raise HTTPException(404, f"No camera {camera!r}; the robot has {names} (or 'view').")
+
+        def newest():
+            if camera == "view":
+                return session.view_seq, session.view_jpeg, session.view_capture_t
+            return (session.image_seq.get(camera, 0), session.jpeg.get(camera),
+                    session.capture_t.get(camera, 0.0))  # fmt: skip
 
         async def frames():
             seen = -1
             while not await request.is_disconnected():
-                seq = session.image_seq.get(camera, 0)
-                jpeg = session.jpeg.get(camera)
+                seq, jpeg, stamp = newest()  # the capture time: for latency measurements
                 if jpeg is not None and seq != seen:
                     seen = seq
-                    stamp = session.capture_t.get(camera, 0.0)  # for latency measurements
                     yield (
                         b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
                         + str(len(jpeg)).encode()
@@ -110,6 +125,19 @@ def make_app(session: UISession, settings_path: Path | None = None):
         except (ValueError, OSError) as exc:
             bad(exc)
         return {"video_recording": on, "path": str(session.video_path)}
+
+    @app.post("/api/camera")
+    def camera(body: CameraMove) -> dict:
+        try:
+            if body.dx_px is not None or body.dy_px is not None:
+                target = session.drag_camera(body.dx_px or 0.0, body.dy_px or 0.0)
+            elif body.pan_deg is not None and body.tilt_deg is not None:
+                target = session.point_camera(body.pan_deg, body.tilt_deg)
+            else:
+                raise ValueError("Give pan_deg and tilt_deg, or a drag as dx_px and dy_px.")
+        except ValueError as exc:
+            bad(exc)
+        return {"pan_deg": target[0], "tilt_deg": target[1]}
 
     @app.post("/api/autopilot")
     def autopilot(body: Autopilot) -> dict:
@@ -151,7 +179,7 @@ def make_app(session: UISession, settings_path: Path | None = None):
         except (TypeError, ValueError) as exc:
             bad(exc)
         reconnect = new.agent != session.settings.agent
-        session.settings = new
+        session.apply_settings(new)
         if settings_path is not None:
             new.save(settings_path)
         return asdict(new) | {"restart_needed": reconnect}

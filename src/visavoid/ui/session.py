@@ -8,6 +8,13 @@ event from the page is also sent at once, so a press reaches the motors without 
 for the next cycle. Recording (T) writes the key-driving dataset format of
 `visavoid collect-keys`: one episode per recording, every finished one kept if the UI is
 killed. Video recording (V) writes a new timestamped file per recording.
+
+The video the page shows (`view_jpeg`) is the optical cameras side by side, with the
+autopilot's flow field or obstacle map drawn over them when its policy provides one; or the
+thermal camera in the inferno palette; or both blended. Dragging the mouse over it moves the
+camera's pan/tilt mount ("camera" commands). The capture settings (frame size, grey, frames
+per second) go to the robot at the start, on every change and every 2 s (an agent that
+restarted gets them again), with the mount's target.
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ log = logging.getLogger(__name__)
 
 SHIFT_FACTOR = 1.2  #: Shift drives this much faster (within the robot's speed limit)
 _KEYS_OF_MOTION = {"WA": "W+A", "W": "W", "WD": "W+D"}
+#: the keys a ground robot drives for each aerial manoeuvre (the mrf policy in the UI)
+MANOEUVRE_KEYS = {"forward": "W", "diagonal-left": "WA", "diagonal-right": "WD", "up": ""}
 
 
 @dataclass
@@ -46,6 +55,9 @@ class UISettings:
         view: "optical", "thermal" or "blend".
         grayscale: ask for grayscale capture (smaller JPEGs, as the paper preferred).
         frame_size: requested capture size, "WIDTHxHEIGHT".
+        fps: frames per second asked of the robot (at most its cycle rate).
+        overlay: draw the policy's flow field or obstacle map over the video.
+        drag_deg_per_px: camera degrees per pixel of mouse drag over the video.
     """
 
     agent: str = "tcp://127.0.0.1:5555"
@@ -58,6 +70,9 @@ class UISettings:
     view: str = "optical"
     grayscale: bool = False
     frame_size: str = "320x240"
+    fps: float = 20.0
+    overlay: bool = True
+    drag_deg_per_px: float = 0.1
 
     def check(self) -> None:
         """Raise ValueError naming a bad field and how to fix it."""
@@ -71,9 +86,27 @@ class UISettings:
             isinstance(v, (int, float)) and math.isfinite(v) for v in self.thresholds.values()
         ):
             raise ValueError("thresholds must map sensor names to finite numbers.")
+        from visavoid.robot.link import CAPTURE_FPS, CAPTURE_SIZE_PX
+
         w, _, h = str(self.frame_size).partition("x")
-        if not (w.isdigit() and h.isdigit()):
-            raise ValueError(f"frame_size must be WIDTHxHEIGHT. Got {self.frame_size!r}.")
+        lo, hi = CAPTURE_SIZE_PX
+        if not (w.isdigit() and h.isdigit() and lo <= int(w) <= hi and lo <= int(h) <= hi):
+            raise ValueError(
+                f"frame_size must be WIDTHxHEIGHT, each {lo}-{hi} px. Got {self.frame_size!r}."
+            )
+        if not CAPTURE_FPS[0] <= float(self.fps) <= CAPTURE_FPS[1]:
+            raise ValueError(f"fps must be in {list(CAPTURE_FPS)}. Got {self.fps}.")
+        if not 0.0 < float(self.drag_deg_per_px) <= 5.0:
+            raise ValueError(f"drag_deg_per_px must be in (0, 5]. Got {self.drag_deg_per_px}.")
+        for name in ("grayscale", "overlay"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false. Got {getattr(self, name)!r}.")
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """`frame_size` as (width, height), px."""
+        w, _, h = self.frame_size.partition("x")
+        return int(w), int(h)
 
     def save(self, path) -> None:
         path = Path(path)
@@ -164,6 +197,18 @@ class UISession:
         self._video = None
         self.video_path: Path | None = None
         self.error: str | None = None
+        # the composed view (optical side by side with overlays, thermal, or blend)
+        self.view_jpeg: bytes | None = None
+        self.view_seq = 0
+        self.view_capture_t = 0.0
+        self._overlay_info: dict = {}
+        self.thermal_grey: np.ndarray | None = None
+        self.thermal_scale: tuple[float, float] | None = None
+        self.thermal_frames = 0
+        thermal = getattr(self.config, "thermal", None)
+        self.thermal_camera = None if thermal is None else thermal.camera.name
+        self.camera_target = (0.0, 0.0)  # the pan/tilt mount's target, degrees
+        self._last_settings_sent = -math.inf
         self._stop = threading.Event()
         self._threads = [
             threading.Thread(target=self._receive, name="ui-receive", daemon=True),
@@ -185,7 +230,12 @@ class UISession:
                 continue
             h = msg.header
             now = time.time()
-            if msg.type == "frame":
+            if msg.type == "frame" and "scale_c" in h:
+                try:
+                    self._on_thermal(msg)
+                except Exception as exc:  # a bad frame never stops the receiver
+                    log.warning("thermal frame dropped: %s", exc)
+            elif msg.type == "frame":
                 with self._lock:
                     self.jpeg[h["camera"]] = msg.payload
                     self.capture_t[h["camera"]] = float(h["capture_t"])
@@ -193,8 +243,12 @@ class UISession:
                     self.frames_received += 1
                     self.latency_ms = 1000 * (now - float(h["capture_t"]))
                     self._frame_times = [t for t in self._frame_times if now - t < 2.0] + [now]
-                if h["camera"] == self.config.cameras[0].name:
-                    self._on_frame(msg, now)
+                if h["camera"] == self.config.cameras[-1].name:  # the cycle's last camera
+                    try:
+                        self._on_frame(msg, now)
+                    except Exception as exc:
+                        self.error = f"frame {h['frame']} dropped: {exc}"
+                        log.warning(self.error)
             elif msg.type == "telemetry":
                 executed = h.get("executed") or {}
                 if "frame" in executed and executed["frame"] is None:
@@ -214,11 +268,31 @@ class UISession:
             log.warning("alert: %s", "; ".join(alerts))
         self.alerts = alerts
 
+    def _images(self, msg) -> dict[str, np.ndarray]:
+        """The newest image of every optical camera (`msg` is the last of the cycle)."""
+        import cv2
+
+        images = {}
+        for cam in self.config.cameras:
+            if cam.name == msg.header["camera"]:
+                images[cam.name] = msg.image()
+                continue
+            jpeg = self.jpeg.get(cam.name)
+            if jpeg is None:
+                raise ValueError(f"no frame of camera {cam.name!r} yet")
+            bgr = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+            images[cam.name] = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        return images
+
     def _on_frame(self, msg, now: float) -> None:
-        """Record and film the main camera's frame; feed the autopilot."""
-        image = None
-        if self.recording or self.video_recording or self.autopilot:
-            image = msg.image()
+        """Record and film the main camera's frame; feed the autopilot; compose the view."""
+        main = self.config.cameras[0].name
+        single = len(self.config.cameras) == 1
+        overlay = self.settings.overlay and self.autopilot
+        need = (self.recording or self.video_recording or self.autopilot or overlay
+                or not single or self.settings.view == "blend")  # fmt: skip
+        images = self._images(msg) if need else {}
+        image = images.get(main)
         with self._rec_lock:
             if self.video_recording and self._video is not None:
                 import cv2
@@ -227,7 +301,116 @@ class UISession:
             if self.recording:
                 self._record(image, now)
         if self.autopilot and self.policy is not None:
-            self._autopilot_step(image, now)
+            self._autopilot_step(images, now)
+        if self.settings.view != "thermal" or self.thermal_grey is None:
+            self._compose(images, msg, float(msg.header["capture_t"]))
+
+    def _compose(self, images: dict, msg, capture_t: float) -> None:
+        """The page's view of this cycle's optical frames (see the module docstring)."""
+        import cv2
+
+        from visavoid.robot.thermal import blend, colourize
+        from visavoid.ui.overlays import draw_overlay
+
+        if not images:  # one camera, nothing drawn: pass its JPEG on as it came
+            jpeg = msg.payload
+        else:
+            names = [c.name for c in self.config.cameras]
+            sizes = {images[n].shape[:2] for n in names}
+            frame = (np.hstack([images[n] for n in names]) if len(sizes) == 1
+                     else images[names[0]])  # fmt: skip
+            drawn = None
+            if self.settings.overlay and self.autopilot and self._overlay_info:
+                drawn = draw_overlay(frame, self._overlay_info, n_cameras=len(names),
+                                     flow_width_px=self.config.cameras[0].width_px)  # fmt: skip
+            frame = frame if drawn is None else drawn
+            if self.settings.view == "blend" and self.thermal_grey is not None:
+                frame = blend(frame, colourize(self.thermal_grey))
+            if drawn is None and self.settings.view != "blend" and len(names) == 1:
+                jpeg = msg.payload
+            else:
+                _ok, buf = cv2.imencode(".jpg", cv2.cvtColor(frame, cv2.COLOR_RGB2BGR),
+                                       [cv2.IMWRITE_JPEG_QUALITY, 85])  # fmt: skip
+                jpeg = buf.tobytes()
+        with self._lock:
+            self.view_jpeg, self.view_capture_t = jpeg, capture_t
+            self.view_seq += 1
+
+    def _on_thermal(self, msg) -> None:
+        """A thermal frame: keep its temperatures, serve it colourized, and as the view."""
+        import cv2
+
+        from visavoid.robot.thermal import colourize
+
+        h = msg.header
+        grey = msg.image()[..., 0]
+        rgb = colourize(grey)
+        _ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        with self._lock:
+            self.thermal_grey = grey
+            self.thermal_scale = tuple(h["scale_c"])
+            self.thermal_frames += 1
+            camera = h["camera"]
+            self.jpeg[camera] = buf.tobytes()
+            self.capture_t[camera] = float(h["capture_t"])
+            self.image_seq[camera] = self.image_seq.get(camera, 0) + 1
+            if self.settings.view == "thermal":
+                self.view_jpeg, self.view_capture_t = self.jpeg[camera], float(h["capture_t"])
+                self.view_seq += 1
+
+    def thermal_stats(self) -> dict | None:
+        """Lowest, highest and centre temperature of the newest thermal frame, degrees C."""
+        from visavoid.robot.thermal import from_grey
+
+        with self._lock:
+            grey, scale = self.thermal_grey, self.thermal_scale
+        if grey is None:
+            return None
+        t = from_grey(grey, scale)
+        h, w = t.shape
+        return {"min_c": round(float(t.min()), 1), "max_c": round(float(t.max()), 1),
+                "centre_c": round(float(t[h // 2, w // 2]), 1)}  # fmt: skip
+
+    # ---- the camera mount and capture settings ---------------------------------------------
+    def point_camera(self, pan_deg: float, tilt_deg: float) -> tuple[float, float]:
+        """Send the pan/tilt mount to these angles (clipped to its range); returns them.
+
+        Raises:
+            ValueError: the robot has no pan/tilt mount, or an angle is not finite.
+        """
+        mount = getattr(self.config, "pan_tilt", None)
+        if mount is None:
+            raise ValueError(f"The {self.config.name} robot has no pan/tilt mount.")
+        if not (math.isfinite(pan_deg) and math.isfinite(tilt_deg)):
+            raise ValueError(f"Pan and tilt must be finite degrees. Got {pan_deg}, {tilt_deg}.")
+        self.camera_target = mount.clip(float(pan_deg), float(tilt_deg))
+        with self._send_lock:
+            pan, tilt = self.camera_target
+            self.link.send_command("camera", pan_deg=pan, tilt_deg=tilt)
+        return self.camera_target
+
+    def drag_camera(self, dx_px: float, dy_px: float) -> tuple[float, float]:
+        """Move the mount by a mouse drag over the video: right pans right, up tilts up."""
+        k = float(self.settings.drag_deg_per_px)
+        pan, tilt = self.camera_target
+        return self.point_camera(pan - k * dx_px, tilt - k * dy_px)
+
+    def send_settings(self) -> None:
+        """The capture settings (and the mount's target) to the robot."""
+        w, h = self.settings.size
+        with self._send_lock:
+            self.link.send_command("capture", width=w, height=h, fps=float(self.settings.fps),
+                                   grayscale=bool(self.settings.grayscale))  # fmt: skip
+            if getattr(self.config, "pan_tilt", None) is not None:
+                pan, tilt = self.camera_target
+                self.link.send_command("camera", pan_deg=pan, tilt_deg=tilt)
+        self._last_settings_sent = time.monotonic()
+
+    def apply_settings(self, settings: UISettings) -> None:
+        """Take new settings (checked) and send the capture settings at once."""
+        settings.check()
+        self.settings = settings
+        self.send_settings()
 
     # ---- driving ----------------------------------------------------------------------
     def command(self):
@@ -266,6 +449,8 @@ class UISession:
         while not self._stop.is_set():
             if not self.autopilot or self.ctrl:
                 self._send(self.command())
+            if time.monotonic() - self._last_settings_sent > 2.0:
+                self.send_settings()
             t_next += period
             self._stop.wait(max(0.0, t_next - time.monotonic()))
 
@@ -290,20 +475,27 @@ class UISession:
         self.autopilot = bool(on)
         if not on:
             self.policy_info = {}
+            self._overlay_info = {}
             self._send(self.command())
 
-    def _autopilot_step(self, image: np.ndarray, now: float) -> None:
-        from visavoid.robot.interfaces import Observation
+    def _autopilot_step(self, images: dict, now: float) -> None:
+        from visavoid.robot.agent import keys_command
+        from visavoid.robot.interfaces import Manoeuvre, Observation
 
-        obs = Observation(t_s=now, images={self.config.cameras[0].name: image})
+        gyro = float((self.telemetry.get("readings") or {}).get("gyro_z_rad_s", 0.0))
+        obs = Observation(t_s=now, images=images,
+                          gyro_rad_s=np.array([0.0, 0.0, gyro], np.float32))  # fmt: skip
         try:
             cmd = self.policy.act(obs)
+            if isinstance(cmd, Manoeuvre):  # an aerial manoeuvre on a ground robot
+                cmd = keys_command(MANOEUVRE_KEYS[cmd.name], self.config)
         except Exception as exc:  # a policy failure stops the robot, never the UI
             self.error = f"autopilot stopped: {exc}"
             log.warning(self.error)
             self.autopilot = False
             self._send(self.command())
             return
+        self._overlay_info = dict(getattr(self.policy, "info", {}))
         self.policy_info = {
             k: v
             for k, v in getattr(self.policy, "info", {}).items()
@@ -414,6 +606,10 @@ class UISession:
             "alerts": self.alerts,
             "error": self.error,
             "cameras": sorted(self.jpeg),
+            "view": self.settings.view,
+            "camera_target": list(self.camera_target),
+            "thermal": self.thermal_stats(),
+            "thermal_frames": self.thermal_frames,
             "link_lost": self.link.sequence.lost if hasattr(self.link.sequence, "lost") else 0,
         }
 

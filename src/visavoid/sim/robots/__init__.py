@@ -11,7 +11,13 @@ from __future__ import annotations
 
 from visavoid._validation import did_you_mean
 from visavoid.sim.robots.aerial import AerialConfig
-from visavoid.sim.robots.base import CameraConfig, DiffDriveConfig, LaserConfig
+from visavoid.sim.robots.base import (
+    CameraConfig,
+    DiffDriveConfig,
+    LaserConfig,
+    PanTiltConfig,
+    ThermalCameraConfig,
+)
 from visavoid.sim.robots.fumebot import FUMEBOT_MOTIONS, FumeBotConfig, motion_command
 from visavoid.sim.robots.pioneer import PioneerConfig
 
@@ -42,7 +48,9 @@ __all__ = [
     "DiffDriveConfig",
     "FumeBotConfig",
     "LaserConfig",
+    "PanTiltConfig",
     "PioneerConfig",
+    "ThermalCameraConfig",
     "motion_command",
     "robot_config",
     "robot_names",

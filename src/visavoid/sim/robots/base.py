@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -97,6 +97,81 @@ class LaserConfig:
 
 
 @dataclass(frozen=True)
+class PanTiltConfig:
+    """A pan/tilt camera mount: two hobby servos (FumeBot: Tower Pro SG90) under the cameras.
+
+    In the simulator the mount is two hinge joints (pan about the vertical, then tilt about
+    the sideways axis) with position servos; every camera rides on it. Angles are relative to
+    each camera's own `yaw_deg` and `pitch_deg`.
+
+    Attributes:
+        pos_m: (x, y, z) of the pivot in the robot frame, m.
+        pan_range_deg: (right, left) pan limits, degrees (positive pans left).
+        tilt_range_deg: (down, up) tilt limits, degrees (positive tilts up).
+        speed_deg_s: servo slew rate, degrees per second (SG90: 0.1 s per 60°).
+    """
+
+    pos_m: tuple[float, float, float] = (0.17, 0.0, 0.2)
+    pan_range_deg: tuple[float, float] = (-90.0, 90.0)
+    tilt_range_deg: tuple[float, float] = (-30.0, 45.0)
+    speed_deg_s: float = 600.0
+
+    def __post_init__(self) -> None:
+        for name in ("pan_range_deg", "tilt_range_deg"):
+            lo, hi = getattr(self, name)
+            if not -180.0 <= lo <= 0.0 <= hi <= 180.0:
+                raise ValueError(
+                    f"PanTiltConfig.{name} must be (low, high) with -180 <= low <= 0 <= high "
+                    f"<= 180 degrees. Got {(lo, hi)}."
+                )
+        check_range("PanTiltConfig", "speed_deg_s", self.speed_deg_s, 0.0, low_open=True)
+
+    def clip(self, pan_deg: float, tilt_deg: float) -> tuple[float, float]:
+        """The angles within the mount's limits.
+
+        >>> PanTiltConfig().clip(120.0, -50.0)
+        (90.0, -30.0)
+        """
+        (p0, p1), (t0, t1) = self.pan_range_deg, self.tilt_range_deg
+        return float(min(max(pan_deg, p0), p1)), float(min(max(tilt_deg, t0), t1))
+
+
+@dataclass(frozen=True)
+class ThermalCameraConfig:
+    """A thermal camera (FumeBot: FLIR Lepton 3, 160x120 at 9 fps, 57° across).
+
+    The simulator renders it from per-object temperatures (`visavoid.sim.thermal`): each
+    pixel shows the temperature of the surface it sees, then the image is blurred by the
+    lens and gets the sensor's noise.
+
+    Attributes:
+        camera: where it sits and what it sees (name, pose, size, field of view).
+        fps: frames per second.
+        noise_c: temporal noise, degrees C (the Lepton's NETD is under 0.05).
+        blur_px: Gaussian blur of the optics, pixels (0 for none).
+    """
+
+    camera: CameraConfig = field(
+        default_factory=lambda: CameraConfig(
+            "thermal",
+            pitch_deg=-8.0,
+            pos_m=(0.17, 0.0, 0.23),
+            width_px=160,
+            height_px=120,
+            hfov_deg=57.0,
+        )
+    )
+    fps: float = 9.0
+    noise_c: float = 0.05
+    blur_px: float = 0.8
+
+    def __post_init__(self) -> None:
+        check_range("ThermalCameraConfig", "fps", self.fps, 0.0, 60.0, low_open=True)
+        check_range("ThermalCameraConfig", "noise_c", self.noise_c, 0.0)
+        check_range("ThermalCameraConfig", "blur_px", self.blur_px, 0.0, 10.0)
+
+
+@dataclass(frozen=True)
 class DiffDriveConfig:
     """A differential-drive ground robot.
 
@@ -118,6 +193,8 @@ class DiffDriveConfig:
         laser: the laser scanner, or None (a truth scan is still computed from `truth_laser`).
         truth_laser: where the simulator's truth range scan comes from.
         render_labels: also render per-pixel class labels into `Observation.truth`.
+        pan_tilt: the cameras' pan/tilt mount, or None for cameras fixed to the chassis.
+        thermal: a thermal camera (on the mount when there is one), or None.
     """
 
     name: str = "diffdrive"
@@ -135,6 +212,8 @@ class DiffDriveConfig:
     laser: LaserConfig | None = None
     truth_laser: LaserConfig = field(default_factory=LaserConfig)
     render_labels: bool = False
+    pan_tilt: PanTiltConfig | None = None
+    thermal: ThermalCameraConfig | None = None
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -150,10 +229,9 @@ class DiffDriveConfig:
             check_range(owner, name, getattr(self, name), 0.0, low_open=True)
         check_range(owner, "wheel_armature", self.wheel_armature, 0.0)
         check_range(owner, "control_period_s", self.control_period_s, 0.002, 10.0)
-        if len({c.name for c in self.cameras}) != len(self.cameras):
-            raise ValueError(
-                f"{owner} camera names must be unique. Got {[c.name for c in self.cameras]}."
-            )
+        names = [c.name for c in self.all_cameras]
+        if len(set(names)) != len(names):
+            raise ValueError(f"{owner} camera names must be unique. Got {names}.")
         if self.half_axle_m <= self.chassis_half_m[1]:
             raise ValueError(
                 f"Got {self.half_axle_m} for `half_axle_m` and {self.chassis_half_m[1]} for the "
@@ -167,6 +245,11 @@ class DiffDriveConfig:
         hx, hy, _ = self.chassis_half_m
         return math.hypot(hx + 0.03, max(hy, self.half_axle_m + self.wheel_half_width_m))
 
+    @property
+    def all_cameras(self) -> tuple[CameraConfig, ...]:
+        """The RGB cameras, then the thermal camera's optics when there is one."""
+        return self.cameras + ((self.thermal.camera,) if self.thermal is not None else ())
+
     def to_dict(self) -> dict:
         """JSON-able copy (for dataset metadata)."""
         return asdict(self)
@@ -179,7 +262,7 @@ class DiffDriveConfig:
         caster_r = 0.03
         caster_x = hx - caster_r
         g = f'group="{ROBOT_GROUP}"'
-        cams = "\n".join(c.mjcf() for c in self.cameras)
+        cams = self._cameras_mjcf()
         # Wheels collide as spheres: one contact point each. A cylinder touches the floor at
         # several points across the tyre, which scrub when turning and cut the yaw rate by up
         # to a quarter.
@@ -210,5 +293,42 @@ class DiffDriveConfig:
             f'ctrlrange="{-self.wheel_speed_max_rad_s:.6g} {self.wheel_speed_max_rad_s:.6g}"/>'
             for s in ("left", "right")
         )
+        if self.pan_tilt is not None:
+            kp = 0.5  # N m per rad: with the 2e-4 armature a ~50 rad/s, critically damped servo
+            acts += "".join(
+                f'<position name="{j}" joint="{j}" kp="{kp}" ctrlrange="{lo:.6g} {hi:.6g}"/>'
+                for j, (lo, hi) in (
+                    ("camera_pan", np.radians(self.pan_tilt.pan_range_deg)),
+                    ("camera_tilt", np.radians(self.pan_tilt.tilt_range_deg)),
+                )
+            )
         sensors = '<gyro name="gyro" site="imu"/>'
         return RobotMJCF(body=body, actuators=acts, sensors=sensors, root_body="robot")
+
+    def _cameras_mjcf(self) -> str:
+        """The cameras, on the pan/tilt mount's two hinges when there is one."""
+        cams = self.all_cameras
+        mount = self.pan_tilt
+        if mount is None:
+            return "\n".join(c.mjcf() for c in cams)
+        px, py, pz = mount.pos_m
+        local = [
+            replace(c, pos_m=(c.pos_m[0] - px, c.pos_m[1] - py, c.pos_m[2] - pz)).mjcf()
+            for c in cams
+        ]
+        (p0, p1), (t0, t1) = np.radians(mount.pan_range_deg), np.radians(mount.tilt_range_deg)
+        # Light bodies (their inertia at the pivot: no gravity torque), armature for the servo
+        # rotor, damping for a critically damped position loop.
+        inertial = '<inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>'
+        joint = 'armature="2e-4" damping="0.02" limited="true"'
+        return f"""
+      <body name="camera_pan" pos="{px:.6g} {py:.6g} {pz:.6g}">
+        {inertial}
+        <joint name="camera_pan" type="hinge" axis="0 0 1" range="{p0:.6g} {p1:.6g}" {joint}/>
+        <body name="camera_tilt">
+          {inertial}
+          <joint name="camera_tilt" type="hinge" axis="0 -1 0" range="{t0:.6g} {t1:.6g}"
+                 {joint}/>
+          {chr(10).join(local)}
+        </body>
+      </body>"""

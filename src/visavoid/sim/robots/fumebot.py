@@ -12,7 +12,13 @@ from dataclasses import dataclass, field
 
 from visavoid._validation import check_range, did_you_mean
 from visavoid.robot.interfaces import Command
-from visavoid.sim.robots.base import CameraConfig, DiffDriveConfig, LaserConfig
+from visavoid.sim.robots.base import (
+    CameraConfig,
+    DiffDriveConfig,
+    LaserConfig,
+    PanTiltConfig,
+    ThermalCameraConfig,
+)
 
 #: key -> (forward sign, turn sign); "+A" turns left, "+D" right.
 FUMEBOT_MOTIONS: dict[str, tuple[int, int]] = {
@@ -44,7 +50,8 @@ def _fumebot_camera() -> tuple[CameraConfig, ...]:
 
 @dataclass(frozen=True)
 class FumeBotConfig(DiffDriveConfig):
-    """FumeBot: 400 x 357 x 216 mm, 70 mm wheels 166 mm from the centre, one camera.
+    """FumeBot: 400 x 357 x 216 mm, 70 mm wheels 166 mm from the centre, an optical and a
+    thermal camera on a pan/tilt mount (Appendix A.1).
 
     Attributes:
         motion_speed_m_s: forward speed of the W/S motions, m/s (paper: 0.2-0.3).
@@ -72,6 +79,8 @@ class FumeBotConfig(DiffDriveConfig):
     truth_laser: LaserConfig = field(
         default_factory=lambda: LaserConfig(pos_m=(0.21, 0.0, 0.12), max_range_m=6.0)
     )
+    pan_tilt: PanTiltConfig | None = field(default_factory=PanTiltConfig)
+    thermal: ThermalCameraConfig | None = field(default_factory=ThermalCameraConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()

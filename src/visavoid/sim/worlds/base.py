@@ -45,6 +45,8 @@ class Obstacle:
         klass: what it is, for labels and maps.
         material: material name in the world's `TextureBank`.
         euler_rad: (roll, pitch, yaw) orientation, rad; a cylinder lies down with pitch pi/2.
+        temperature_c: its surface temperature for thermal cameras, degrees C (None: the
+            room's, see `visavoid.sim.thermal`).
     """
 
     shape: str
@@ -53,8 +55,14 @@ class Obstacle:
     klass: ObstacleClass
     material: str
     euler_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    temperature_c: float | None = None
 
     def __post_init__(self) -> None:
+        if self.temperature_c is not None and not -100.0 <= self.temperature_c <= 1000.0:
+            raise ValueError(
+                f"Obstacle temperature_c must be in [-100, 1000] degrees C. Got "
+                f"{self.temperature_c!r}."
+            )
         if self.shape not in SHAPES:
             raise ValueError(f"Obstacle shape must be one of {SHAPES}. Got {self.shape!r}.")
         need = {"box": 3, "cylinder": 2, "sphere": 1, "ellipsoid": 3}[self.shape]
