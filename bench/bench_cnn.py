@@ -3,15 +3,16 @@ and training throughput of every model in samples per second.
 
 Inference: the published network (21.6 M parameters; its two 4096-wide dense layers read
 67 MB of float32 weights per frame) at batch 1 on one thread, float32 and with PyTorch
-dynamic int8 quantisation of the dense layers, interleaved round by round; the small
-variant alongside. Budget: median under 5 ms. The int8/float32 ratio is printed, as
-absolute times drift on this machine.
+dynamic int8 quantisation of the dense layers (and the late convolutions as unfold +
+linear), and in ONNX Runtime float32 and int8 (dense layers and convolutions past the
+first), interleaved round by round; the small variant alongside. Budget: median under 5
+ms. Each time's ratio to float32 is printed, as absolute times drift on this machine.
 
 Training: Adam steps at batch 32 on random frames for the fumebot network, the small one
 and each memory model, one thread; samples per second, and each as a ratio to the small
 network measured in the same rounds.
 
-    python bench/bench_cnn.py [--rounds 5] [--frames 200] [--out visavoid-data/cnn-bench]
+    python bench/bench_cnn.py [--rounds 5] [--frames 200] [--inference-only]
 """
 
 from __future__ import annotations
@@ -54,10 +55,17 @@ def inference(rounds: int, frames: int) -> dict:
         "fumebot int8": fumebot.quantized(),
         "small float32": _pilot("small"),
     }
-    agree = np.mean(
-        candidates["fumebot float32"].scores_of_inputs(x[:, 0]).argmax(1)
-        == candidates["fumebot int8"].scores_of_inputs(x[:, 0]).argmax(1)
-    )
+    try:
+        candidates["fumebot onnx f32"] = fumebot.onnx(int8=False)
+        candidates["fumebot onnx int8"] = fumebot.onnx(int8=True)
+    except ImportError as exc:
+        print(f"ONNX Runtime candidates left out: {exc}")
+    base = candidates["fumebot float32"].scores_of_inputs(x[:, 0]).argmax(1)
+    agree = {
+        k: round(float(np.mean(base == p.scores_of_inputs(x[:, 0]).argmax(1))), 4)
+        for k, p in candidates.items()
+        if k.startswith("fumebot") and k != "fumebot float32"
+    }
     samples = {k: [] for k in candidates}
     for p in candidates.values():
         for xi in x[:10]:
@@ -71,8 +79,10 @@ def inference(rounds: int, frames: int) -> dict:
     med = {k: statistics.median(v) for k, v in samples.items()}
     return {
         "median_ms": {k: round(v, 3) for k, v in med.items()},
-        "int8_over_float32": round(med["fumebot int8"] / med["fumebot float32"], 3),
-        "int8_same_key_share_random_weights": round(float(agree), 4),
+        "over_float32": {
+            k: round(v / med["fumebot float32"], 3) for k, v in med.items() if k != "small float32"
+        },
+        "same_key_share_random_weights": agree,
     }
 
 
@@ -131,25 +141,26 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--frames", type=int, default=200, help="frames per inference round")
     parser.add_argument("--out", type=Path, default=Path("visavoid-data/cnn-bench"))
+    parser.add_argument("--inference-only", action="store_true", help="skip the training part")
     args = parser.parse_args()
     import torch
 
     pin_one_core()
     torch.set_num_threads(1)
-    result = {"inference": inference(args.rounds, args.frames), "training": training(args.rounds)}
+    result = {"inference": inference(args.rounds, args.frames)}
     inf = result["inference"]
-    print("inference at batch 1, one thread, median ms:")
+    print("inference at batch 1, one thread, median ms (budget 5 ms for the FumeBot CNN):")
     for k, v in inf["median_ms"].items():
-        print(f"  {k:<18} {v:8.3f}" + ("   (budget 5 ms)" if k == "fumebot int8" else ""))
-    print(f"  int8 / float32 time: {inf['int8_over_float32']:.3f}")
-    print(
-        f"  same key, int8 vs float32 (untrained weights): "
-        f"{inf['int8_same_key_share_random_weights']:.3f}"
-    )
-    print("training at batch 32, one thread:")
-    tr = result["training"]
-    for k, v in tr["samples_per_s"].items():
-        print(f"  {k:<22} {v:8.1f} samples/s   ({tr['ratio_to_small'][k]:.3f} x small)")
+        ratio = inf["over_float32"].get(k)
+        same = inf["same_key_share_random_weights"].get(k)
+        print(f"  {k:<18} {v:8.3f}" + ("" if ratio is None else f"   x{ratio:.3f} float32")
+              + ("" if same is None else f"   same key {same:.3f} (random weights)"))  # fmt: skip
+    if not args.inference_only:
+        result["training"] = training(args.rounds)
+        print("training at batch 32, one thread:")
+        tr = result["training"]
+        for k, v in tr["samples_per_s"].items():
+            print(f"  {k:<22} {v:8.1f} samples/s   ({tr['ratio_to_small'][k]:.3f} x small)")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "cnn.json").write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out / 'cnn.json'}")

@@ -39,6 +39,9 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
     assert after[0] == after[1] == after[2]  # undersampled to the smallest class
     assert len(report["history"]) == 2
     assert 0 <= report["test_accuracy"] <= 1 and "test_accuracy_int8" in report
+    assert abs(report["test_accuracy_int8"] - report["test_accuracy"]) <= 0.05
+    if "test_accuracy_onnx_int8" in report:  # the onnx extra is installed
+        assert abs(report["test_accuracy_onnx_int8"] - report["test_accuracy"]) <= 0.05
     assert np.sum(report["confusion"]) == 120
     assert (tmp_path / "models" / "cnn.accuracy.png").is_file()
     paper = train.run(

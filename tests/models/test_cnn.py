@@ -169,3 +169,27 @@ def test_unfolded_convolutions_compute_the_same_as_the_convolutions():
         torch.testing.assert_close(net(frames), before, rtol=1e-4, atol=1e-5)
     with pytest.raises(ValueError, match="unpadded"):
         UnfoldConv(torch.nn.Conv2d(2, 2, 3, padding=1))
+
+
+onnxruntime = pytest.importorskip("onnxruntime", reason="the onnx extra is not installed")
+
+
+@pytest.mark.parametrize("memory", ["none", "stack"])
+def test_onnx_runtime_gives_the_torch_scores_and_int8_keeps_the_accuracy(memory):
+    train, test = _learnable(), _learnable(n_episodes=2, seed=1)
+    pilot = CNNPilot("small", memory, epochs=5, seed=0, stack_offsets=(0, 2)).fit(train)
+    exact = pilot.onnx(int8=False)
+    np.testing.assert_allclose(exact.scores(test), pilot.scores(test), atol=1e-5)
+    fast = pilot.onnx(int8=True)
+    assert {"ConvInteger", "MatMulInteger"} <= set(fast.onnx_ops_)
+    assert "ConvInteger" not in exact.onnx_ops_
+    assert abs(fast.accuracy(test) - pilot.accuracy(test)) <= 0.005 + 1e-9
+    assert np.abs(fast.scores(test) - pilot.scores(test)).max() < 0.1
+    one = pilot.inputs(test, np.array([5]))
+    np.testing.assert_allclose(fast.scores_of_inputs(one), fast.scores(test, np.array([5])))
+
+
+def test_the_onnx_path_refuses_recurrent_models():
+    pilot = CNNPilot("small", "recurrent", epochs=1, seq_len=2).fit(_learnable(n_episodes=2))
+    with pytest.raises(ValueError, match="recurrent"):
+        pilot.onnx()

@@ -3,6 +3,7 @@ episodes (never held-out frames: neighbouring frames are near-duplicates)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -122,6 +123,8 @@ def run(cfg) -> dict:
     if cfg.memory != "recurrent":
         q = model.quantized()
         report["test_accuracy_int8"] = round(q.accuracy(test, test_idx), 4)
+        with contextlib.suppress(ImportError):  # without the onnx extra: torch int8 only
+            report["test_accuracy_onnx_int8"] = round(model.onnx().accuracy(test, test_idx), 4)
     figure = json_path.with_name(json_path.stem + ".accuracy.png")
     _plot_history(figure, model.history_, f"{cfg.arch} / memory {cfg.memory}")
     report["figures"] = [str(figure)]

@@ -139,6 +139,33 @@ class RecurrentNet(nn.Module):
         return self.head(out)  # (N, T, 3)
 
 
+def _onnx_int8(model, *, convs: bool):
+    """ONNX Runtime's dynamic int8 quantisation of an exported network's dense layers (and
+    convolutions past the first): int8 weights, activations quantised per call."""
+    import logging
+    import tempfile
+
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    first_conv = next(n.name for n in model.graph.node if n.op_type == "Conv")
+    root, level = logging.getLogger(), logging.getLogger().level
+    root.setLevel(logging.ERROR)  # quantize_dynamic logs pre-processing advice on the root logger
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            src, dst = Path(tmp) / "float32.onnx", Path(tmp) / "int8.onnx"
+            src.write_bytes(model.SerializeToString())
+            quantize_dynamic(
+                src,
+                dst,
+                weight_type=QuantType.QInt8,
+                op_types_to_quantize=["MatMul", "Gemm"] + (["Conv"] if convs else []),
+                nodes_to_exclude=[first_conv],
+            )
+            return dst.read_bytes()
+    finally:
+        root.setLevel(level)
+
+
 def build_network(arch: str, in_channels: int = 1, memory: str = "none") -> nn.Module:
     """The untrained network of `arch` for `in_channels` input planes (or the recurrent one)."""
     if memory == "recurrent":
@@ -375,6 +402,15 @@ class CNNPilot:
     def scores_of_inputs(self, x: np.ndarray, batch: int = 256) -> np.ndarray:
         """(n, 3) softmax class scores of uint8 inputs `x` (as `inputs` makes them)."""
         self._check_fitted()
+        session = getattr(self, "_ort", None)
+        if session is not None:  # the ONNX Runtime copy (`onnx()`)
+            out = []
+            for s in range(0, len(x), batch):
+                xb = np.ascontiguousarray(x[s : s + batch], np.float32) * np.float32(1 / 255)
+                logits = session.run(None, {"x": xb})[0]
+                z = np.exp(logits - logits.max(axis=1, keepdims=True))
+                out.append((z / z.sum(axis=1, keepdims=True)).astype(np.float32))
+            return np.concatenate(out) if out else np.zeros((0, len(KEYS)), np.float32)
         self.net_.eval()
         out = []
         with torch.no_grad():
@@ -419,6 +455,60 @@ class CNNPilot:
             net = copy.deepcopy(self.net_).eval()
             _unfold_convs(net)
             q.net_ = quantize_dynamic(net, {nn.Linear}, torch.qint8)
+        return q
+
+    def onnx(self, *, int8: bool = True, threads: int = 1, convs: bool = True) -> CNNPilot:
+        """A copy that runs in ONNX Runtime (the `onnx` extra), with int8 weights in the
+        dense layers (and, with `convs`, the convolutions) by ONNX Runtime's dynamic
+        quantisation; the first convolution, on one input channel, stays float32.
+
+        Feedforward models only (memory none, concat, stack): a recurrent model runs in
+        torch (`quantized()`).
+
+        Raises:
+            ImportError: onnxruntime or onnx is not installed (`pip install visavoid[onnx]`).
+            ValueError: a recurrent model.
+        """
+        import copy
+        import io
+
+        self._check_fitted()
+        if self.memory == "recurrent":
+            raise ValueError(
+                "The ONNX Runtime path runs feedforward models (memory none, concat, stack); "
+                "run a recurrent model with quantized() instead."
+            )
+        try:
+            import onnx
+            import onnxruntime as ort
+        except ImportError:
+            raise ImportError(
+                "The ONNX Runtime path needs onnxruntime and onnx: pip install 'visavoid[onnx]'."
+            ) from None
+        net = copy.deepcopy(self.net_).eval()
+        buf = io.BytesIO()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(
+                net,
+                (torch.zeros(1, self.in_channels, H, W),),
+                buf,
+                dynamo=False,
+                input_names=["x"],
+                output_names=["logits"],
+                dynamic_axes={"x": {0: "n"}, "logits": {0: "n"}},
+                opset_version=17,
+            )
+        model = buf.getvalue()
+        if int8:
+            model = _onnx_int8(onnx.load_from_string(model), convs=convs)
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = int(threads)
+        options.inter_op_num_threads = 1
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        q = copy.copy(self)
+        q._ort = ort.InferenceSession(model, options, providers=["CPUExecutionProvider"])
+        q.onnx_ops_ = sorted({n.op_type for n in onnx.load_from_string(model).graph.node})
         return q
 
     def new_history(self) -> deque:

@@ -29,6 +29,8 @@ class CNNPolicy:
         threshold: the highest class score must reach this, else the robot stops (the
             paper's rejection of uncertain predictions); 0 never rejects.
         int8: run the dense layers in int8 (dynamic quantisation): faster on a CPU.
+        runtime: "torch", or "onnx" for ONNX Runtime (the `onnx` extra; feedforward
+            models), int8 or float32 as `int8` says.
         camera: camera to read (default: the robot's first).
 
     Attributes:
@@ -50,6 +52,7 @@ class CNNPolicy:
         *,
         threshold: float = 0.5,
         int8: bool = False,
+        runtime: str = "torch",
         camera: str | None = None,
     ):
         from visavoid.models.cnn import CNNPilot
@@ -62,8 +65,12 @@ class CNNPolicy:
         if camera is not None and camera not in cameras:
             raise ValueError(f"Camera {camera!r} is not on the robot; it has {cameras}.")
         self.camera = camera or cameras[0]
+        if runtime not in ("torch", "onnx"):
+            raise ValueError(f"The cnn policy's runtime is torch or onnx. Got {runtime!r}.")
         self.pilot = CNNPilot.load(model)
-        if int8:
+        if runtime == "onnx":
+            self.pilot = self.pilot.onnx(int8=bool(int8))
+        elif int8:
             self.pilot = self.pilot.quantized()
         self.threshold = float(threshold)
         self.robot_config = (
