@@ -32,6 +32,7 @@ def test_worlds_lists_every_world_with_a_description(capsys):
         "fences",
         "buildings",
         "mixed",
+        "sequence",
     ]
 
 

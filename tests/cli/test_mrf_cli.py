@@ -45,6 +45,22 @@ def test_train_mrf_then_evaluate_the_aerial_trials(tmp_path, capsys):
     assert "| mrf | total | 4 |" in printed
 
 
+def test_a_prior_for_obstacles_is_reported_beside_the_local_labels_at_it(tmp_path):
+    out = tmp_path / "mrf"
+    args = ["train", "mrf", "--images", "16", "--bands", "1", "--classes", "pole,fence"]
+    assert main([*args, "--max-samples", "1500", "--prior-log-odds", "1.5", "--out", str(out)]) == 0
+    report = json.loads((tmp_path / "mrf.report.json").read_text())
+    table = report["table"]
+    assert set(table) == {"local only", "local only, prior 1.5", "full MRF (bp), prior 1.5"}
+    assert report["prior_log_odds"] == 1.5 and RegionMRF.load(out).prior_log_odds == 1.5
+    # a prior for obstacles can only add cells to the local labels: recall never falls
+    assert table["local only, prior 1.5"]["any"]["recall"] >= table["local only"]["any"]["recall"]
+    assert (
+        table["full MRF (bp), prior 1.5"]["any"]["recall"]
+        >= table["local only"]["any"]["recall"] - 0.02
+    )
+
+
 def test_train_and_evaluate_name_their_bad_inputs(tmp_path, capsys):
     missing = tmp_path / "nowhere"
     assert main(["train", "mrf", "--labelled", str(missing), "--out", str(tmp_path / "m")]) == 2
@@ -61,3 +77,26 @@ def test_train_and_evaluate_name_their_bad_inputs(tmp_path, capsys):
     assert main(["evaluate", "--policy", "mrf", "--model", str(missing), "--trials", "1",
                  "--workers", "1", "--no-progress", "--out", str(tmp_path / "e")]) == 2  # fmt: skip
     assert "nowhere" in capsys.readouterr().err
+
+
+def test_the_sequence_course_flies_fence_then_pole(tmp_path, capsys):
+    out = tmp_path / "mrf"
+    args = ["train", "mrf", "--images", "16", "--bands", "1", "--classes", "pole,fence"]
+    assert main([*args, "--max-samples", "1500", "--out", str(out)]) == 0
+    ev = tmp_path / "seq"
+    assert main([
+        "evaluate", "--policy", "mrf", "--model", str(out), "--sequence", "--trials", "2",
+        "--no-progress", "--out", str(ev),
+    ]) == 0  # fmt: skip
+    results = json.loads((ev / "results.json").read_text())
+    table = results["sequence"]
+    assert set(table) == {"mrf", "truth", "forward"} and table["mrf"]["flights"] == 2
+    assert table["truth"]["reached"] == 2  # over the fence, round the pole, to the goal
+    assert table["forward"]["collided"] == 2  # straight into the fence
+    truth = [f for f in results["flights"] if f["label"] == "truth"]
+    assert all(f["chosen"][0] == "up" for f in truth)
+    assert all(max(p[2] for p in f["path"]) > 4.0 for f in truth)  # it climbed over
+    assert (ev / "sequence.png").stat().st_size > 10_000
+    assert "| truth | 2 | 2 (100 %)" in capsys.readouterr().out
+    assert main(["evaluate", "--policy", "vff", "--sequence", "--out", str(ev)]) != 0
+    assert "--sequence flies the aerial robot" in capsys.readouterr().err

@@ -379,3 +379,34 @@ def test_checkpoint_errors_name_the_file(fitted, tmp_path):
     _edit_json(json_path, format="other")
     with pytest.raises(CheckpointError, match=re.escape(str(json_path))):
         RegionMRF.load(json_path)
+
+
+def test_a_prior_for_obstacles_grows_what_the_mrf_labels_but_not_lone_cells():
+    p = np.full((1, 12, 12), 0.2)
+    p[0, 4:9, 4:9] = 0.45  # a weak obstacle: the local 0.5 threshold misses it
+    p[0, 1, 1] = 0.45  # and a lone cell as weak
+    for inference, coupling in (("bp", 0.6), ("paper", 0.1), ("spiking", 0.0)):
+        plain = RegionMRF(["tree"], inference=inference, coupling=coupling)
+        biased = RegionMRF(["tree"], inference=inference, coupling=coupling, prior_log_odds=1.0)
+        assert not plain.smooth(p)[1].any(), inference
+        labels = biased.smooth(p)[1][0]
+        assert labels[5:8, 5:8].all(), inference
+        if inference != "spiking":  # (its default coupling smooths less than these)
+            assert not labels[1, 1], inference  # the lone cell stays out
+            assert labels.sum() <= 25 + 4, inference
+    with pytest.raises(ValueError, match="prior_log_odds"):
+        RegionMRF(["tree"], prior_log_odds=50.0).smooth(p)
+
+
+def test_models_saved_before_the_prior_load_with_none(fitted, tmp_path):
+    model, X = fitted
+    model.set_params(prior_log_odds=0.7)
+    json_path, _ = model.save(tmp_path / "mrf")
+    assert RegionMRF.load(tmp_path / "mrf").prior_log_odds == 0.7
+    meta = json.loads(json_path.read_text())
+    del meta["params"]["prior_log_odds"]
+    json_path.write_text(json.dumps(meta))
+    old = RegionMRF.load(tmp_path / "mrf")
+    assert old.prior_log_odds == 0.0
+    model.set_params(prior_log_odds=0.0)
+    np.testing.assert_array_equal(old.predict(X[0]).labels, model.predict(X[0]).labels)

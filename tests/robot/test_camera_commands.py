@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
@@ -146,3 +147,27 @@ def test_a_camera_command_to_a_robot_without_a_mount_is_logged_not_obeyed(caplog
         with caplog.at_level("WARNING", logger="visavoid.agent"):
             assert agent.step() == Command(0.1, 0.0)  # the drive command still obeyed
         assert "no pan/tilt mount" in caplog.text
+
+
+def test_robot_agent_command_raises_alerts_from_sources_and_calls_its_notifier(tmp_path):
+    import sys
+
+    from visavoid.cli import robot_agent
+
+    x, y, _ = make_world("gate", seed=0).starts[0]
+    out = tmp_path / "alert.json"
+    script = f"import sys; open({str(out)!r}, 'w').write(sys.stdin.read())"
+    cfg = robot_agent.Config(
+        address=_free_address(), robot="fumebot", world="gate", seconds=1.0,
+        sources=f"eco2_ppm:{x},{y},5000", alerts="eco2_ppm>1000; temperature_c<-30",
+        notify_command=f'{sys.executable} -c "{script}"',
+    )  # fmt: skip
+    counts = robot_agent.run(cfg)
+    assert counts["frames"] >= 5
+    alert = json.loads(out.read_text())
+    assert alert["sensor"] == "eco2_ppm" and alert["value"] > 1000
+    for bad in ("eco2_ppm=5", "eco2_ppm>lots", "smell>3"):
+        with pytest.raises(ValueError):
+            robot_agent.parse_alerts(bad)
+    with pytest.raises(ValueError, match="need --alerts"):
+        robot_agent.run(robot_agent.Config(address=_free_address(), notify_webhook="http://x"))

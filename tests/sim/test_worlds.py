@@ -70,7 +70,14 @@ def test_bad_options_and_seeds_are_named():
 
 
 def test_world_names_by_kind():
-    assert set(world_names("outdoor")) == {"trees", "poles", "fences", "buildings", "mixed"}
+    assert set(world_names("outdoor")) == {
+        "trees",
+        "poles",
+        "fences",
+        "buildings",
+        "mixed",
+        "sequence",
+    }
     assert {"office", "lab", "corridor"} <= set(world_names("indoor"))
 
 

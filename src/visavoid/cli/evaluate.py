@@ -74,6 +74,12 @@ class Config:
         "diagonal's path (trees, poles, buildings), so that a fixed first choice fails about "
         "half the time",
     )
+    sequence: bool = opt(
+        False,
+        "aerial: fly the sequence course instead (the paper's Figure 8: a fence line, then a "
+        "pole, to a goal 25 m on; fence and pole models together), --trials course seeds "
+        "from --world-seed, beside the true labels' choice and always-forward",
+    )
     tests: str = opt(
         "",
         "FumeBot course tests, comma-separated, or `all` (the default for the cnn policy): "
@@ -208,8 +214,10 @@ def run(cfg: Config) -> dict:
             f"--robot {cfg.robot!r}: choose pioneer, fumebot or aerial, or give a robot "
             "agent's address tcp://HOST:PORT."
         )
+    if cfg.sequence and not (cfg.robot == "aerial" or aerial):
+        raise ValueError("--sequence flies the aerial robot: use it with --policy mrf.")
     if cfg.robot == "aerial" or aerial:
-        return run_aerial(cfg)
+        return run_sequence(cfg) if cfg.sequence else run_aerial(cfg)
     specs = build_specs(cfg)
     results = run_trials(specs, workers=cfg.workers, progress=cfg.progress)
     table = summarize(results)
@@ -411,6 +419,52 @@ def run_aerial(cfg: Config) -> dict:
     print(markdown)
     print(f"wrote {cfg.out / 'results.json'}, {cfg.out / 'table_two.md'}"
           + (f" and {cfg.out / 'trials.png'}" if sheet else ""))  # fmt: skip
+    return table
+
+
+def run_sequence(cfg: Config) -> dict:
+    """The sequence course (Figure 8) for every mrf label, with the two references."""
+    from visavoid.evaluation.aerial_sequence import (
+        SEQUENCE_CLASSES,
+        ForwardPolicy,
+        TruthPolicy,
+        run_sequences,
+        save_sequence_map,
+        sequence_markdown,
+        sequence_table,
+    )
+    from visavoid.policies.mrf import MRFPolicy
+    from visavoid.sim.robots import AerialConfig
+
+    entries = _entries(cfg)
+    if set(entries.values()) != {"mrf"}:
+        raise ValueError(
+            f"--sequence flies the mrf policy only; got {sorted(set(entries.values()))}."
+        )
+    if cfg.trials < 1:
+        raise ValueError("--trials (course seeds) must be at least 1.")
+    per_label = _label_options(cfg, entries)
+    factories = {}
+    for label in entries:
+        options = {"classes": list(SEQUENCE_CLASSES)} | dict(per_label.get(label, {}))
+        model = options.pop("model", None) or (None if cfg.model is None else str(cfg.model))
+        if model is None:
+            raise ValueError(f"{label} needs a trained region model: pass --model PATH.")
+        MRFPolicy(AerialConfig(), model, **options)  # bad options fail before any flight
+        factories[label] = lambda m=model, o=options: MRFPolicy(AerialConfig(), m, **o)
+    factories |= {"truth": TruthPolicy, "forward": ForwardPolicy}
+    seeds = range(cfg.world_seed, cfg.world_seed + cfg.trials)
+    results = run_sequences(factories, seeds, execution_noise_m=cfg.execution_noise_m,
+                            seed=cfg.seed, progress=cfg.progress)  # fmt: skip
+    table = sequence_table(results)
+    _write_results(cfg, sequence=table, flights=[r.summary() for r in results])
+    markdown = sequence_markdown(table)
+    (cfg.out / "sequence.md").write_text(markdown + "\n")
+    figure = save_sequence_map(cfg.out / "sequence.png",
+                               [r for r in results if r.world_seed == cfg.world_seed])  # fmt: skip
+    print(f"sequence flights: {cfg.trials} courses per policy (fence, then pole)")
+    print(markdown)
+    print(f"wrote {cfg.out / 'results.json'}, {cfg.out / 'sequence.md'} and {figure}")
     return table
 
 

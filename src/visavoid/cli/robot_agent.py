@@ -47,6 +47,11 @@ class Config:
         "", "sim: sensor sources 'SENSOR:X,Y,PEAK[,RADIUS];...', e.g. 'temperature_c:2,1,30'"
     )
     rate_hz: float = opt(0.0, "cycles (frames per camera) per second; 0: the robot's control rate")
+    alerts: str = opt("", "alert rules checked on the robot, 'SENSOR>VALUE;SENSOR<VALUE'")
+    notify_command: str = opt(
+        "", "on an alert run this command (split as a shell would, no shell), alert JSON on stdin"
+    )
+    notify_webhook: str = opt("", "on an alert POST it as JSON to this http(s) URL")
     watchdog_s: float = opt(0.5, "stop the motors when no valid command came for this long, s")
     encoding: str = opt("jpeg", "frame encoding", choices=["jpeg", "png"])
     token_file: Path | None = opt(None, f"file holding the shared token (or set {TOKEN_ENV})")
@@ -92,6 +97,47 @@ def parse_sources(text: str) -> list:
     return out
 
 
+def parse_alerts(text: str) -> list:
+    """`AlertRule`s of 'SENSOR>VALUE;SENSOR<VALUE;...'.
+
+    >>> [(r.sensor, r.above, r.below) for r in parse_alerts("eco2_ppm>1500; temperature_c<5")]
+    [('eco2_ppm', 1500.0, None), ('temperature_c', None, 5.0)]
+    """
+    from visavoid.robot.telemetry import AlertRule
+
+    rules = []
+    for item in filter(None, (part.strip() for part in text.split(";"))):
+        op = ">" if ">" in item else "<" if "<" in item else None
+        sensor, _, value = item.partition(op or " ")
+        try:
+            level = float(value)
+        except ValueError:
+            op = None
+        if op is None:
+            raise ValueError(
+                f"--alerts item {item!r} must be SENSOR>VALUE or SENSOR<VALUE, e.g. eco2_ppm>1500."
+            )
+        rules.append(AlertRule(sensor.strip(), above=level) if op == ">" else
+                     AlertRule(sensor.strip(), below=level))  # fmt: skip
+    return rules
+
+
+def _monitor(cfg: Config):
+    import shlex
+
+    from visavoid.robot.telemetry import AlertMonitor, CommandNotifier, WebhookNotifier
+
+    rules = parse_alerts(cfg.alerts)
+    notifiers = []
+    if cfg.notify_command:
+        notifiers.append(CommandNotifier(shlex.split(cfg.notify_command)))
+    if cfg.notify_webhook:
+        notifiers.append(WebhookNotifier(cfg.notify_webhook))
+    if notifiers and not rules:
+        raise ValueError("--notify-command and --notify-webhook need --alerts rules to act on.")
+    return AlertMonitor(rules, notifiers) if rules else None
+
+
 def run(cfg: Config) -> dict:
     """Serve until `seconds` pass (or Ctrl-C); return the agent's counts."""
     from visavoid.robot.agent import RobotAgent, SimBackend
@@ -103,6 +149,7 @@ def run(cfg: Config) -> dict:
         raise ValueError("--seconds and --rate-hz must be >= 0 and --watchdog-s above 0.")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     token = read_token(cfg.token_file)
+    monitor = _monitor(cfg)
     config = robot_config(cfg.robot)
     rate = cfg.rate_hz or 1.0 / config.control_period_s
     if cfg.backend == "sim":
@@ -114,9 +161,8 @@ def run(cfg: Config) -> dict:
         with AgentLink(
             cfg.address, token=token, server_key=cfg.server_key, client_keys=cfg.client_keys
         ) as link:
-            agent = RobotAgent(
-                backend, link, rate_hz=rate, watchdog_s=cfg.watchdog_s, encoding=cfg.encoding
-            )
+            agent = RobotAgent(backend, link, rate_hz=rate, watchdog_s=cfg.watchdog_s,
+                               encoding=cfg.encoding, monitor=monitor)  # fmt: skip
             auth = "token" if token else ("CurveZMQ" if cfg.server_key else "none (loopback)")
             where = (f"in {cfg.world} (seed {cfg.world_seed})" if cfg.backend == "sim"
                      else f"camera {cfg.camera}, motors {cfg.serial or 'none'}")  # fmt: skip

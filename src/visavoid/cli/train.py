@@ -74,6 +74,7 @@ class Config:
     max_samples: int = opt(4000, "mrf: training cells per model (0: all)")
     cardinality: int = opt(0, "mrf: unique non-zero weights per model (0: full)")
     coupling: float = opt(0.4, "mrf: MRF coupling J, nats")
+    prior_log_odds: float = opt(0.0, "mrf: added to each cell's log-odds before the MRF, nats")
     cell_px: int = opt(8, "mrf: side of a feature cell, px (the paper: e.g. 8x8)")
     image_height: int = opt(96, "mrf: height of the rendered images, px (width 4/3 of it)")
     inference: str = opt("bp", "mrf: MRF inference", choices=["bp", "paper", "spiking"])

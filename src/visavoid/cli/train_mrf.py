@@ -121,6 +121,7 @@ def run(cfg) -> dict:
         cardinality=cfg.cardinality or None,
         coupling=cfg.coupling,
         inference=cfg.inference,
+        prior_log_odds=cfg.prior_log_odds,
         seed=cfg.seed,
     )
     t1 = time.perf_counter()
@@ -135,7 +136,9 @@ def run(cfg) -> dict:
     truth = np.stack([test.labels == int(class_value(c)) for c in classes], axis=1)
     cell = bank.config.cell_px
     shape = test.labels.shape[1:]
-    local, smoothed, spikes, energy, infer_ms = [], [], [], [], []
+    from visavoid.models.region_mrf import shift_log_odds
+
+    local, shifted, smoothed, spikes, energy, infer_ms = [], [], [], [], [], []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         for f in f_test:
@@ -143,6 +146,7 @@ def run(cfg) -> dict:
             out = model.predict(f)
             infer_ms.append(1e3 * (time.perf_counter() - t))
             local.append(out.local_labels)
+            shifted.append(shift_log_odds(out.probability, cfg.prior_log_odds) >= 0.5)
             smoothed.append(out.labels)
             if out.n_spikes is not None:
                 spikes.append(out.n_spikes)
@@ -150,10 +154,13 @@ def run(cfg) -> dict:
     local_px = cells_to_pixels(np.stack(local), cell, shape)
     mrf_px = cells_to_pixels(np.stack(smoothed), cell, shape)
     mrf_name = f"full MRF ({cfg.inference})"
-    rows = {
-        "local only": class_scores(local_px, truth, classes),
-        mrf_name: class_scores(mrf_px, truth, classes),
-    }
+    rows = {"local only": class_scores(local_px, truth, classes)}
+    if cfg.prior_log_odds:  # the local labels at the MRF's prior: what the prior alone buys
+        mrf_name += f", prior {cfg.prior_log_odds:g}"
+        rows[f"local only, prior {cfg.prior_log_odds:g}"] = class_scores(
+            cells_to_pixels(np.stack(shifted), cell, shape), truth, classes
+        )
+    rows[mrf_name] = class_scores(mrf_px, truth, classes)
     curves = {
         "local only": cell_pr_curve(local_px.any(axis=1), truth.any(axis=1)),
         mrf_name: cell_pr_curve(mrf_px.any(axis=1), truth.any(axis=1)),
@@ -174,6 +181,7 @@ def run(cfg) -> dict:
         "max_unique_nonzero": int(model.local_.n_unique_nonzero_.max()),
         "inference": cfg.inference,
         "coupling": cfg.coupling,
+        "prior_log_odds": cfg.prior_log_odds,
         "data_s": round(t_data, 1),
         "fit_s": round(fit_s, 1),
         "median_inference_ms": round(float(np.median(infer_ms)), 2),

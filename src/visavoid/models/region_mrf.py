@@ -644,6 +644,16 @@ def _sigmoid(z):
 
 
 # ---------------------------------------------------------------------- the MRF
+def shift_log_odds(probability, offset: float) -> np.ndarray:
+    """Probabilities with `offset` nats added to their log-odds.
+
+    >>> shift_log_odds(np.array([0.5, 0.2]), math.log(4.0)).round(3).tolist()
+    [0.8, 0.5]
+    """
+    p = np.clip(np.asarray(probability, dtype=np.float64), 1e-12, 1 - 1e-12)
+    return 1.0 / (1.0 + np.exp(-(np.log(p / (1 - p)) + offset)))
+
+
 def logit_unary(probability) -> np.ndarray:
     """BP unaries `h = logit(p) / 2` (so a lone node's marginal `σ(2h)` is p), |h| <= 15.
 
@@ -698,6 +708,7 @@ _MRF_PARAMS = (
     "spiking",
     "filter_bank",
     "cell_threshold",
+    "prior_log_odds",
 )
 
 
@@ -721,6 +732,11 @@ class RegionMRF:
         filter_bank: `FilterBankConfig` that turns images into features in `fit` and
             `predict`; None for the defaults.
         cell_threshold: `fit` turns per-pixel labels into per-cell labels with this fraction.
+        prior_log_odds: added to every cell's local log-odds before MRF inference (any
+            `inference`), nats: a prior for obstacle (positive) or free space (negative).
+            Positive values label more cells obstacle and the smoothing then removes the
+            isolated ones, so the MRF can buy recall that the 0.5 threshold of the local
+            labels leaves; 0 is the plain MRF. The local labels stay `p >= 0.5`.
 
     Attributes (after `fit`):
         local_: the fitted `RegionClassifier`.
@@ -761,6 +777,7 @@ class RegionMRF:
         spiking: SpikingConfig | None = None,
         filter_bank: FilterBankConfig | None = None,
         cell_threshold: float = 0.5,
+        prior_log_odds: float = 0.0,
     ) -> None:
         self.classes = classes
         self.bands = bands
@@ -773,6 +790,7 @@ class RegionMRF:
         self.tol = tol
         self.max_iter = max_iter
         self.seed = seed
+        self.prior_log_odds = prior_log_odds
         self.inference = inference
         self.coupling = coupling
         self.neighbourhood = neighbourhood
@@ -883,6 +901,8 @@ class RegionMRF:
         """`smooth`, plus (spikes, energy pJ) of the spiking network (None otherwise)."""
         self._validate_params()
         p = np.asarray(probability, dtype=np.float64)
+        if self.prior_log_odds:
+            p = shift_log_odds(p, self.prior_log_odds)
         marg, lab = np.empty_like(p), np.empty(p.shape, bool)
         spikes, energy = 0, 0.0
         for c in range(p.shape[0]):
@@ -1008,6 +1028,8 @@ class RegionMRF:
                 f"visavoid that wrote it ({meta.get('visavoid_version')}) and {resave}."
             )
         params = meta.get("params")
+        if isinstance(params, dict):
+            params = {"prior_log_odds": 0.0} | params  # models saved before the prior existed
         if not isinstance(params, dict) or set(params) != set(_MRF_PARAMS):
             got = sorted(params) if isinstance(params, dict) else params
             raise CheckpointError(
@@ -1093,6 +1115,7 @@ class RegionMRF:
         check_range(own, "bp_max_iter", self.bp_max_iter, 1, kind=int)
         check_range(own, "epsilon", self.epsilon, 0.0, 0.5, low_open=True)
         check_range(own, "cell_threshold", self.cell_threshold, 0.0, 1.0, low_open=True)
+        check_range(own, "prior_log_odds", self.prior_log_odds, -10.0, 10.0)
         if self.spiking is not None and not isinstance(self.spiking, SpikingConfig):
             raise ValueError(
                 f"The 'spiking' parameter of {own} must be a SpikingConfig or None. "
@@ -1146,4 +1169,5 @@ __all__ = [
     "class_value",
     "kmeans_1d",
     "logit_unary",
+    "shift_log_odds",
 ]

@@ -139,6 +139,14 @@ class AerialSimRobot:
         self._obs = None
         return command
 
+    def face(self, yaw_rad: float) -> None:
+        """Turn on the spot to heading `yaw_rad` (a hover turn: nothing is touched)."""
+        if not math.isfinite(yaw_rad):
+            raise ValueError(f"The heading must be finite radians. Got {yaw_rad}.")
+        self._yaw = float(yaw_rad)
+        self._place(self._pos)
+        self._obs = None
+
     def clearance_m(self, position: np.ndarray, *, reach_m: float = 10.0) -> float:
         """Gap between the robot's sphere at `position` and the nearest solid or the ground, m.
 

@@ -58,6 +58,9 @@ class UISettings:
         fps: frames per second asked of the robot (at most its cycle rate).
         overlay: draw the policy's flow field or obstacle map over the video.
         drag_deg_per_px: camera degrees per pixel of mouse drag over the video.
+        notify_command: a command (argv list, no shell) run for each new alert, the alert
+            as JSON on its standard input; [] for none.
+        notify_webhook: an http(s) URL each new alert is POSTed to as JSON; "" for none.
     """
 
     agent: str = "tcp://127.0.0.1:5555"
@@ -73,6 +76,8 @@ class UISettings:
     fps: float = 20.0
     overlay: bool = True
     drag_deg_per_px: float = 0.1
+    notify_command: list = field(default_factory=list)
+    notify_webhook: str = ""
 
     def check(self) -> None:
         """Raise ValueError naming a bad field and how to fix it."""
@@ -101,6 +106,16 @@ class UISettings:
         for name in ("grayscale", "overlay"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false. Got {getattr(self, name)!r}.")
+        if not (isinstance(self.notify_command, list)
+                and all(isinstance(a, str) and a for a in self.notify_command)):  # fmt: skip
+            raise ValueError(
+                "notify_command must be a list of non-empty strings (the program and its "
+                f'arguments, e.g. ["notify-send", "visavoid"]). Got {self.notify_command!r}.'
+            )
+        if self.notify_webhook and not str(self.notify_webhook).startswith(("http://", "https://")):
+            raise ValueError(
+                f"notify_webhook must be an http:// or https:// URL. Got {self.notify_webhook!r}."
+            )
 
     @property
     def size(self) -> tuple[int, int]:
@@ -188,6 +203,9 @@ class UISession:
         self.policy = None
         self.policy_info: dict = {}
         self.alerts: list[str] = []
+        self._alerting: set[str] = set()
+        self.notified = 0  # alerts handed to a notifier
+        self.notifier_error: str | None = None
         self.recording = False
         self.video_recording = False
         self._recorder = None
@@ -259,14 +277,42 @@ class UISession:
                 self._check_alerts(h.get("readings") or {})
 
     def _check_alerts(self, readings: dict) -> None:
-        alerts = [
-            f"{name} {readings[name]:.0f} >= {level:g}"
+        crossed = {
+            name: float(readings[name])
             for name, level in self.settings.thresholds.items()
             if name in readings and readings[name] >= level
-        ]
+        }
+        alerts = [f"{n} {v:.0f} >= {self.settings.thresholds[n]:g}" for n, v in crossed.items()]
         if alerts and alerts != self.alerts:
             log.warning("alert: %s", "; ".join(alerts))
+        new = [n for n in crossed if n not in self._alerting]  # raised now, not still high
+        self._alerting = set(crossed)
         self.alerts = alerts
+        for name in new:
+            level = float(self.settings.thresholds[name])
+            alert = {"sensor": name, "value": crossed[name], "threshold": level, "t": time.time()}
+            threading.Thread(target=self._notify, args=(alert,), daemon=True).start()
+
+    def _notify(self, alert: dict) -> None:
+        """Hand one new alert to the configured notifiers (a failure is shown, not raised)."""
+        from visavoid.robot.telemetry import CommandNotifier, WebhookNotifier
+
+        class _Alert:  # what the robot-side notifiers take: `to_json()`
+            def to_json(self):
+                return alert
+
+        notifiers = []
+        if self.settings.notify_command:
+            notifiers.append(CommandNotifier(self.settings.notify_command))
+        if self.settings.notify_webhook:
+            notifiers.append(WebhookNotifier(self.settings.notify_webhook))
+        for notify in notifiers:
+            try:
+                notify(_Alert())
+                self.notified += 1
+            except Exception as exc:
+                self.notifier_error = f"notifier failed for {alert['sensor']}: {exc}"
+                log.warning(self.notifier_error)
 
     def _images(self, msg) -> dict[str, np.ndarray]:
         """The newest image of every optical camera (`msg` is the last of the cycle)."""
@@ -604,6 +650,8 @@ class UISession:
             "readings": readings,
             "executed": executed,
             "alerts": self.alerts,
+            "notified": self.notified,
+            "notifier_error": self.notifier_error,
             "error": self.error,
             "cameras": sorted(self.jpeg),
             "view": self.settings.view,

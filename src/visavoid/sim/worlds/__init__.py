@@ -180,5 +180,11 @@ for _e in [
     WorldEntry(
         "mixed", f"{_OUT}:mixed", "Outdoor mix of trees, poles, fences and buildings", "outdoor"
     ),
+    WorldEntry(
+        "sequence",
+        f"{_OUT}:sequence",
+        "Outdoor course of a fence line, then a light pole, to a goal 25 m on (Figure 8)",
+        "outdoor",
+    ),
 ]:
     register(_e)

@@ -256,3 +256,36 @@ def mixed(rng: np.random.Generator, randomize: bool) -> World:
     ]
     _hover_starts(world, rng, groups)
     return world
+
+
+#: the sequence course (the paper's Figure 8): start, fence line, pole, goal line (x, m)
+SEQUENCE_START_X, SEQUENCE_FENCE_X, SEQUENCE_POLE_X, SEQUENCE_GOAL_X = -13.0, -8.0, 2.0, 12.0
+
+
+def sequence(rng: np.random.Generator, randomize: bool) -> World:
+    """The paper's Figure 8 course along +x: a fence line across the whole field 5 m ahead
+    of the start (2 m high, above the robot's 1.5 m start altitude: over it, not round it),
+    a light pole on the path 10 m past it, the goal line 25 m from the start. The seed moves
+    the pole sideways (up to 0.4 m) and the fence's height (1.8-2.2 m) and picks the textures.
+
+    Its starts stand on the start line facing the travel direction, +x: the first on the
+    path, two 2 m to either side.
+    """
+    world = _field(rng, randomize, parts.GRASS)
+    fence_mat = parts.add_texture(world.textures, "fence_wood", parts.WOOD, rng, randomize)
+    post_mat = _cube(world, rng, randomize, "post", parts.WOOD)
+    metal = _cube(world, rng, randomize, "pole", parts.METAL)
+    lamp = parts.add_texture(world.textures, "lamp", parts.METAL, rng, randomize)
+    height = float(rng.uniform(1.8, 2.2))
+    x = SEQUENCE_FENCE_X
+    world.obstacles.append(parts.box(x, 0.0, 0.025, _HALF_M, height, C.FENCE, fence_mat))
+    for y in np.arange(-_HALF_M, _HALF_M + 0.1, 2.5):
+        world.obstacles.append(parts.cylinder(x, y, 0.06, height + 0.1, C.FENCE, post_mat))
+    y_pole = float(rng.uniform(-0.4, 0.4))  # on the path: flying straight on hits it
+    world.obstacles.append(parts.cylinder(SEQUENCE_POLE_X, y_pole, 0.12, 7.0, C.POLE, metal))
+    world.obstacles.append(
+        parts.box(SEQUENCE_POLE_X, y_pole, 0.3, 0.1, 0.12, C.POLE, lamp, z0=7.0 - 0.12)
+    )
+    world.starts.extend((SEQUENCE_START_X, y, 0.0) for y in (0.0, -2.0, 2.0))
+    world.goal_m = (SEQUENCE_GOAL_X, 0.0)
+    return world

@@ -1,0 +1,281 @@
+"""Obstacles in sequence (the MRF paper's Figure 8): the aerial robot flies the `sequence`
+course, a fence line and then a light pole, to a goal line 25 m on.
+
+After every manoeuvre the robot turns back to the course's travel direction (the paper:
+"re-oriented to its goal travel direction after each motion") and looks again; the models
+of both classes run on every image and only manoeuvres safe for both are flown. A flight
+ends at the goal line, at a collision, or after `max_steps` manoeuvres.
+
+Beside the learned policy, two references fly the same courses: `truth`, the simulator's
+per-pixel labels through the same masks and preference order (what a perfect obstacle
+map would choose), and `forward`, which never looks.
+
+>>> result = fly_sequence(TruthPolicy(), world_seed=0)
+>>> result.reached, result.collided, result.chosen[:2]
+(True, False, ['up', 'forward'])
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from visavoid.robot.interfaces import Manoeuvre
+
+#: the classes the paper ran in parallel on this flight
+SEQUENCE_CLASSES = ("fence", "pole")
+
+
+class TruthPolicy:
+    """The true per-pixel labels through the manoeuvre masks and preference order: the
+    choice a perfect obstacle map would make (an expert: it reads `obs.truth`).
+
+    Args:
+        classes: the obstacle classes looked at.
+        threshold: a manoeuvre is safe below this share of obstacle pixels in its mask.
+        order: the preference order (default: the classes', as the mrf policy).
+    """
+
+    name = "truth"
+    expert = True
+
+    def __init__(self, classes=SEQUENCE_CLASSES, *, threshold: float = 0.1, order=None):
+        from visavoid.policies.mrf import DEFAULT_MASKS, preference_order
+
+        self.classes = tuple(classes)
+        self.threshold = float(threshold)
+        self.order = tuple(order or preference_order(self.classes))
+        self.masks = DEFAULT_MASKS
+        self.info: dict = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        self.info = {}
+
+    def act(self, obs) -> Manoeuvre:
+        from visavoid.policies.mrf import choose, truth_scores
+
+        if obs.truth is None or not obs.truth.labels:
+            raise ValueError("TruthPolicy reads the simulator's labels; this robot has none.")
+        labels = next(iter(obs.truth.labels.values()))
+        scores = truth_scores(labels, self.classes, self.masks)
+        chosen, safe = choose(scores, self.order, self.threshold)
+        self.info = {"scores": scores, "chosen": chosen, "all_unsafe": not safe}
+        return Manoeuvre(chosen)
+
+
+class ForwardPolicy:
+    """Always forward: the policy that never looks."""
+
+    name = "forward"
+    expert = False
+
+    def __init__(self):
+        self.info: dict = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def act(self, obs) -> Manoeuvre:
+        self.info = {"chosen": "forward"}
+        return Manoeuvre("forward")
+
+
+@dataclass
+class SequenceResult:
+    """One flight of the sequence course.
+
+    Attributes:
+        label: the policy's label; world_seed: the course.
+        chosen: the manoeuvres flown, in order.
+        path: (K, 3) points flown through (x, y, altitude), m.
+        reached: crossed the goal line without touching anything.
+        collided: touched an obstacle or the ground.
+        progress_m: distance along the travel direction from the start, m.
+    """
+
+    label: str
+    world_seed: int
+    chosen: list[str]
+    path: np.ndarray
+    reached: bool
+    collided: bool
+    progress_m: float
+    scores: list[dict] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        return {
+            "label": self.label,
+            "world_seed": self.world_seed,
+            "chosen": self.chosen,
+            "reached": self.reached,
+            "collided": self.collided,
+            "progress_m": round(self.progress_m, 2),
+            "path": np.round(self.path, 3).tolist(),
+        }
+
+
+def fly_sequence(
+    policy,
+    *,
+    world_seed: int = 0,
+    label: str | None = None,
+    execution_noise_m: float = 0.0,
+    seed: int = 0,
+    max_steps: int = 12,
+) -> SequenceResult:
+    """Fly `policy` (anything with `act(obs) -> Manoeuvre`) over the sequence course."""
+    from visavoid.robot.aerial import AerialSimRobot
+    from visavoid.sim.robots import AerialConfig
+    from visavoid.sim.worlds import make_world
+    from visavoid.sim.worlds.outdoor import SEQUENCE_GOAL_X
+
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be at least 1. Got {max_steps}.")
+    world = make_world("sequence", world_seed)
+    config = AerialConfig(execution_noise_m=execution_noise_m)
+    x0, y0, travel_yaw = world.starts[0]
+    chosen, scores = [], []
+    with AerialSimRobot(world, config, seed=seed, start=0) as robot:
+        policy.reset(seed)
+        points = [robot.last_path[0]]
+        collided = reached = False
+        for _ in range(max_steps):
+            name = policy.act(robot.observe()).name
+            chosen.append(name)
+            scores.append(dict(getattr(policy, "info", {}).get("scores") or {}))
+            robot.apply(Manoeuvre(name))
+            points += list(robot.last_path[1:])
+            if robot.observe().truth.collision:
+                collided = True
+                break
+            robot.face(travel_yaw)
+            if points[-1][0] >= SEQUENCE_GOAL_X:
+                reached = True
+                break
+    path = np.array(points)
+    progress = float(
+        (path[-1][0] - x0) * math.cos(travel_yaw) + (path[-1][1] - y0) * math.sin(travel_yaw)
+    )
+    return SequenceResult(
+        label=label or getattr(policy, "name", type(policy).__name__),
+        world_seed=world_seed,
+        chosen=chosen,
+        path=path,
+        reached=reached,
+        collided=collided,
+        progress_m=progress,
+        scores=scores,
+    )
+
+
+def run_sequences(
+    policies: dict[str, Callable[[], object]],
+    world_seeds: Sequence[int],
+    *,
+    execution_noise_m: float = 0.2,
+    seed: int = 0,
+    progress: bool = False,
+) -> list[SequenceResult]:
+    """Every policy (label -> factory) over every course seed, the same noise draws."""
+    from tqdm import tqdm
+
+    jobs = [(label, s) for label in policies for s in world_seeds]
+    out = []
+    built = {label: make() for label, make in policies.items()}
+    for label, s in tqdm(jobs, desc="sequence flights", disable=not progress):
+        flight = fly_sequence(
+            built[label], world_seed=int(s), label=label,
+            execution_noise_m=execution_noise_m, seed=seed + int(s),
+        )  # fmt: skip
+        out.append(flight)
+    return out
+
+
+def sequence_table(results: Sequence[SequenceResult]) -> dict:
+    """label -> {flights, reached, collided, reached_rate, mean manoeuvres}."""
+    table = {}
+    for label in dict.fromkeys(r.label for r in results):
+        rs = [r for r in results if r.label == label]
+        table[label] = {
+            "flights": len(rs),
+            "reached": sum(r.reached for r in rs),
+            "collided": sum(r.collided for r in rs),
+            "reached_rate": sum(r.reached for r in rs) / len(rs),
+            "manoeuvres": round(float(np.mean([len(r.chosen) for r in rs])), 2),
+            "progress_m": round(float(np.mean([r.progress_m for r in rs])), 2),
+        }
+    return table
+
+
+def sequence_markdown(table: dict) -> str:
+    lines = ["| policy | flights | reached the goal | collided | manoeuvres | progress (m) |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
+    for label, t in table.items():
+        lines.append(f"| {label} | {t['flights']} | {t['reached']} ({100 * t['reached_rate']:.0f} "
+                     f"%) | {t['collided']} | {t['manoeuvres']} | {t['progress_m']} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def save_sequence_map(path, results: Sequence[SequenceResult]) -> Path:
+    """Figure 8's picture for one course: the map from above with every policy's path
+    (obstacles red, the start a dot) and the altitude along the course (fence and pole
+    drawn to their heights)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from visavoid.evaluation.plots import _save
+    from visavoid.sim.worlds import make_world
+    from visavoid.sim.worlds.outdoor import SEQUENCE_GOAL_X, SEQUENCE_START_X
+
+    if not results:
+        raise ValueError("save_sequence_map needs at least one flight.")
+    world = make_world("sequence", results[0].world_seed)
+    fig, (top, side) = plt.subplots(2, 1, figsize=(9, 7), height_ratios=(1.3, 1))
+    for ob in world.obstacles:
+        top.add_patch(plt.Polygon(ob.footprint(), closed=True, fc="#d62728", ec="black", lw=0.4))
+        z0, z1 = ob.z_range_m
+        half = ob.size_m[0]  # a cylinder's radius, a box's half length along x
+        side.add_patch(Rectangle((ob.pos_m[0] - half, z0), 2 * half, z1 - z0, fc="#d62728",
+                                 ec="none", alpha=0.6))  # fmt: skip
+    for r in results:
+        outcome = "reached" if r.reached else "collided" if r.collided else "stopped"
+        line = top.plot(r.path[:, 0], r.path[:, 1], lw=1.6, label=f"{r.label}: {outcome}")
+        side.plot(r.path[:, 0], r.path[:, 2], lw=1.6, color=line[0].get_color())
+        if r.collided:
+            top.plot(*r.path[-1, :2], "x", color=line[0].get_color(), ms=9, mew=2)
+    x0, y0, _ = world.starts[0]
+    for ax in (top, side):
+        ax.axvline(SEQUENCE_GOAL_X, color="gold", lw=2, ls="--")
+        ax.set_xlim(SEQUENCE_START_X - 1.5, SEQUENCE_GOAL_X + 3)
+    top.plot(x0, y0, "o", color="#1f77b4", ms=8)
+    top.set_ylim(-8, 8)
+    top.set_aspect("equal")
+    top.set_ylabel("y (m)")
+    top.legend(loc="upper left", fontsize=8)
+    top.set_title(f"Fence, then pole (course seed {world.seed}): from above")
+    side.set_ylim(0, 9)
+    side.set_xlabel("x along the course (m)")
+    side.set_ylabel("altitude (m)")
+    side.set_title("from the side")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+__all__ = [
+    "SEQUENCE_CLASSES",
+    "ForwardPolicy",
+    "SequenceResult",
+    "TruthPolicy",
+    "fly_sequence",
+    "run_sequences",
+    "save_sequence_map",
+    "sequence_markdown",
+    "sequence_table",
+]
