@@ -2,10 +2,37 @@
 
 from __future__ import annotations
 
+import json
+import threading
+from http.server import BaseHTTPRequestHandler, HTTPServer
 from pathlib import Path
+
+import pytest
 
 from visavoid.sim.worlds.custom import custom_world as hand_world
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
-__all__ = ["SHARED_DATA", "hand_world"]
+
+@pytest.fixture
+def webhook():
+    """A local HTTP server keeping every POSTed JSON body: (url, bodies)."""
+    got = []
+
+    class Hook(BaseHTTPRequestHandler):
+        def do_POST(self):
+            got.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
+            self.send_response(204)
+            self.end_headers()
+
+        def log_message(self, *args):
+            pass
+
+    server = HTTPServer(("127.0.0.1", 0), Hook)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{server.server_address[1]}/alert", got
+    server.shutdown()
+    server.server_close()
+
+
+__all__ = ["SHARED_DATA", "hand_world", "webhook"]

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import sys
-import threading
-from http.server import BaseHTTPRequestHandler, HTTPServer
 
 import pytest
 
@@ -45,7 +43,7 @@ def test_a_failing_notifier_is_logged_and_the_others_still_run(caplog):
     assert len(seen) == 1 and "mail server down" in caplog.text
 
 
-def test_command_and_webhook_notifiers_deliver_the_alert_as_json(tmp_path):
+def test_command_and_webhook_notifiers_deliver_the_alert_as_json(tmp_path, webhook):
     out = tmp_path / "alert.json"
     code = f"import sys; open({str(out)!r}, 'w').write(sys.stdin.read())"
     monitor = AlertMonitor([AlertRule("eco2_ppm", above=1000)],
@@ -54,23 +52,9 @@ def test_command_and_webhook_notifiers_deliver_the_alert_as_json(tmp_path):
     got = json.loads(out.read_text())
     assert got["sensor"] == "eco2_ppm" and got["value"] == 1500 and got["rule"]["above"] == 1000
 
-    posted = []
-
-    class Hook(BaseHTTPRequestHandler):
-        def do_POST(self):
-            posted.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
-            self.send_response(204)
-            self.end_headers()
-
-        def log_message(self, *args):
-            pass
-
-    server = HTTPServer(("127.0.0.1", 0), Hook)
-    threading.Thread(target=server.handle_request, daemon=True).start()
-    url = f"http://127.0.0.1:{server.server_address[1]}/alerts"
+    url, posted = webhook
     monitor = AlertMonitor([AlertRule("particles_ug_m3", above=35)], [WebhookNotifier(url)])
     monitor.update({"particles_ug_m3": 80.0}, t_s=1.0)
-    server.server_close()
     assert posted and posted[0]["sensor"] == "particles_ug_m3"
 
 

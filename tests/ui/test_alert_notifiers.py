@@ -5,34 +5,12 @@ from __future__ import annotations
 
 import json
 import sys
-import threading
-from http.server import BaseHTTPRequestHandler, HTTPServer
 
 import pytest
 from tests.robot.test_link import TOKEN
 from tests.ui.test_ui import _wait, agent  # noqa: F401
 
 from visavoid.ui import UISession, UISettings
-
-
-@pytest.fixture
-def webhook():
-    """A local HTTP server that keeps every POSTed JSON body."""
-    got = []
-
-    class Hook(BaseHTTPRequestHandler):
-        def do_POST(self):
-            got.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
-            self.send_response(204)
-            self.end_headers()
-
-        def log_message(self, *args):
-            pass
-
-    server = HTTPServer(("127.0.0.1", 0), Hook)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    yield f"http://127.0.0.1:{server.server_address[1]}/alert", got
-    server.shutdown()
 
 
 @pytest.mark.slow
