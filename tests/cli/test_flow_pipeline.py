@@ -68,6 +68,10 @@ def test_collect_train_evaluate(tmp_path):
     assert both["train_sets"] == [str(data), str(dagger)]
     with pytest.raises(ValueError, match=r"--recovery-share must be in \[0, 1\)"):
         train.run(train.Config(data=data, out=tmp_path / "x", recovery=True, recovery_share=1))
+    for weight in (0.0, 11.0):
+        with pytest.raises(ValueError, match=r"--extra-weight must be in \(0, 10\]"):
+            train.run(train.Config(data=data, extra=str(dagger), out=tmp_path / "x",
+                                   extra_weight=weight))  # fmt: skip
 
     policy = make_policy("nnoa", PioneerConfig(), model=str(model))
     assert policy.model.n_features_in_ == 1536

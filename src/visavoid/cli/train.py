@@ -54,9 +54,10 @@ class Config:
     )
     extra_weight: float = opt(
         0.3,
-        "weight of each --extra sample against a sample of --data: the states a network "
-        "drives into are mostly close encounters with saturated labels, and at full weight "
-        "they turn the network into a bang-bang steerer",
+        "weight of each --extra sample against a sample of --data, in (0, 10]: the states a "
+        "network drives into are mostly close encounters with saturated labels, and at full "
+        "weight they turn the network into a bang-bang steerer; above 1 a small aggregation "
+        "round can balance a large expert set",
     )
     n_hidden: int = opt(8, "hidden neurons")
     max_epochs: int = opt(500, "RPROP epochs at most")
@@ -119,8 +120,8 @@ def run(cfg: Config) -> dict:
     from visavoid.data.flow_samples import concat_samples, load_flow_samples
     from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance
 
-    if not 0 < cfg.extra_weight <= 1:
-        raise ValueError(f"--extra-weight must be in (0, 1]. Got {cfg.extra_weight}.")
+    if not 0 < cfg.extra_weight <= 10:
+        raise ValueError(f"--extra-weight must be in (0, 10]. Got {cfg.extra_weight}.")
     if not 0 <= cfg.recovery_share < 1:
         raise ValueError(f"--recovery-share must be in [0, 1). Got {cfg.recovery_share}.")
     roots = [cfg.data] + [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
