@@ -2,7 +2,7 @@
 
 Frames: the pioneer in `office` driving a slow weave at 0.2 m/s, both 128x96 cameras, 0.1 s
 apart, rendered once. LK: the pipeline step (grayscale, bottom-half crop, LK on 2x1536 grid
-points, derotation, filter, subsampling, features) against the two bare
+points, derotation, filter, subsampling, features) and the network against the two bare
 `cv2.calcOpticalFlowPyrLK` calls (same grid, window, levels and criteria) on pre-cropped
 grayscale frames; target ratio at most 1.3. DIS: the whole step (preset "fast", with its
 default forward-backward check) plus a 1536-8-31 tanh network stand-in, in ms; target under
@@ -91,7 +91,7 @@ def main() -> None:
 
     candidates = {
         "bare LK": bare_lk,
-        "LK step": pipeline(lk),
+        "LK step + network": pipeline(lk, network=True),
         "bare DIS": bare_dis,
         "DIS step + network": pipeline(dis, network=True),
     }
@@ -101,8 +101,8 @@ def main() -> None:
     }
     print(f"{pairs} frame pairs, both cameras, one core, medians of {args.rounds} rounds")
     print(f"bare LK calls (2 x 1536 points)  {ms['bare LK']:7.2f} ms")
-    print(f"LK pipeline step                 {ms['LK step']:7.2f} ms")
-    print(f"  ratio {ms['LK step'] / ms['bare LK']:.3f} (target <= 1.3)")
+    print(f"LK step + 1536-8-31 network      {ms['LK step + network']:7.2f} ms")
+    print(f"  ratio {ms['LK step + network'] / ms['bare LK']:.3f} (target <= 1.3)")
     print(f"bare DIS fast calls (forward)    {ms['bare DIS']:7.2f} ms")
     print(f"DIS step + 1536-8-31 network     {ms['DIS step + network']:7.2f} ms (target < 3 ms)")
 
