@@ -35,12 +35,12 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _timing import pin_one_core  # noqa: E402
 
 
-def _pilot(arch: str, memory: str = "none"):
+def _pilot(arch: str, memory: str = "none", **kwargs):
     import torch
 
     from visavoid.models.cnn import CNNPilot, build_network
 
-    pilot = CNNPilot(arch, memory, seq_len=8)
+    pilot = CNNPilot(arch, memory, seq_len=8, **kwargs)
     torch.manual_seed(0)
     pilot.net_ = build_network(arch, pilot.in_channels, memory).eval()
     return pilot
@@ -104,7 +104,9 @@ def training(rounds: int) -> dict:
         "small": _pilot("small"),
         "fumebot": _pilot("fumebot"),
         "small concat": _pilot("small", "concat"),
+        "fumebot stack 0,1,3": _pilot("fumebot", "stack", stack_offsets=(0, 1, 3)),
         "small stack": _pilot("small", "stack"),
+        "small stack + prev key": _pilot("small", "stack", stack_offsets=(0, 1, 3), prev_key=True),
         "recurrent (8 frames)": _pilot("small", "recurrent"),
     }
     opts = {k: torch.optim.Adam(p.net_.parameters(), lr=1e-4) for k, p in models.items()}

@@ -65,6 +65,24 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
             )
         )
 
+    # action memory: a frame stack and the previous key; the reference is repeating it
+    action = train.run(
+        train.Config(
+            model="cnn",
+            data=data,
+            out=tmp_path / "models" / "action",
+            epochs=1,
+            test_fraction=0.34,
+            memory="stack",
+            stack_offsets="0,1,3",
+            prev_key=True,
+            key_noise=0.3,
+        )
+    )
+    assert action["prev_key"] and 0 <= action["test_accuracy_repeat_previous_key"] <= 1
+    back = json.loads((tmp_path / "models" / "action.json").read_text())["params"]
+    assert back["stack_offsets"] == [0, 1, 3] and back["prev_key"] and back["key_noise"] == 0.3
+
     # DAgger: the network drives, the operator labels; the next model trains on both
     dagger = tmp_path / "keys-dagger"
     collect_keys.run(
@@ -116,6 +134,7 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
     results = json.loads((out / "results.json").read_text())
     assert len(results["trials"]) == 4
     assert (out / "paths_gate.png").is_file() and (out / "courses.md").is_file()
+    assert (out / "pilots.png").stat().st_size > 5000  # every pilot side by side
     assert "| gate |" in capsys.readouterr().out
 
 
@@ -130,3 +149,7 @@ def test_bad_arguments_name_the_problem(tmp_path, capsys):
     assert "gate" in capsys.readouterr().err
     assert main(["train", "cnn", "--data", str(tmp_path / "nothing")]) == 2
     assert "nothing" in capsys.readouterr().err
+    assert main(["train", "cnn", "--memory", "stack", "--stack-offsets", "0,one"]) == 2
+    assert "--stack-offsets takes frame counts" in capsys.readouterr().err
+    assert main(["train", "cnn", "--memory", "recurrent", "--prev-key"]) == 2
+    assert "prev_key works with memory none, concat or stack" in capsys.readouterr().err

@@ -14,8 +14,10 @@ from visavoid.evaluation.course_trials import (
     _hit_points,
     course_test,
     in_view,
+    outcome_shares,
     run_course_trial,
     save_course_paths,
+    save_course_summary,
     start_pose,
     summarize_courses,
 )
@@ -102,3 +104,24 @@ def test_the_expert_completes_a_course_and_a_blind_policy_does_not(tmp_path):
     assert table["straight"]["all"]["collisions"] == 1
     png = save_course_paths(tmp_path / "gate.png", [expert])
     assert png.stat().st_size > 10_000
+    shares = {p: outcome_shares(table[p]["all"]) for p in table}
+    assert shares["course-operator"]["completed"] == 1.0
+    assert shares["straight"] == {
+        "completed": 0.0,
+        "hit in view": 1.0,
+        "hit out of view": 0.0,
+        "time ran out": 0.0,
+    }
+    assert save_course_summary(tmp_path / "pilots.png", table).stat().st_size > 5_000
+
+
+def test_outcome_shares_add_up_and_tell_the_collisions_apart():
+    row = {"trials": 20, "completed": 0.35, "collisions": 11, "unseen_collisions": 4}
+    shares = outcome_shares(row)
+    assert shares == {
+        "completed": 0.35,
+        "hit in view": 0.35,
+        "hit out of view": 0.2,
+        "time ran out": 0.1,
+    }
+    assert sum(shares.values()) == pytest.approx(1.0)

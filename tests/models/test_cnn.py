@@ -104,11 +104,12 @@ def test_a_tiny_training_run_lowers_the_loss_and_learns(memory):
 
 def test_save_load_round_trip_gives_the_same_scores(tmp_path):
     s = _learnable(n_episodes=2)
-    pilot = CNNPilot("small", "stack", epochs=1, stack_offsets=(0, 3)).fit(s)
+    pilot = CNNPilot("small", "stack", epochs=1, stack_offsets=(0, 3), prev_key=True).fit(s)
     pilot.meta_ = {"fps": 20.0}
     pilot.save(tmp_path / "m")
     back = CNNPilot.load(tmp_path / "m")
     assert back.memory == "stack" and back.stack_offsets == (0, 3) and back.meta_ == {"fps": 20.0}
+    assert back.prev_key and back.in_channels == 5
     np.testing.assert_allclose(back.scores(s), pilot.scores(s), atol=1e-6)
     assert back.history_ == pilot.history_
 
@@ -121,6 +122,74 @@ def test_int8_dense_layers_keep_the_scores(tmp_path):
     assert np.abs(q.scores(s) - pilot.scores(s)).max() < 0.05
     assert pilot.net_ is not q.net_  # the float model is untouched
     assert not any("quantized" in type(m).__module__ for m in pilot.net_.modules())
+    # the FumeBot network: conv 4 and 5 (384 inputs) in int8; conv 1-3 stay float32
+    full = CNNPilot("fumebot")
+    full.net_ = build_network("fumebot").eval()
+    kinds = [type(m).__name__ for m in full.quantized().net_.modules()]
+    assert kinds.count("Conv2d") == 3 and kinds.count("UnfoldConv") == 2
+
+
+def test_previous_key_planes_hold_the_key_of_the_frame_before_in_the_same_episode():
+    s = _samples()
+    pilot = CNNPilot(memory="stack", stack_offsets=(0, 1), prev_key=True)
+    assert pilot.in_channels == 2 + 3
+    x = pilot.inputs(s, np.array([45, 30, 31]))
+    assert x.shape == (3, 5, 60, 80)
+    np.testing.assert_array_equal(x[0, :2], s.gray[[45, 44]])
+    planes = x[:, 2:]
+    assert set(np.unique(planes)) == {0, 255}
+    assert (planes.reshape(3, 3, -1).min(axis=2) == planes.reshape(3, 3, -1).max(axis=2)).all()
+    pressed = planes[:, :, 0, 0].argmax(axis=1)
+    assert (planes[:, :, 0, 0] == 255).sum(axis=1).tolist() == [1, 1, 1]
+    # frame 45 reads the key of 44; 30 starts episode 1, so W; 31 reads the key of 30
+    assert pressed.tolist() == [s.key[44], 1, s.key[30]]
+    # a live episode gives the same input when fed the key that was pressed
+    history = pilot.new_history()
+    for i in range(30, 46):
+        history.append(s.gray[i])
+    live = pilot.input_from_history(list(history), prev_key=int(s.key[44]))
+    np.testing.assert_array_equal(live, x[:1])
+    with pytest.raises(ValueError, match="key index"):
+        pilot.input_from_history(list(history), prev_key=3)
+
+
+def _sticky(n_episodes=6, n=60, seed=0):
+    """Images of noise; the key changes at random every 6 frames on average and is otherwise
+    the previous one: only the previous key predicts it."""
+    rng = np.random.default_rng(seed)
+    keys = []
+    for _ in range(n_episodes):
+        k = 1
+        for _ in range(n):
+            if rng.random() < 1 / 6:
+                k = int(rng.integers(0, 3))
+            keys.append(k)
+    return KeySamples(
+        rng.integers(0, 256, (len(keys), 60, 80), dtype=np.uint8),
+        np.array(keys, np.int8),
+        np.repeat(np.arange(n_episodes), n),
+        np.tile(np.arange(n), n_episodes),
+    )
+
+
+def test_the_previous_key_is_what_an_action_memory_model_learns_from():
+    train, test = _sticky(), _sticky(n_episodes=3, seed=1)
+    repeat = np.mean(CNNPilot.previous_keys(test, np.arange(len(test))) == test.key)
+    with_key = CNNPilot("small", epochs=6, prev_key=True, key_noise=0.2, seed=0).fit(train)
+    without = CNNPilot("small", epochs=6, seed=0).fit(train)
+    assert with_key.accuracy(test) >= repeat - 0.03 > 0.75
+    assert without.accuracy(test) < 0.6
+
+
+def test_each_epoch_of_a_long_run_is_the_shorter_run():
+    """A table of accuracies at 12, 15, 20 and 40 epochs may be read off one 40-epoch run:
+    nothing in training depends on the number of epochs still to come."""
+    train, test = _learnable(n_episodes=3), _learnable(n_episodes=1, seed=1)
+    short = CNNPilot("small", epochs=2, seed=3).fit(train, test)
+    long = CNNPilot("small", epochs=4, seed=3).fit(train, test)
+    for a, b in zip(short.history_, long.history_[:2], strict=True):
+        assert a["loss"] == b["loss"] and a["test_accuracy"] == b["test_accuracy"]
+    assert long.history_[3]["loss"] != short.history_[1]["loss"]
 
 
 def test_bad_files_and_parameters_are_refused(tmp_path):
@@ -143,6 +212,9 @@ def test_bad_files_and_parameters_are_refused(tmp_path):
         ({"memory": "lstm"}, "memory"),
         ({"epochs": 0}, "epochs"),
         ({"stack_offsets": (0, 0)}, "distinct"),
+        ({"memory": "recurrent", "prev_key": True}, "prev_key"),
+        ({"prev_key": True, "key_noise": 1.0}, "key_noise"),
+        ({"key_noise": 0.3}, "needs prev_key"),
     ):
         with pytest.raises(ValueError, match=match):
             CNNPilot(**kwargs)

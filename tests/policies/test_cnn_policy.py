@@ -7,6 +7,7 @@ import pytest
 from tests.models.test_cnn import _learnable
 
 from visavoid.data.key_driving import fumebot_config
+from visavoid.experts.key_operator import KEYS
 from visavoid.models.cnn import CNNPilot
 from visavoid.policies import make_policy
 from visavoid.robot.interfaces import Command, Observation
@@ -67,3 +68,31 @@ def test_bad_options_are_refused(model):
     policy = make_policy("cnn", fumebot_config(), model=str(model))
     with pytest.raises(ValueError, match="observation has"):
         policy.act(Observation(0.0, {"left": _frame(10)}))
+
+
+def test_an_action_memory_model_reads_the_key_the_policy_pressed_before(tmp_path):
+    path = tmp_path / "pk"
+    CNNPilot("small", epochs=4, prev_key=True, key_noise=0.3).fit(_learnable()).save(path)
+    policy = make_policy("cnn", fumebot_config(), model=str(path), threshold=0.0)
+    fed = []
+    original = policy.pilot.input_from_history
+
+    def spy(frames, prev_key=None):
+        fed.append(prev_key)
+        return original(frames, prev_key)
+
+    policy.pilot.input_from_history = spy
+    policy.reset()
+    pressed = []
+    for bar in (10, 65, 65, 40):
+        policy.act(Observation(0.0, {"front": _frame(bar)}))
+        pressed.append(KEYS.index(policy.info["key"]))
+    assert fed == [None, *pressed[:-1]]  # W (None) first, then its own last key
+    policy.threshold = 1.0  # every prediction rejected: the robot stops, so no key is held
+    policy.act(Observation(0.0, {"front": _frame(10)}))
+    policy.act(Observation(0.0, {"front": _frame(10)}))
+    assert fed[-1] is None
+    policy.reset()
+    policy.threshold = 0.0
+    policy.act(Observation(0.0, {"front": _frame(10)}))
+    assert fed[-1] is None

@@ -348,6 +348,7 @@ def run_courses(cfg: Config) -> dict:
     from visavoid.evaluation.course_trials import (
         run_course_trials,
         save_course_paths,
+        save_course_summary,
         summarize_courses,
     )
 
@@ -361,10 +362,14 @@ def run_courses(cfg: Config) -> dict:
         first_seed = min(r.spec.world_seed for r in results if r.spec.test == test)
         group = [r for r in results if r.spec.test == test and r.spec.world_seed == first_seed]
         maps.append(save_course_paths(cfg.out / f"paths_{test}.png", group))
+    summary = save_course_summary(cfg.out / "pilots.png", table)
     markdown = courses_markdown(table)
     (cfg.out / "courses.md").write_text(markdown + "\n")
     print(markdown)
-    print(f"wrote {cfg.out / 'results.json'}, {cfg.out / 'courses.md'} and {len(maps)} map(s)")
+    print(
+        f"wrote {cfg.out / 'results.json'}, {cfg.out / 'courses.md'}, {summary} and "
+        f"{len(maps)} map(s)"
+    )
     return table
 
 

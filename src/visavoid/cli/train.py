@@ -86,6 +86,15 @@ class Config:
     epochs: int = opt(15, "cnn: epochs (the paper: 12, 15, 20, 40)")
     seq_len: int = opt(8, "cnn, recurrent memory: frames per window")
     seq_stride: int = opt(2, "cnn, recurrent memory: frames between the window's frames")
+    stack_offsets: str = opt("0,5,10", "cnn, stack memory: frames back of each channel")
+    prev_key: bool = opt(
+        False,
+        "cnn: action memory: the network also reads the key pressed at the previous frame "
+        "(memory none, concat or stack)",
+    )
+    key_noise: float = opt(
+        0.0, "cnn, --prev-key: share of training samples whose previous key is made random"
+    )
     lr: float = opt(0.0, "cnn: Adam learning rate (0: 1e-4 for fumebot, 1e-3 for the others)")
     batch_size: int = opt(32, "cnn: batch size")
     balance: str = opt(

@@ -29,7 +29,13 @@ def run(cfg) -> dict:
     from visavoid.models.cnn import CNNPilot
 
     data = cfg.data if cfg.data is not None else Path("visavoid-keys")
-    ds = Dataset(data)
+    try:
+        offsets = tuple(int(v) for v in cfg.stack_offsets.split(",") if v.strip())
+    except ValueError:
+        raise ValueError(
+            f"--stack-offsets takes frame counts, comma-separated (e.g. 0,5,10). "
+            f"Got {cfg.stack_offsets!r}."
+        ) from None
     model = CNNPilot(
         cfg.arch,
         cfg.memory,
@@ -39,9 +45,13 @@ def run(cfg) -> dict:
         balance=cfg.balance,
         seq_len=cfg.seq_len,
         seq_stride=cfg.seq_stride,
+        stack_offsets=offsets,
+        prev_key=cfg.prev_key,
+        key_noise=cfg.key_noise,
         seed=cfg.seed,
         threads=cfg.threads or None,
     )
+    ds = Dataset(data)  # the parameters are checked first: no data is read for bad ones
     if cfg.split == "episodes":
         train_eps, test_eps = episode_split(
             [e.index for e in ds.episodes], cfg.test_fraction, cfg.seed
@@ -72,6 +82,7 @@ def run(cfg) -> dict:
         "dataset": str(data),
         "extra": cfg.extra,
         "split": cfg.split,
+        "test_frames": cfg.test_frames if cfg.split == "frames" else None,
         "fps": ds.meta.label_semantics.get("fps"),
         "robot_config": ds.meta.robot_config,
         "train_episodes": train_eps,
@@ -103,6 +114,7 @@ def run(cfg) -> dict:
         "dataset": str(data),
         "arch": cfg.arch,
         "memory": cfg.memory,
+        "prev_key": cfg.prev_key,
         "parameters": int(sum(p.numel() for p in model.net_.parameters())),
         "split": cfg.split,
         "train_frames": n_train,
@@ -118,6 +130,18 @@ def run(cfg) -> dict:
         "history": model.history_,
         "test_accuracy": round(float(np.mean(predicted == test_keys)), 4),
         "test_balanced_accuracy": round(_balanced(test_keys, predicted), 4),
+        # the reference an action-memory model must beat: press the key pressed before
+        "test_accuracy_repeat_previous_key": round(
+            float(
+                np.mean(
+                    CNNPilot.previous_keys(
+                        test, np.arange(len(test)) if test_idx is None else test_idx
+                    )
+                    == test_keys
+                )
+            ),
+            4,
+        ),
         "confusion": _confusion(test_keys, predicted).tolist(),
     }
     if cfg.memory != "recurrent":
@@ -126,7 +150,8 @@ def run(cfg) -> dict:
         with contextlib.suppress(ImportError):  # without the onnx extra: torch int8 only
             report["test_accuracy_onnx_int8"] = round(model.onnx().accuracy(test, test_idx), 4)
     figure = json_path.with_name(json_path.stem + ".accuracy.png")
-    _plot_history(figure, model.history_, f"{cfg.arch} / memory {cfg.memory}")
+    title = f"{cfg.arch} / memory {cfg.memory}" + (" + previous key" if cfg.prev_key else "")
+    _plot_history(figure, model.history_, title)
     report["figures"] = [str(figure)]
     json_path.with_name(json_path.stem + ".report.json").write_text(
         json.dumps(report, indent=1) + "\n"

@@ -303,6 +303,61 @@ def summarize_courses(results: Sequence[CourseTrialResult]) -> dict[str, dict[st
     return table
 
 
+OUTCOMES = ("completed", "hit in view", "hit out of view", "time ran out")
+
+
+def outcome_shares(row: dict) -> dict[str, float]:
+    """How a policy's trials ended (a `summarize_courses` row): shares of `OUTCOMES`.
+
+    >>> outcome_shares({"trials": 10, "completed": 0.5, "collisions": 4, "unseen_collisions": 1})
+    {'completed': 0.5, 'hit in view': 0.3, 'hit out of view': 0.1, 'time ran out': 0.1}
+    """
+    n = row["trials"]
+    done = round(row["completed"] * n)
+    seen = row["collisions"] - row["unseen_collisions"]
+    counts = (done, seen, row["unseen_collisions"], n - done - row["collisions"])
+    return {k: round(c / n, 4) for k, c in zip(OUTCOMES, counts, strict=True)}
+
+
+def save_course_summary(path, table: dict[str, dict[str, dict]]):
+    """Every policy side by side over all its trials: how they ended (stacked bars) and
+    the key switch rate (the paper's saw-tooth driving)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from visavoid.evaluation.plots import _save
+
+    policies = list(table)
+    shares = [outcome_shares(table[p]["all"]) for p in policies]
+    fig, (ax, bx) = plt.subplots(
+        1, 2, figsize=(10, 0.5 * len(policies) + 2), dpi=110, gridspec_kw={"width_ratios": [3, 2]}
+    )
+    y = np.arange(len(policies))
+    left = np.zeros(len(policies))
+    colours = ("tab:green", "tab:orange", "tab:red", "tab:grey")
+    for outcome, colour in zip(OUTCOMES, colours, strict=True):
+        width = np.array([s[outcome] for s in shares])
+        ax.barh(y, width, left=left, color=colour, label=outcome)
+        left += width
+    ax.set_yticks(y, [f"{p} ({table[p]['all']['trials']})" for p in policies])
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("share of trials")
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=8, frameon=False)
+    rates = [table[p]["all"]["switch_rate_hz"] for p in policies]
+    bx.barh(y, rates, color="tab:blue")
+    bx.set_yticks(y, [""] * len(policies))
+    bx.invert_yaxis()
+    bx.set_xlim(0, 1.2 * max(max(rates), 0.1))
+    bx.set_xlabel("key switches per second")
+    for yi, r in zip(y, rates, strict=True):
+        bx.text(r, yi, f" {r:.2f}", va="center", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def save_course_paths(path, results: Sequence[CourseTrialResult], title: str | None = None):
     """One course's trials on its top-down map: each path, start X, end Y, collisions
     crossed (the paper's Figures 6-8)."""

@@ -18,6 +18,13 @@ Memory (`MEMORY`):
 - "recurrent": per-frame features of the small conv trunk into a GRU over the last
   `seq_len` frames (every `seq_stride`-th), trained on windows inside one episode.
 
+Action memory (`prev_key`, with memory none, concat or stack): the key pressed at the
+previous frame as three more input planes (one-hot, constant over the image), the memory
+of "the previous action that the robot took" whose absence the paper blames for its
+jagged driving. Training reads the operator's previous key (W at an episode's first frame);
+driving, the pilot's own. `key_noise` replaces that key by a random one in a share of the
+training samples, so that the network cannot just repeat it.
+
 `CNNPilot` is the estimator: `fit(train, test)`, `scores(...)`, `save`/`load`
 (`PATH.json` + `PATH.npz`, no pickle).
 
@@ -47,6 +54,11 @@ from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
 ARCHS = ("fumebot", "small")
 MEMORY = ("none", "concat", "stack", "recurrent")
 _FORMAT = "visavoid-cnn"
+#: `quantized()` runs convolutions with this many input channels or more in int8: conv 4
+#: and 5 of the FumeBot network (384 in). With conv 3 (256 in) as well, the int8 network
+#: pressed another key than float32 on 3 % of a test set and lost 1.4 points of accuracy
+#: (PyTorch's dynamic quantisation reads activations at 7 bits); without it, 0.6 %.
+INT8_CONV_MIN_IN = 300
 H, W = 60, 80
 
 
@@ -203,6 +215,9 @@ class CNNPilot:
         stack_offsets: frames back of each channel of the "stack" memory.
         seq_len: frames per window of the "recurrent" memory.
         seq_stride: frames between the window's frames.
+        prev_key: also read the previous frame's key (action memory; not "recurrent").
+        key_noise: share of training samples whose previous key is replaced by a random
+            key, in [0, 1).
         seed: initial weights, shuffling and dropout.
         threads: torch threads while fitting (None: leave as is).
 
@@ -225,6 +240,8 @@ class CNNPilot:
         stack_offsets: tuple[int, ...] = (0, 5, 10),
         seq_len: int = 8,
         seq_stride: int = 2,
+        prev_key: bool = False,
+        key_noise: float = 0.0,
         seed: int = 0,
         threads: int | None = None,
     ) -> None:
@@ -248,6 +265,15 @@ class CNNPilot:
             raise ValueError(f"stack_offsets must be distinct frame counts >= 0. Got {offsets}.")
         if lr is not None and not 0 < lr < 1:
             raise ValueError(f"lr must be in (0, 1). Got {lr}.")
+        if prev_key and memory == "recurrent":
+            raise ValueError(
+                "prev_key works with memory none, concat or stack; the recurrent model keeps "
+                "its own state."
+            )
+        if not 0 <= float(key_noise) < 1:
+            raise ValueError(f"key_noise must be in [0, 1). Got {key_noise}.")
+        if key_noise and not prev_key:
+            raise ValueError("key_noise randomises the previous key: it needs prev_key.")
         self.arch, self.memory, self.epochs, self.batch_size = arch, memory, epochs, batch_size
         self.lr = (
             lr
@@ -257,6 +283,7 @@ class CNNPilot:
         self.balance = balance
         self.past_frames, self.stack_offsets = past_frames, offsets
         self.seq_len, self.seq_stride, self.seed, self.threads = seq_len, seq_stride, seed, threads
+        self.prev_key, self.key_noise = bool(prev_key), float(key_noise)
         self.net_: nn.Module | None = None
         self.history_: list[dict] = []
         self.class_counts_: dict = {}
@@ -265,7 +292,23 @@ class CNNPilot:
     # ---- inputs --------------------------------------------------------------------------
     @property
     def in_channels(self) -> int:
-        return len(self.stack_offsets) if self.memory == "stack" else 1
+        """Input planes: the frames (stacked for "stack"), then 3 key planes with
+        `prev_key`."""
+        frames = len(self.stack_offsets) if self.memory == "stack" else 1
+        return frames + (len(KEYS) if self.prev_key else 0)
+
+    @staticmethod
+    def previous_keys(samples: KeySamples, idx: np.ndarray) -> np.ndarray:
+        """The key of the frame before each sample `idx` in its episode (W at the first)."""
+        idx = np.asarray(idx)
+        first = samples.frame[idx] == 0
+        return np.where(first, KEYS.index("W"), samples.key[idx - (~first)]).astype(np.int64)
+
+    @staticmethod
+    def _with_key_planes(x: np.ndarray, keys: np.ndarray) -> np.ndarray:
+        planes = np.zeros((len(x), len(KEYS), H, W), np.uint8)
+        planes[np.arange(len(x)), np.asarray(keys, np.int64)] = 255
+        return np.concatenate([x, planes], axis=1)
 
     @property
     def history_frames(self) -> int:
@@ -277,10 +320,21 @@ class CNNPilot:
             "recurrent": (self.seq_len - 1) * self.seq_stride,
         }[self.memory]
 
-    def inputs(self, samples: KeySamples, idx: np.ndarray) -> np.ndarray:
+    def inputs(
+        self, samples: KeySamples, idx: np.ndarray, prev_keys: np.ndarray | None = None
+    ) -> np.ndarray:
         """uint8 network inputs of samples `idx`: (n, C, 60, 80), or (n, T, 60, 80) for the
-        recurrent model (oldest frame first)."""
-        g, idx = samples.gray, np.asarray(idx)
+        recurrent model (oldest frame first). With `prev_key` the last 3 planes hold the
+        previous key (`prev_keys`, default the recorded one: `previous_keys`)."""
+        idx = np.asarray(idx)
+        x = self._frame_inputs(samples, idx)
+        if self.prev_key:
+            keys = self.previous_keys(samples, idx) if prev_keys is None else prev_keys
+            x = self._with_key_planes(x, keys)
+        return x
+
+    def _frame_inputs(self, samples: KeySamples, idx: np.ndarray) -> np.ndarray:
+        g = samples.gray
         if self.memory == "none":
             return g[idx][:, None]
         if self.memory == "concat":
@@ -291,9 +345,12 @@ class CNNPilot:
         backs = [(self.seq_len - 1 - k) * self.seq_stride for k in range(self.seq_len)]
         return np.stack([g[samples.past(idx, b)] for b in backs], axis=1)
 
-    def input_from_history(self, frames: list[np.ndarray]) -> np.ndarray:
+    def input_from_history(
+        self, frames: list[np.ndarray], prev_key: int | None = None
+    ) -> np.ndarray:
         """The (1, ...) input from the frames seen so far in this episode (newest last),
-        with the same clamping to the first frame as in training."""
+        with the same clamping to the first frame as in training; `prev_key` (the index of
+        the key pressed at the previous frame, None = W) feeds a `prev_key` model."""
         n = len(frames)
 
         def back(k):
@@ -308,6 +365,11 @@ class CNNPilot:
         else:
             backs = [(self.seq_len - 1 - k) * self.seq_stride for k in range(self.seq_len)]
             x = np.stack([back(b) for b in backs])[None]
+        if self.prev_key:
+            k = KEYS.index("W") if prev_key is None else int(prev_key)
+            if not 0 <= k < len(KEYS):
+                raise ValueError(f"prev_key must be a key index 0..{len(KEYS) - 1}. Got {k}.")
+            x = self._with_key_planes(x, np.array([k]))
         return x
 
     # ---- training ------------------------------------------------------------------------
@@ -366,7 +428,12 @@ class CNNPilot:
             )
             for start in bar:
                 b = order[start : start + self.batch_size]
-                xb = torch.from_numpy(self.inputs(train, b)).float().div_(255.0)
+                keys = None
+                if self.prev_key and self.key_noise > 0:
+                    keys = self.previous_keys(train, b)
+                    swap = rng.random(len(b)) < self.key_noise
+                    keys[swap] = rng.integers(0, len(KEYS), int(swap.sum()))
+                xb = torch.from_numpy(self.inputs(train, b, keys)).float().div_(255.0)
                 yb = torch.from_numpy(train.key[b].astype(np.int64))
                 loss = loss_fn(self._logits(xb), yb)
                 opt.zero_grad()
@@ -441,9 +508,9 @@ class CNNPilot:
         return float(np.mean(self.scores(samples, idx).argmax(1) == samples.key[idx]))
 
     def quantized(self) -> CNNPilot:
-        """A copy whose dense layers, and convolutions with more than one input channel
-        (as `UnfoldConv`), run with int8 weights (PyTorch dynamic quantisation), for fast
-        CPU inference; the first convolution stays float32."""
+        """A copy whose dense layers, and convolutions with at least `INT8_CONV_MIN_IN`
+        input channels (as `UnfoldConv`), run with int8 weights (PyTorch dynamic
+        quantisation), for fast CPU inference; the earlier convolutions stay float32."""
         import copy
 
         self._check_fitted()
@@ -453,7 +520,7 @@ class CNNPilot:
 
             q = copy.copy(self)
             net = copy.deepcopy(self.net_).eval()
-            _unfold_convs(net)
+            _unfold_convs(net, INT8_CONV_MIN_IN)
             q.net_ = quantize_dynamic(net, {nn.Linear}, torch.qint8)
         return q
 
@@ -528,6 +595,8 @@ class CNNPilot:
             "stack_offsets": list(self.stack_offsets),
             "seq_len": self.seq_len,
             "seq_stride": self.seq_stride,
+            "prev_key": self.prev_key,
+            "key_noise": self.key_noise,
             "seed": self.seed,
         }
 

@@ -3,7 +3,8 @@
 As in the paper, the class scores are rounded to a one-hot key; when no class is clearly
 preferred (the highest score under `threshold`) the prediction is rejected and the robot
 stops. Memory models read the frames of the current episode from a buffer that `reset`
-empties.
+empties; an action-memory model (`prev_key`) reads the key this policy pressed at the
+previous frame (W after a stop or a reset, as the robot then is not turning).
 """
 
 from __future__ import annotations
@@ -82,14 +83,17 @@ class CNNPolicy:
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode: forget the past frames."""
         self._frames = self.pilot.new_history()
+        self._prev_key: int | None = None
         self.info = {}
 
     def decide(self, image: np.ndarray) -> tuple[str | None, np.ndarray]:
         """(key or None when rejected, (3,) scores) for the next RGB frame."""
         self._frames.append(gray_input(image))
-        scores = self.pilot.scores_of_inputs(self.pilot.input_from_history(list(self._frames)))[0]
+        x = self.pilot.input_from_history(list(self._frames), self._prev_key)
+        scores = self.pilot.scores_of_inputs(x)[0]
         best = int(scores.argmax())
         key = KEYS[best] if scores[best] >= self.threshold else None
+        self._prev_key = None if key is None else best
         return key, scores
 
     def act(self, obs: Observation) -> Command:
