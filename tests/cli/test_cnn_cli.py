@@ -43,6 +43,10 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
     if "test_accuracy_onnx_int8" in report:  # the onnx extra is installed
         assert abs(report["test_accuracy_onnx_int8"] - report["test_accuracy"]) <= 0.05
     assert np.sum(report["confusion"]) == 120
+    share, near = report["test_share_near_switches"], report["test_accuracy_near_switches"]
+    away = report["test_accuracy_away_from_switches"]
+    assert 0 < share < 1  # the operator switched keys in the test drives
+    assert share * near + (1 - share) * away == pytest.approx(report["test_accuracy"], abs=1e-3)
     assert (tmp_path / "models" / "cnn.accuracy.png").is_file()
     paper = train.run(
         train.Config(
@@ -153,3 +157,14 @@ def test_bad_arguments_name_the_problem(tmp_path, capsys):
     assert "--stack-offsets takes frame counts" in capsys.readouterr().err
     assert main(["train", "cnn", "--memory", "recurrent", "--prev-key"]) == 2
     assert "prev_key works with memory none, concat or stack" in capsys.readouterr().err
+
+
+def test_course_table_gives_how_long_the_unseen_hits_had_been_out_of_view():
+    row = {"completed": 0.5, "collisions": 3, "unseen_collisions": 2, "switch_rate_hz": 1.0}
+    table = {
+        "stack": {"all": {**row, "unseen_for_median_s": 1.5}},
+        "operator": {"all": {**row, "unseen_collisions": 0, "unseen_for_median_s": None}},
+    }
+    text = evaluate.courses_markdown(table)
+    assert "2 unseen, out of view 1.5 s" in text
+    assert "0 unseen)" in text  # nothing to say without out-of-view hits

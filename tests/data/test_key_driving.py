@@ -18,9 +18,11 @@ from visavoid.data.key_driving import (
     write_key_episode,
 )
 from visavoid.data.key_samples import (
+    KeySamples,
     class_counts,
     class_weights,
     episode_split,
+    frames_from_switch,
     load_key_samples,
     undersample,
 )
@@ -128,3 +130,18 @@ def test_episode_splits_never_share_an_episode():
 def test_switch_rate_counts_key_changes_per_second():
     assert switch_rate_hz(np.array([1, 1, 1, 1]), 20.0) == 0
     assert switch_rate_hz(np.array([0, 2, 0, 2, 0]), 20.0) == pytest.approx(20.0)
+
+
+def test_distance_to_a_key_switch_stays_inside_its_episode():
+    key = np.array([0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 1, 1, 1, 1], np.int8)
+    episode = np.array([0] * 8 + [1] * 7)  # the 1 -> 2 change at index 8 is a new episode
+    frame = np.r_[np.arange(8), np.arange(7)]
+    s = KeySamples(np.zeros((15, 60, 80), np.uint8), key, episode, frame)
+    d = frames_from_switch(s)
+    assert d[:8].tolist() == [4, 3, 2, 1, 0, 1, 2, 3]
+    assert d[8:].tolist() == [3, 2, 1, 0, 1, 2, 3]  # 2 -> 1 at index 11 only
+    # a model that is late by one frame at every switch errs only near switches
+    late = np.r_[key[:1], key[:-1]]
+    late[8] = key[8]
+    wrong = late != key
+    assert wrong.sum() == 2 and (d[wrong] == 0).all()

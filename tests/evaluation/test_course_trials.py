@@ -10,10 +10,12 @@ from tests.conftest import hand_world
 
 from visavoid.evaluation.course_trials import (
     COURSE_TESTS,
+    CourseTrialResult,
     CourseTrialSpec,
     _hit_points,
     course_test,
     in_view,
+    out_of_view_s,
     outcome_shares,
     run_course_trial,
     save_course_paths,
@@ -125,3 +127,44 @@ def test_outcome_shares_add_up_and_tell_the_collisions_apart():
         "time ran out": 0.1,
     }
     assert sum(shares.values()) == pytest.approx(1.0)
+
+
+def test_out_of_view_time_is_when_the_obstacle_crossed_the_edge_of_the_view():
+    cam = FumeBotConfig().cameras[0]
+    fps, v = 20.0, 0.25
+    # the robot drives along x past a point 0.3 m to its left
+    poses = np.array([[v * k / fps, 0.0, 0.0] for k in range(61)])
+    point = np.array([[1.0, 0.3]])
+    half = math.radians(cam.hfov_deg) / 2
+    # the point leaves the view where its bearing from the camera passes half the FOV
+    x_edge = 1.0 - cam.pos_m[0] - (0.3 - cam.pos_m[1]) / math.tan(half)
+    last_in_view = math.floor(x_edge / (v / fps))
+    expected = (60 - last_in_view) / fps
+    assert out_of_view_s(point, poses, cam, fps) == pytest.approx(expected)
+    assert expected > 1.0  # a wide robot passes what left its view a second later
+    assert out_of_view_s(point, poses[:5], cam, fps) == 0.0  # still in view
+    assert out_of_view_s(np.array([[-1.0, 0.0]]), poses, cam, fps) == 3.0  # never in view
+
+
+def test_summary_gives_the_median_time_out_of_view_of_unseen_hits():
+    def result(unseen_for):
+        return CourseTrialResult(
+            spec=CourseTrialSpec("cnn", "gate", label="p"),
+            completed=False,
+            collided=unseen_for is not None,
+            unseen_collision=unseen_for is not None,
+            time_s=5.0,
+            distance_m=1.0,
+            switch_rate_hz=0.5,
+            rejected_share=0.0,
+            step_ms=1.0,
+            path=np.zeros((3, 3)),
+            keys=np.zeros(2, np.int8),
+            unseen_for_s=unseen_for,
+        )
+
+    table = summarize_courses([result(0.5), result(None), result(2.0), result(1.5)])
+    assert table["p"]["all"]["unseen_collisions"] == 3
+    assert table["p"]["all"]["unseen_for_median_s"] == 1.5
+    assert summarize_courses([result(None)])["p"]["all"]["unseen_for_median_s"] is None
+    assert result(1.25).summary()["unseen_for_s"] == 1.25

@@ -389,10 +389,16 @@ def courses_markdown(table: dict) -> str:
                 ""
                 if r is None
                 else f"{r['completed']:.0%} done, {r['collisions']} hit "
-                f"({r['unseen_collisions']} unseen), {r['switch_rate_hz']:.2f}/s"
+                f"({r['unseen_collisions']} unseen{_unseen_for(r)}), {r['switch_rate_hz']:.2f}/s"
             )
         rows.append(f"| {t} | " + " | ".join(cells) + " |")
     return "\n".join([head, rule, *rows])
+
+
+def _unseen_for(row: dict) -> str:
+    """ ", out of view for 1.2 s" (the median) where a row has out-of-view hits."""
+    median = row.get("unseen_for_median_s")
+    return "" if median is None else f", out of view {median:.1f} s"
 
 
 def run_aerial(cfg: Config) -> dict:

@@ -23,6 +23,7 @@ def run(cfg) -> dict:
         class_counts,
         concat_samples,
         episode_split,
+        frames_from_switch,
         load_key_samples,
         undersample,
     )
@@ -143,6 +144,9 @@ def run(cfg) -> dict:
             4,
         ),
         "confusion": _confusion(test_keys, predicted).tolist(),
+        **_near_switches(
+            frames_from_switch(test) if test_idx is None else None, test_keys, predicted
+        ),
     }
     if cfg.memory != "recurrent":
         q = model.quantized()
@@ -165,6 +169,29 @@ def run(cfg) -> dict:
         + f" -> {json_path}"
     )
     return report
+
+
+#: frames this close to an operator key switch count as "near" one in the report
+NEAR_SWITCH_FRAMES = 2
+
+
+def _near_switches(distance: np.ndarray | None, truth, predicted) -> dict:
+    """Where the errors are: accuracy on test frames within `NEAR_SWITCH_FRAMES` of a key
+    switch of the operator's and on the others, and the share of errors near a switch
+    (held-out episodes only: random test frames have no neighbours to measure from)."""
+    if distance is None:
+        return {}
+    near, wrong = distance <= NEAR_SWITCH_FRAMES, predicted != truth
+
+    def acc(mask):
+        return round(float(np.mean(~wrong[mask])), 4) if mask.any() else None
+
+    return {
+        "test_share_near_switches": round(float(near.mean()), 4),
+        "test_accuracy_near_switches": acc(near),
+        "test_accuracy_away_from_switches": acc(~near),
+        "test_errors_near_switches": round(float(near[wrong].mean()), 4) if wrong.any() else None,
+    }
 
 
 def _balanced(truth: np.ndarray, predicted: np.ndarray) -> float:

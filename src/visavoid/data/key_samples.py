@@ -106,6 +106,34 @@ def concat_samples(parts: Sequence[KeySamples]) -> KeySamples:
     )
 
 
+def frames_from_switch(samples: KeySamples) -> np.ndarray:
+    """(n,) frames from each sample to the nearest key switch of its episode: 0 at the
+    first frame of a new key, 1 at the last frame of the old key and at the second of the
+    new, and so on; an episode without a switch gets its length.
+
+    >>> s = KeySamples(gray=np.zeros((7, 60, 80), np.uint8),
+    ...     key=np.array([1, 1, 1, 0, 0, 1, 1], np.int8),
+    ...     episode=np.array([0, 0, 0, 0, 0, 1, 1]), frame=np.array([0, 1, 2, 3, 4, 0, 1]))
+    >>> frames_from_switch(s).tolist()
+    [3, 2, 1, 0, 1, 2, 2]
+    """
+    n = len(samples)
+    out = np.empty(n, np.int64)
+    same = np.r_[False, samples.episode[1:] == samples.episode[:-1]]
+    switch = same & np.r_[False, samples.key[1:] != samples.key[:-1]]
+    starts = np.flatnonzero(~same)
+    for a, b in zip(starts, np.r_[starts[1:], n], strict=True):
+        at = np.flatnonzero(switch[a:b])
+        pos = np.arange(b - a)
+        if not len(at):
+            out[a:b] = b - a
+            continue
+        k = np.clip(np.searchsorted(at, pos), 1, len(at)) - 1  # the switch at or before
+        nxt = np.minimum(k + 1, len(at) - 1)
+        out[a:b] = np.minimum(np.abs(pos - at[k]), np.abs(pos - at[nxt]))
+    return out
+
+
 def class_counts(keys: np.ndarray) -> np.ndarray:
     """(3,) frames per key class."""
     return np.bincount(np.asarray(keys, np.int64), minlength=len(KEYS))

@@ -120,8 +120,11 @@ class CourseTrialSpec:
 class CourseTrialResult:
     """What happened: `completed` (goal reached without a collision), `collided`,
     `unseen_collision` (what was hit lay outside the camera's view at that moment),
-    `time_s`, `distance_m`, `switch_rate_hz` (key changes per second), `rejected_share`
-    (frames the policy refused to decide), `path` (n, 3) and `keys` (n,) (-1 = stop)."""
+    `unseen_for_s` (with an unseen collision: how long what was hit had been out of view,
+    s, the memory a pilot would have needed; the whole trial if it never was in view;
+    None otherwise), `time_s`, `distance_m`, `switch_rate_hz` (key changes per second),
+    `rejected_share` (frames the policy refused to decide), `path` (n, 3) and `keys` (n,)
+    (-1 = stop)."""
 
     spec: CourseTrialSpec
     completed: bool
@@ -134,6 +137,7 @@ class CourseTrialResult:
     step_ms: float
     path: np.ndarray
     keys: np.ndarray
+    unseen_for_s: float | None = None
 
     def summary(self) -> dict:
         return {
@@ -144,6 +148,7 @@ class CourseTrialResult:
             "completed": self.completed,
             "collided": self.collided,
             "unseen_collision": self.unseen_collision,
+            "unseen_for_s": None if self.unseen_for_s is None else round(self.unseen_for_s, 3),
             "time_s": round(self.time_s, 3),
             "distance_m": round(self.distance_m, 3),
             "switch_rate_hz": round(self.switch_rate_hz, 3),
@@ -174,6 +179,24 @@ def in_view(points: np.ndarray, pose: np.ndarray, camera, max_range_m: float = 8
     dist = np.hypot(rel[:, 0], rel[:, 1])
     half = math.radians(camera.hfov_deg) / 2
     return bool(np.any((np.abs(bearing) <= half) & (dist > 0.0) & (dist <= max_range_m)))
+
+
+def out_of_view_s(points: np.ndarray, poses: np.ndarray, camera, fps: float) -> float:
+    """Seconds since any of `points` was last inside the view of `camera` over the poses
+    `poses` ((n, 3), one per frame, the last the present); 0 when in view now, the whole
+    span (n - 1 frames) when never.
+
+    >>> from visavoid.sim.robots.fumebot import FumeBotConfig
+    >>> cam = FumeBotConfig().cameras[0]
+    >>> poses = np.array([[0.0, 0.0, 0.0]] * 3 + [[0.0, 0.0, 1.6]] * 2)  # turned away
+    >>> out_of_view_s(np.array([[2.0, 0.0]]), poses, cam, fps=20.0)
+    0.1
+    """
+    n = len(poses)
+    for k in range(n - 1, -1, -1):
+        if in_view(points, poses[k], camera):
+            return (n - 1 - k) / fps
+    return (n - 1) / fps
 
 
 def _hit_points(world, pose: np.ndarray) -> np.ndarray:
@@ -225,6 +248,7 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
     robot = make_sim_robot(world, config, seed=spec.seed, start=start)
     poses, keys, step_s = [], [], []
     completed = collided = unseen = False
+    unseen_for = None
     rejected = 0
     try:
         obs = robot.observe()
@@ -241,7 +265,12 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
             poses.append(obs.truth.pose.copy())
             if obs.truth.collision:
                 collided = True
-                unseen = not in_view(_hit_points(world, obs.truth.pose), before, config.cameras[0])
+                hit = _hit_points(world, obs.truth.pose)
+                unseen = not in_view(hit, before, config.cameras[0])
+                if unseen:  # up to the frame the policy last decided on
+                    unseen_for = out_of_view_s(
+                        hit, np.array(poses[:-1]), config.cameras[0], spec.fps
+                    )
                 break
             if judge.done(*obs.truth.pose[:2]):
                 completed = True
@@ -262,6 +291,7 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
         step_ms=float(np.median(step_s) * 1000) if step_s else 0.0,
         path=path,
         keys=keys_arr,
+        unseen_for_s=unseen_for,
     )
 
 
@@ -285,7 +315,9 @@ def _run_on_one_core(spec: CourseTrialSpec) -> CourseTrialResult:
 
 def summarize_courses(results: Sequence[CourseTrialResult]) -> dict[str, dict[str, dict]]:
     """policy -> test -> {"trials", "completed", "collisions", "unseen_collisions",
-    "switch_rate_hz", "rejected_share"}, plus an "all" row per policy."""
+    "unseen_for_median_s" (how long what was hit out of view had been out of view, median;
+    None without such hits), "switch_rate_hz", "rejected_share"}, plus an "all" row per
+    policy."""
     table: dict[str, dict[str, dict]] = {}
     groups: dict[tuple[str, str], list[CourseTrialResult]] = {}
     for r in results:
@@ -297,10 +329,17 @@ def summarize_courses(results: Sequence[CourseTrialResult]) -> dict[str, dict[st
             "completed": round(float(np.mean([r.completed for r in rs])), 4),
             "collisions": int(sum(r.collided for r in rs)),
             "unseen_collisions": int(sum(r.unseen_collision for r in rs)),
+            "unseen_for_median_s": _median_or_none(
+                [r.unseen_for_s for r in rs if r.unseen_for_s is not None]
+            ),
             "switch_rate_hz": round(float(np.mean([r.switch_rate_hz for r in rs])), 3),
             "rejected_share": round(float(np.mean([r.rejected_share for r in rs])), 4),
         }
     return table
+
+
+def _median_or_none(values: list[float]) -> float | None:
+    return round(float(np.median(values)), 3) if values else None
 
 
 OUTCOMES = ("completed", "hit in view", "hit out of view", "time ran out")
