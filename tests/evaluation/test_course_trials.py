@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -146,25 +147,43 @@ def test_out_of_view_time_is_when_the_obstacle_crossed_the_edge_of_the_view():
     assert out_of_view_s(np.array([[-1.0, 0.0]]), poses, cam, fps) == 3.0  # never in view
 
 
-def test_summary_gives_the_median_time_out_of_view_of_unseen_hits():
-    def result(unseen_for):
-        return CourseTrialResult(
-            spec=CourseTrialSpec("cnn", "gate", label="p"),
-            completed=False,
-            collided=unseen_for is not None,
-            unseen_collision=unseen_for is not None,
-            time_s=5.0,
-            distance_m=1.0,
-            switch_rate_hz=0.5,
-            rejected_share=0.0,
-            step_ms=1.0,
-            path=np.zeros((3, 3)),
-            keys=np.zeros(2, np.int8),
-            unseen_for_s=unseen_for,
-        )
+def _trial(label: str, unseen_for: float | None) -> CourseTrialResult:
+    """A finished trial: completed, or (unseen_for not None) hit something out of view."""
+    return CourseTrialResult(
+        spec=CourseTrialSpec("cnn", "gate", label=label),
+        completed=unseen_for is None,
+        collided=unseen_for is not None,
+        unseen_collision=unseen_for is not None,
+        time_s=5.0,
+        distance_m=1.0,
+        switch_rate_hz=0.5,
+        rejected_share=0.0,
+        step_ms=1.0,
+        path=np.zeros((3, 3)),
+        keys=np.zeros(2, np.int8),
+        unseen_for_s=unseen_for,
+    )
 
+
+def test_summary_gives_the_median_time_out_of_view_of_unseen_hits():
+    result = functools.partial(_trial, "p")
     table = summarize_courses([result(0.5), result(None), result(2.0), result(1.5)])
     assert table["p"]["all"]["unseen_collisions"] == 3
     assert table["p"]["all"]["unseen_for_median_s"] == 1.5
     assert summarize_courses([result(None)])["p"]["all"]["unseen_for_median_s"] is None
     assert result(1.25).summary()["unseen_for_s"] == 1.25
+
+
+def test_pilots_figure_adds_the_out_of_view_times_when_given_the_trials(tmp_path):
+    results = [_trial("a", 1.8), _trial("a", None), _trial("b", 0.4), _trial("b", 0.9)]
+    table = summarize_courses(results)
+
+    def png_width(path):
+        return int.from_bytes(path.read_bytes()[16:20], "big")
+
+    two = save_course_summary(tmp_path / "two.png", table)
+    three = save_course_summary(tmp_path / "three.png", table, results)
+    assert png_width(three) > png_width(two)  # the third panel
+    none_unseen = [_trial("a", None)]
+    plain = save_course_summary(tmp_path / "plain.png", summarize_courses(none_unseen), none_unseen)
+    assert png_width(plain) == png_width(two)  # nothing to draw: two panels

@@ -362,7 +362,7 @@ def run_courses(cfg: Config) -> dict:
         first_seed = min(r.spec.world_seed for r in results if r.spec.test == test)
         group = [r for r in results if r.spec.test == test and r.spec.world_seed == first_seed]
         maps.append(save_course_paths(cfg.out / f"paths_{test}.png", group))
-    summary = save_course_summary(cfg.out / "pilots.png", table)
+    summary = save_course_summary(cfg.out / "pilots.png", table, results)
     markdown = courses_markdown(table)
     (cfg.out / "courses.md").write_text(markdown + "\n")
     print(markdown)

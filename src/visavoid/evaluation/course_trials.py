@@ -358,9 +358,12 @@ def outcome_shares(row: dict) -> dict[str, float]:
     return {k: round(c / n, 4) for k, c in zip(OUTCOMES, counts, strict=True)}
 
 
-def save_course_summary(path, table: dict[str, dict[str, dict]]):
-    """Every policy side by side over all its trials: how they ended (stacked bars) and
-    the key switch rate (the paper's saw-tooth driving)."""
+def save_course_summary(
+    path, table: dict[str, dict[str, dict]], results: Sequence[CourseTrialResult] = ()
+):
+    """Every policy side by side over all its trials: how they ended (stacked bars), the key
+    switch rate (the paper's saw-tooth driving), and, given the trials' `results`, how long
+    each thing hit out of view had been out of view (a dot per hit, the median as a bar)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -370,9 +373,19 @@ def save_course_summary(path, table: dict[str, dict[str, dict]]):
 
     policies = list(table)
     shares = [outcome_shares(table[p]["all"]) for p in policies]
-    fig, (ax, bx) = plt.subplots(
-        1, 2, figsize=(10, 0.5 * len(policies) + 2), dpi=110, gridspec_kw={"width_ratios": [3, 2]}
+    unseen = {
+        p: [r.unseen_for_s for r in results if r.spec.name == p and r.unseen_for_s is not None]
+        for p in policies
+    }
+    panels = 3 if any(unseen.values()) else 2
+    fig, axes = plt.subplots(
+        1,
+        panels,
+        figsize=(10 + 3.5 * (panels - 2), 0.5 * len(policies) + 2),
+        dpi=110,
+        gridspec_kw={"width_ratios": [3, 2, 2][:panels]},
     )
+    ax, bx = axes[0], axes[1]
     y = np.arange(len(policies))
     left = np.zeros(len(policies))
     colours = ("tab:green", "tab:orange", "tab:red", "tab:grey")
@@ -393,6 +406,18 @@ def save_course_summary(path, table: dict[str, dict[str, dict]]):
     bx.set_xlabel("key switches per second")
     for yi, r in zip(y, rates, strict=True):
         bx.text(r, yi, f" {r:.2f}", va="center", fontsize=8)
+    if panels == 3:
+        cx = axes[2]
+        jitter = np.random.default_rng(0)
+        for yi, p in zip(y, policies, strict=True):
+            times = np.asarray(unseen[p])
+            if len(times):
+                cx.plot(times, yi + jitter.uniform(-0.25, 0.25, len(times)), ".", color="tab:red")
+                cx.plot([np.median(times)] * 2, [yi - 0.35, yi + 0.35], color="black", lw=2)
+        cx.set_yticks(y, [""] * len(policies))
+        cx.set_ylim(len(policies) - 0.5, -0.5)
+        cx.set_xlim(left=0)
+        cx.set_xlabel("out of view before the hit, s")
     fig.tight_layout()
     return _save(fig, path)
 
