@@ -87,6 +87,36 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
     back = json.loads((tmp_path / "models" / "action.json").read_text())["params"]
     assert back["stack_offsets"] == [0, 1, 3] and back["prev_key"] and back["key_noise"] == 0.3
 
+    # a run stopped after 2 epochs goes on to 3 with --resume, on the same data only
+    longer = train.run(
+        train.Config(model="cnn", data=data, out=model, epochs=3, test_fraction=0.34, resume=True)
+    )
+    assert longer["history"][:2] == report["history"] and len(longer["history"]) == 3
+    with pytest.raises(ValueError, match="other data"):
+        train.run(
+            train.Config(
+                model="cnn", data=data, out=model, epochs=4, test_fraction=0.5, resume=True
+            )
+        )
+
+    # a memory model with the side clearance head, its targets from the recorded poses
+    side = train.run(
+        train.Config(
+            model="cnn",
+            data=data,
+            out=tmp_path / "models" / "side",
+            epochs=1,
+            test_fraction=0.34,
+            memory="stack",
+            stack_offsets="0,10",
+            side_weight=2.0,
+        )
+    )
+    assert side["test_frames"] == 120
+    from visavoid.models.cnn import CNNPilot
+
+    assert CNNPilot.load(tmp_path / "models" / "side").side_weight == 2.0
+
     # DAgger: the network drives, the operator labels; the next model trains on both
     dagger = tmp_path / "keys-dagger"
     collect_keys.run(

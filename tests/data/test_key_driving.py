@@ -18,9 +18,11 @@ from visavoid.data.key_driving import (
     write_key_episode,
 )
 from visavoid.data.key_samples import (
+    SIDE_POINTS_M,
     KeySamples,
     class_counts,
     class_weights,
+    concat_samples,
     episode_split,
     frames_from_switch,
     load_key_samples,
@@ -85,6 +87,51 @@ def test_recorded_frames_read_back_exactly(key_dataset):
     assert len(samples) == 3 * 60
     assert samples.episode.tolist() == [0] * 60 + [1] * 60 + [2] * 60
     assert samples.frame[:3].tolist() == [0, 1, 2]
+
+
+def test_side_clearance_targets_see_the_wall_beside_the_robot(tmp_path):
+    """Driving along a wall 0.3 m to its right, then the other way: the targets on the
+    wall's side read about 0 (touching), those on the open side more."""
+    spec = KeyEpisodeSpec("gate", {"variant": "standing"}, world_seed=0, seconds=1.0)
+    frames = drive_episode(spec)  # the gate room's bottom wall runs along y = 0
+    n = len(frames["key"])
+    frames["pose"] = np.array([(1.45, 0.3, 0.0)] * (n // 2) + [(1.45, 0.3, np.pi)] * (n - n // 2))
+    with Recorder(tmp_path / "ds", key_meta(fumebot_config(20.0, (160, 120)))) as rec:
+        write_key_episode(rec, spec, frames)
+    s = load_key_samples(tmp_path / "ds", side=True)
+    assert s.side.shape == (n, len(SIDE_POINTS_M)) and s.side.dtype == np.float32
+    left = np.array([y > 0 for _, y in SIDE_POINTS_M])
+    east, west = s.side[0], s.side[-1]  # heading +x: the wall on the right; heading -x: left
+    assert east[~left].max() < 0.1 and west[left].max() < 0.1
+    assert east[left].min() > 0.5 and west[~left].min() > 0.5
+    assert ((s.side >= 0) & (s.side <= 1)).all()
+    both = concat_samples([s, s.subset(s.frame < 5)])
+    assert both.side.shape == (n + 5, len(SIDE_POINTS_M))
+    assert concat_samples([s, load_key_samples(tmp_path / "ds")]).side is None
+
+
+def test_side_targets_need_the_simulated_world(tmp_path):
+    from visavoid.robot.interfaces import Command, Observation, Truth
+
+    config = fumebot_config(20.0, (64, 48))
+    spec = KeyEpisodeSpec("gate", {}, world_seed=0, seconds=0.5, raw_size=(64, 48))
+    frames = drive_episode(spec)
+    with Recorder(tmp_path / "real", key_meta(config)) as rec, rec.episode() as ep:
+        for i in range(3):  # recorded without naming the world the frames come from
+            obs = Observation(
+                0.05 * i,
+                {"front": frames["raw"][i]},
+                truth=Truth(pose=frames["pose"][i], collision=False),
+            )
+            ep.add(
+                obs,
+                executed=Command(0.0, 0.0),
+                expert=Command(0.0, 0.0),
+                extras={k: frames[k][i] for k in ("gray", "key", "planned", "driven")},
+            )
+    assert len(load_key_samples(tmp_path / "real")) == 3
+    with pytest.raises(DatasetError, match="does not name its simulated world"):
+        load_key_samples(tmp_path / "real", side=True)
 
 
 def test_a_dataset_without_keys_is_refused(tmp_path):

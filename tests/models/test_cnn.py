@@ -192,6 +192,78 @@ def test_each_epoch_of_a_long_run_is_the_shorter_run():
     assert long.history_[3]["loss"] != short.history_[1]["loss"]
 
 
+def test_a_side_clearance_head_learns_its_target_and_leaves_the_keys_alone(tmp_path):
+    """The side head (the clearance beside the robot, from the simulator) trains with the
+    keys; scores stay three keys, the file round trip keeps the head."""
+    train, test = _learnable(), _learnable(n_episodes=2, seed=1)
+    for s in (train, test):  # "an obstacle on the right" whenever the bar says turn left
+        s.side = np.repeat((s.key != 0).astype(np.float32)[:, None], 8, axis=1)
+    pilot = CNNPilot("small", "stack", stack_offsets=(0, 2), epochs=6, side_weight=2.0).fit(
+        train, test
+    )
+    estimate = pilot.side(test)
+    assert estimate.shape == (len(test), 8)
+    assert np.abs(estimate - test.side).mean() < 0.5 * np.abs(test.side.mean() - test.side).mean()
+    assert pilot.scores(test).shape == (len(test), 3)
+    assert pilot.history_[-1]["test_accuracy"] > 0.8
+    pilot.save(tmp_path / "side")
+    back = CNNPilot.load(tmp_path / "side")
+    assert back.side_weight == 2.0
+    np.testing.assert_allclose(back.side(test), estimate, atol=1e-6)
+    np.testing.assert_allclose(back.quantized().scores(test).sum(1), 1.0, atol=1e-5)
+    with pytest.raises(ValueError, match="needs samples with side"):
+        CNNPilot("small", side_weight=1.0).fit(_learnable(n_episodes=1))
+    with pytest.raises(ValueError, match="no side clearance head"):
+        CNNPilot("small", epochs=1).fit(_learnable(n_episodes=1)).side(test)
+    with pytest.raises(ValueError, match="side_weight"):
+        CNNPilot(side_weight=-1)
+
+
+def _saving(path):
+    def save(model, record):
+        model.save(path)
+        model.save_training_state(path)
+
+    return save
+
+
+@pytest.mark.parametrize("memory", ["none", "recurrent"])
+def test_a_resumed_run_ends_where_an_unbroken_run_ends(tmp_path, memory):
+    """Stopped after one epoch and resumed (the paper's 40 epochs of the published network
+    take hours here), a run gives the weights and history of one that never stopped."""
+    train, test = _learnable(n_episodes=3), _learnable(n_episodes=1, seed=1)
+    kw = {"seed": 3, "seq_len": 2, "balance": "undersample"}
+    whole = CNNPilot("small", memory, epochs=3, **kw).fit(train, test)
+    CNNPilot("small", memory, epochs=1, **kw).fit(train, test, on_epoch=_saving(tmp_path / "m"))
+    resumed = CNNPilot("small", memory, epochs=3, **kw).fit(
+        train, test, resume=tmp_path / "m", on_epoch=_saving(tmp_path / "m")
+    )
+    assert [h["loss"] for h in resumed.history_] == [h["loss"] for h in whole.history_]
+    a, b = whole.net_.state_dict(), resumed.net_.state_dict()
+    assert a.keys() == b.keys()
+    assert all(np.array_equal(a[k].numpy(), b[k].numpy()) for k in a)
+    assert len(CNNPilot.load(tmp_path / "m").history_) == 3  # saved as it went on
+
+
+def test_resuming_refuses_other_settings_missing_and_corrupt_states(tmp_path):
+    train = _learnable(n_episodes=2)
+    with pytest.raises(CheckpointError, match="nothing to resume"):
+        CNNPilot("small", epochs=2).fit(train, resume=tmp_path / "m")
+    CNNPilot("small", epochs=1, seed=1).fit(train, on_epoch=_saving(tmp_path / "m"))
+    with pytest.raises(CheckpointError, match="differs in memory, stack_offsets"):
+        CNNPilot("small", "stack", stack_offsets=(0, 2), epochs=2, seed=1).fit(
+            train, resume=tmp_path / "m"
+        )
+    with pytest.raises(ValueError, match="done 1 epochs already"):
+        CNNPilot("small", epochs=1, seed=1).fit(train, resume=tmp_path / "m")
+    state = tmp_path / "m.train.pt"
+    state.write_bytes(state.read_bytes()[:200])  # a run killed mid-write, without the rename
+    with pytest.raises(CheckpointError, match="not a readable training state"):
+        CNNPilot("small", epochs=2, seed=1).fit(train, resume=tmp_path / "m")
+    with pytest.raises(RuntimeError, match="from fit"):
+        CNNPilot("small").save_training_state(tmp_path / "x")
+
+
 def test_bad_files_and_parameters_are_refused(tmp_path):
     with pytest.raises(CheckpointError, match="not found"):
         CNNPilot.load(tmp_path / "missing")

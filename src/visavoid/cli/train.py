@@ -95,6 +95,11 @@ class Config:
     key_noise: float = opt(
         0.0, "cnn, --prev-key: share of training samples whose previous key is made random"
     )
+    side_weight: float = opt(
+        0.0,
+        "cnn: weight of a second target, the clearance beside the robot (mostly out of "
+        "view) from the simulator's pose and world, against the key loss; 0 = none",
+    )
     lr: float = opt(0.0, "cnn: Adam learning rate (0: 1e-4 for fumebot, 1e-3 for the others)")
     batch_size: int = opt(32, "cnn: batch size")
     balance: str = opt(
@@ -109,6 +114,12 @@ class Config:
     )
     test_frames: int = opt(500, "cnn: with --split frames, test frames (the paper: 500)")
     threads: int = opt(0, "cnn: torch threads (0: torch's default)")
+    resume: bool = opt(
+        False,
+        "cnn: go on with the run saved at --out (OUT.train.pt, written after every epoch) "
+        "up to --epochs, with the same settings and data; the result is that of an unbroken "
+        "run",
+    )
 
 
 def run(cfg: Config) -> dict:

@@ -49,6 +49,7 @@ def run(cfg) -> dict:
         stack_offsets=offsets,
         prev_key=cfg.prev_key,
         key_noise=cfg.key_noise,
+        side_weight=cfg.side_weight,
         seed=cfg.seed,
         threads=cfg.threads or None,
     )
@@ -57,16 +58,18 @@ def run(cfg) -> dict:
         train_eps, test_eps = episode_split(
             [e.index for e in ds.episodes], cfg.test_fraction, cfg.seed
         )
-        train, test = load_key_samples(data, train_eps), load_key_samples(data, test_eps)
+        side = cfg.side_weight > 0
+        train = load_key_samples(data, train_eps, side=side)
+        test = load_key_samples(data, test_eps, side=side)
         train_idx = test_idx = None
         extra = [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
         if extra:  # aggregated sets (DAgger rounds): all their episodes train
-            train = concat_samples([train] + [load_key_samples(p) for p in extra])
+            train = concat_samples([train] + [load_key_samples(p, side=side) for p in extra])
     else:
         if cfg.extra.strip():
             raise ValueError("--extra works with --split episodes only.")
         # the paper's protocol: balance the whole set, shuffle, hold out `test_frames`
-        train = test = load_key_samples(data)
+        train = test = load_key_samples(data, side=cfg.side_weight > 0)
         order = (
             undersample(train.key, cfg.seed)
             if cfg.balance == "undersample"
@@ -99,13 +102,22 @@ def run(cfg) -> dict:
             else "frames drawn at random from the same episodes (the paper's split)"
         )
     )
+    if cfg.resume:
+        _check_same_data(cfg.out, model.meta_)
     t0 = time.perf_counter()
 
-    def checkpoint(m, record):  # a long run keeps every finished epoch
+    def checkpoint(m, record):  # a long run keeps every finished epoch, and can go on
         m.save(cfg.out)
+        m.save_training_state(cfg.out)
 
     model.fit(
-        train, test, train_idx=train_idx, test_idx=test_idx, progress=True, on_epoch=checkpoint
+        train,
+        test,
+        train_idx=train_idx,
+        test_idx=test_idx,
+        progress=True,
+        on_epoch=checkpoint,
+        resume=cfg.out if cfg.resume else None,
     )
     seconds = time.perf_counter() - t0
     json_path, _ = model.save(cfg.out)
@@ -169,6 +181,22 @@ def run(cfg) -> dict:
         + f" -> {json_path}"
     )
     return report
+
+
+def _check_same_data(out, meta: dict) -> None:
+    """A resumed run must train on what the saved run trained on."""
+    from visavoid.models._checkpoint import checkpoint_paths, read_json
+
+    json_path, _ = checkpoint_paths(out)
+    saved = read_json(json_path, "CNNPilot").get("meta") or {}
+    keys = ("dataset", "extra", "split", "test_frames", "train_episodes", "test_episodes")
+    differ = [k for k in keys if saved.get(k) != meta.get(k)]
+    if differ:
+        raise ValueError(
+            f"--resume: the run at {json_path} trained on other data ({', '.join(differ)} "
+            f"differ: saved {[saved.get(k) for k in differ]}); give the same --data, --extra, "
+            f"--split, --test-fraction and --seed, or start a new run without --resume."
+        )
 
 
 #: frames this close to an operator key switch count as "near" one in the report

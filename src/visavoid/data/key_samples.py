@@ -26,15 +26,25 @@ from visavoid.experts.key_operator import KEYS
 BALANCE = ("undersample", "weights", "none")
 
 
+#: body-frame points (m ahead of the axle, m to the left) of the "side clearance" targets:
+#: beside the robot, where an obstacle the wheels will graze is once it has left the view
+#: (it leaves the 62.2 degree view 0.5-0.67 m ahead of the axle)
+SIDE_POINTS_M = tuple((x, side * 0.3) for side in (1, -1) for x in (-0.15, 0.05, 0.25, 0.45))
+#: clearances are clipped to this and divided by it: targets in [0, 1], 0 = touching
+SIDE_CLEAR_M = 0.4
+
+
 @dataclass
 class KeySamples:
     """Frames in episode order: `gray` (n, 60, 80) uint8, `key` (n,) int8 class index,
-    `episode` (n,) episode index, `frame` (n,) position in its episode."""
+    `episode` (n,) episode index, `frame` (n,) position in its episode; `side` (n, 8)
+    float32, optional: the side clearance targets (`side_clearance`)."""
 
     gray: np.ndarray
     key: np.ndarray
     episode: np.ndarray
     frame: np.ndarray
+    side: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.key)
@@ -47,15 +57,22 @@ class KeySamples:
 
     def subset(self, mask: np.ndarray) -> KeySamples:
         """The samples where `mask` is true (whole episodes keep their order)."""
-        return KeySamples(self.gray[mask], self.key[mask], self.episode[mask], self.frame[mask])
+        side = None if self.side is None else self.side[mask]
+        return KeySamples(
+            self.gray[mask], self.key[mask], self.episode[mask], self.frame[mask], side
+        )
 
 
-def load_key_samples(root, episodes: Sequence[int] | None = None, *, progress=False):
-    """The samples of the key-driving dataset at `root` (all episodes, or `episodes`).
+def load_key_samples(
+    root, episodes: Sequence[int] | None = None, *, progress=False, side: bool = False
+):
+    """The samples of the key-driving dataset at `root` (all episodes, or `episodes`);
+    with `side`, their side clearance targets too (`side_clearance`).
 
     Raises:
         DatasetError: `root` is not a key-driving dataset (no `extra/gray` and `extra/key`,
-            or another key order); the message says how to make one.
+            or another key order); the message says how to make one. With `side`, an
+            episode lacks the simulator's world or the robot's pose.
     """
     from visavoid.data import Dataset
     from visavoid.errors import DatasetError
@@ -85,6 +102,8 @@ def load_key_samples(root, episodes: Sequence[int] | None = None, *, progress=Fa
     if not parts["key"]:
         raise DatasetError(f"{root}: no frames in the episodes asked for ({episodes}).")
     samples = KeySamples(*(np.concatenate(parts[k]) for k in parts))
+    if side:
+        samples.side = side_clearance(ds, list(dict.fromkeys(samples.episode.tolist())))
     bad = (samples.key < 0) | (samples.key >= len(KEYS))
     if bad.any():
         raise DatasetError(
@@ -93,16 +112,64 @@ def load_key_samples(root, episodes: Sequence[int] | None = None, *, progress=Fa
     return samples
 
 
+def side_clearance(ds, episodes: Sequence[int]) -> np.ndarray:
+    """(n, 8) float32 targets of the frames of `episodes` of dataset `ds`, in order: the
+    distance from each of `SIDE_POINTS_M` (carried by the robot's true pose) to the nearest
+    wall or obstacle, over `SIDE_CLEAR_M` and clipped to [0, 1]. What lies beside the robot,
+    mostly out of the camera's view: a training target for what a memory must remember.
+
+    Raises:
+        DatasetError: an episode lacks its world (`world`, `variant`, `world_seed` attrs)
+            or the `pose` field: only simulator recordings have these.
+    """
+    from visavoid.errors import DatasetError
+    from visavoid.experts.key_operator import clearance_grid
+    from visavoid.sim.worlds import make_world
+
+    if "pose" not in ds.meta.features:
+        raise DatasetError(
+            f"{ds.root}: no `pose` field; side clearance targets need the simulator's true "
+            f"pose: record with `visavoid collect-keys`, or train without them."
+        )
+    cell = 0.02
+    points = np.asarray(SIDE_POINTS_M)
+    out = []
+    for e in episodes:
+        with ds.episode(e) as ep:
+            a = ep.attrs
+            if not isinstance(a.get("world"), str) or "world_seed" not in a:
+                raise DatasetError(
+                    f"{ds.root}: episode {e} does not name its simulated world (attrs world, "
+                    f"world_seed); side clearance targets need it: record with `visavoid "
+                    f"collect-keys`, or train without them."
+                )
+            options = {"variant": a["variant"]} if a.get("variant") else {}
+            world = make_world(a["world"], int(a["world_seed"]), **options)
+            pose = np.asarray(ep["pose"][:], np.float64)
+        grid = clearance_grid(world, cell)
+        x0, y0, *_ = world.bounds_m
+        c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+        wx = pose[:, 0:1] + c * points[:, 0] - s * points[:, 1]
+        wy = pose[:, 1:2] + s * points[:, 0] + c * points[:, 1]
+        col = np.clip(((wx - x0) / cell).astype(np.int64), 0, grid.shape[1] - 1)
+        row = np.clip(((wy - y0) / cell).astype(np.int64), 0, grid.shape[0] - 1)
+        out.append(np.clip(grid[row, col] / SIDE_CLEAR_M, 0.0, 1.0).astype(np.float32))
+    return np.concatenate(out) if out else np.zeros((0, len(points)), np.float32)
+
+
 def concat_samples(parts: Sequence[KeySamples]) -> KeySamples:
     """One sample set from several (each in episode order); episode ids of part k are
-    offset by k * 1,000,000 so that they stay distinct."""
+    offset by k * 1,000,000 so that they stay distinct. Side targets are kept only if every
+    part has them."""
     if not parts:
         raise ValueError("No sample sets to join.")
+    sides = [p.side for p in parts]
     return KeySamples(
         gray=np.concatenate([p.gray for p in parts]),
         key=np.concatenate([p.key for p in parts]),
         episode=np.concatenate([p.episode + k * 1_000_000 for k, p in enumerate(parts)]),
         frame=np.concatenate([p.frame for p in parts]),
+        side=None if any(x is None for x in sides) else np.concatenate(sides),
     )
 
 

@@ -47,13 +47,20 @@ import numpy as np
 import torch
 from torch import nn
 
-from visavoid.data.key_samples import BALANCE, KeySamples, class_weights, undersample
+from visavoid.data.key_samples import (
+    BALANCE,
+    SIDE_POINTS_M,
+    KeySamples,
+    class_weights,
+    undersample,
+)
 from visavoid.experts.key_operator import KEYS
 from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
 
 ARCHS = ("fumebot", "small")
 MEMORY = ("none", "concat", "stack", "recurrent")
 _FORMAT = "visavoid-cnn"
+_TRAIN_FORMAT = "visavoid-cnn-training"
 #: `quantized()` runs convolutions with this many input channels or more in int8: conv 4
 #: and 5 of the FumeBot network (384 in). With conv 3 (256 in) as well, the int8 network
 #: pressed another key than float32 on 3 % of a test set and lost 1.4 points of accuracy
@@ -62,7 +69,7 @@ INT8_CONV_MIN_IN = 300
 H, W = 60, 80
 
 
-def _fumebot_blocks(c: int) -> nn.Sequential:
+def _fumebot_blocks(c: int, out: int = len(KEYS)) -> nn.Sequential:
     pad = nn.ZeroPad2d(1)
     return nn.Sequential(
         nn.Sequential(nn.Conv2d(c, 96, 11, stride=4), nn.ReLU()),  # conv1 -> 96x13x18
@@ -74,7 +81,7 @@ def _fumebot_blocks(c: int) -> nn.Sequential:
         nn.Flatten(),  # 256
         nn.Sequential(nn.Linear(256, 4096), nn.Tanh(), nn.Dropout(0.5)),
         nn.Sequential(nn.Linear(4096, 4096), nn.Tanh(), nn.Dropout(0.5)),
-        nn.Linear(4096, len(KEYS)),  # softmax in `scores`; the loss takes logits
+        nn.Linear(4096, out),  # softmax in `scores`; the loss takes logits
     )
 
 
@@ -87,11 +94,11 @@ def _small_trunk(c: int) -> nn.Sequential:
     )
 
 
-def _small_blocks(c: int) -> nn.Sequential:
+def _small_blocks(c: int, out: int = len(KEYS)) -> nn.Sequential:
     return nn.Sequential(
         *_small_trunk(c),
         nn.Sequential(nn.Linear(384, 128), nn.Tanh(), nn.Dropout(0.3)),
-        nn.Linear(128, len(KEYS)),
+        nn.Linear(128, out),
     )
 
 
@@ -134,12 +141,12 @@ def _unfold_convs(module: nn.Module, min_in_channels: int = 2) -> None:
 class RecurrentNet(nn.Module):
     """Small conv trunk per frame -> GRU -> 3 logits per time step; input (N, T, 60, 80)."""
 
-    def __init__(self, hidden: int = 64):
+    def __init__(self, hidden: int = 64, out: int = len(KEYS)):
         super().__init__()
         self.trunk = _small_trunk(1)
         self.project = nn.Sequential(nn.Linear(384, 128), nn.Tanh())
         self.gru = nn.GRU(128, hidden, batch_first=True)
-        self.head = nn.Linear(hidden, len(KEYS))
+        self.head = nn.Linear(hidden, out)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """(N, T, 60, 80) frames -> (N, T, 128) per-frame features."""
@@ -178,13 +185,23 @@ def _onnx_int8(model, *, convs: bool):
         root.setLevel(level)
 
 
-def build_network(arch: str, in_channels: int = 1, memory: str = "none") -> nn.Module:
-    """The untrained network of `arch` for `in_channels` input planes (or the recurrent one)."""
+def build_network(
+    arch: str, in_channels: int = 1, memory: str = "none", side_outputs: int = 0
+) -> nn.Module:
+    """The untrained network of `arch` for `in_channels` input planes (or the recurrent one),
+    with `side_outputs` more outputs after the 3 key logits (the side clearance head)."""
+    out = len(KEYS) + side_outputs
     if memory == "recurrent":
-        return RecurrentNet()
+        return RecurrentNet(out=out)
     if arch not in ARCHS:
         raise ValueError(f"CNN arch must be one of {ARCHS}. Got {arch!r}.")
-    return (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels)
+    return (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels, out)
+
+
+def training_state_path(path) -> Path:
+    """`PATH.train.pt`, where a run saved at `PATH` keeps what resuming it needs."""
+    json_path, _ = checkpoint_paths(path)
+    return json_path.with_name(json_path.name[: -len(".json")] + ".train.pt")
 
 
 def block_shapes(net: nn.Sequential, input_shape: tuple[int, ...]) -> list[tuple[str, tuple]]:
@@ -218,6 +235,10 @@ class CNNPilot:
         prev_key: also read the previous frame's key (action memory; not "recurrent").
         key_noise: share of training samples whose previous key is replaced by a random
             key, in [0, 1).
+        side_weight: weight of a second training target against the key's loss: the
+            clearance at `SIDE_POINTS_M` beside the robot (`side_clearance`, from the
+            simulator), mostly out of view, so that a memory model's features must hold
+            what left the view; 0 = no side head. Driving reads the keys only.
         seed: initial weights, shuffling and dropout.
         threads: torch threads while fitting (None: leave as is).
 
@@ -242,6 +263,7 @@ class CNNPilot:
         seq_stride: int = 2,
         prev_key: bool = False,
         key_noise: float = 0.0,
+        side_weight: float = 0.0,
         seed: int = 0,
         threads: int | None = None,
     ) -> None:
@@ -274,6 +296,8 @@ class CNNPilot:
             raise ValueError(f"key_noise must be in [0, 1). Got {key_noise}.")
         if key_noise and not prev_key:
             raise ValueError("key_noise randomises the previous key: it needs prev_key.")
+        if not 0 <= float(side_weight) <= 100:
+            raise ValueError(f"side_weight must be in [0, 100]. Got {side_weight}.")
         self.arch, self.memory, self.epochs, self.batch_size = arch, memory, epochs, batch_size
         self.lr = (
             lr
@@ -284,6 +308,7 @@ class CNNPilot:
         self.past_frames, self.stack_offsets = past_frames, offsets
         self.seq_len, self.seq_stride, self.seed, self.threads = seq_len, seq_stride, seed, threads
         self.prev_key, self.key_noise = bool(prev_key), float(key_noise)
+        self.side_weight = float(side_weight)
         self.net_: nn.Module | None = None
         self.history_: list[dict] = []
         self.class_counts_: dict = {}
@@ -373,9 +398,17 @@ class CNNPilot:
         return x
 
     # ---- training ------------------------------------------------------------------------
-    def _logits(self, xb: torch.Tensor) -> torch.Tensor:
+    def _outputs(self, xb: torch.Tensor) -> torch.Tensor:
         out = self.net_(xb)
         return out[:, -1] if self.memory == "recurrent" else out
+
+    def _logits(self, xb: torch.Tensor) -> torch.Tensor:
+        return self._outputs(xb)[:, : len(KEYS)]
+
+    @property
+    def side_outputs(self) -> int:
+        """Outputs of the side clearance head (0 without one)."""
+        return len(SIDE_POINTS_M) if self.side_weight > 0 else 0
 
     def fit(
         self,
@@ -386,12 +419,22 @@ class CNNPilot:
         test_idx: np.ndarray | None = None,
         progress=False,
         on_epoch=None,
+        resume=None,
     ):
         """Train on the samples `train_idx` of `train` (all by default), balanced per
         `balance`; report accuracy on the samples `test_idx` of `test` per epoch. Past
         frames of the memory models come from the whole arrays, so a split by frames
         (the paper's) passes the same samples twice with disjoint indices. `on_epoch(self,
-        record)` runs after every epoch (to save a long run as it goes)."""
+        record)` runs after every epoch (to save a long run as it goes, with `save` and
+        `save_training_state`).
+
+        `resume`: a path saved that way; training goes on from its last epoch with the
+        same weights, Adam moments and random streams, so the result is the one an
+        unbroken run of `epochs` would give on the same samples.
+
+        Raises:
+            CheckpointError: `resume` is missing, corrupt, or of another model.
+            ValueError: `resume` already holds `epochs` epochs or more."""
         from tqdm import tqdm
 
         if len(train) == 0:
@@ -400,7 +443,13 @@ class CNNPilot:
         if self.threads:
             torch.set_num_threads(self.threads)
         rng = np.random.default_rng(self.seed)
-        self.net_ = build_network(self.arch, self.in_channels, self.memory)
+        if self.side_weight > 0 and train.side is None:
+            raise ValueError(
+                "side_weight > 0 trains a side clearance head: it needs samples with side "
+                "targets (load_key_samples(..., side=True); `visavoid train cnn --side-weight` "
+                "loads them)."
+            )
+        self.net_ = build_network(self.arch, self.in_channels, self.memory, self.side_outputs)
         idx = np.arange(len(train)) if train_idx is None else np.asarray(train_idx)
         before = np.bincount(train.key[idx], minlength=len(KEYS))
         weight = None
@@ -415,7 +464,9 @@ class CNNPilot:
         loss_fn = nn.CrossEntropyLoss(weight=weight)
         opt = torch.optim.Adam(self.net_.parameters(), lr=self.lr)
         self.history_ = []
-        for epoch in range(self.epochs):
+        first = 0 if resume is None else self._resume(resume, opt, rng)
+        self._opt, self._rng = opt, rng
+        for epoch in range(first, self.epochs):
             self.net_.train()
             order = rng.permutation(idx)
             t0, total, seen = time.perf_counter(), 0.0, 0
@@ -435,7 +486,13 @@ class CNNPilot:
                     keys[swap] = rng.integers(0, len(KEYS), int(swap.sum()))
                 xb = torch.from_numpy(self.inputs(train, b, keys)).float().div_(255.0)
                 yb = torch.from_numpy(train.key[b].astype(np.int64))
-                loss = loss_fn(self._logits(xb), yb)
+                out = self._outputs(xb)
+                loss = loss_fn(out[:, : len(KEYS)], yb)
+                if self.side_outputs:
+                    side = torch.from_numpy(train.side[b])
+                    loss = loss + self.side_weight * nn.functional.mse_loss(
+                        torch.sigmoid(out[:, len(KEYS) :]), side
+                    )
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
@@ -461,6 +518,89 @@ class CNNPilot:
         self.net_.eval()
         return self
 
+    def save_training_state(self, path) -> Path:
+        """Write `PATH.train.pt` beside the model's `PATH.json` / `PATH.npz`: the epochs done,
+        the weights, the optimiser's state and the random streams, all that
+        `fit(resume=PATH)` needs to go on (tensors and plain values only: read back with
+        `weights_only=True`). Written to a temporary file first, so that a run killed while
+        writing keeps the previous one."""
+        import json
+        import os
+
+        if getattr(self, "_opt", None) is None:
+            raise RuntimeError("No training in progress: save_training_state runs from fit().")
+        out = training_state_path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        state = {
+            "format": _TRAIN_FORMAT,
+            "epoch": len(self.history_),
+            "params": json.dumps(self.params(), sort_keys=True),
+            "history": json.dumps(self.history_),
+            "model": self.net_.state_dict(),
+            "optimizer": self._opt.state_dict(),
+            "torch_rng": torch.get_rng_state(),
+            "numpy_rng": json.dumps(self._rng.bit_generator.state),
+        }
+        tmp = out.with_name(out.name + ".tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, out)
+        return out
+
+    def _resume(self, path, opt, rng) -> int:
+        """Load the run saved at `path` into the fresh network, `opt` and `rng`; return the
+        epochs it had done."""
+        import json
+
+        from visavoid.errors import CheckpointError
+
+        state_path = training_state_path(path)
+        if not state_path.is_file():
+            raise CheckpointError(
+                f"{state_path} not found: nothing to resume. A run saves it after every epoch "
+                f"(`visavoid train cnn` does); start without resuming, or check --out."
+            )
+        try:
+            state = torch.load(state_path, weights_only=True)
+        except Exception as e:  # torch raises many types for a foreign or truncated file
+            raise CheckpointError(
+                f"{state_path} is not a readable training state ({type(e).__name__}: {e}); "
+                f"it is corrupt or foreign: start the run again without resuming."
+            ) from None
+        if not isinstance(state, dict) or state.get("format") != _TRAIN_FORMAT:
+            raise CheckpointError(f"{state_path}: not a visavoid CNN training state.")
+        try:
+            theirs = json.loads(state["params"])
+            history = json.loads(state["history"])
+            epoch = int(state["epoch"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise CheckpointError(f"{state_path}: incomplete training state ({e}).") from None
+        ours = self.params()
+        differ = sorted(k for k in ours if k != "epochs" and theirs.get(k) != ours[k])
+        if differ:
+            raise CheckpointError(
+                f"{state_path}: the saved run differs in {', '.join(differ)} "
+                f"(saved {[theirs.get(k) for k in differ]}, asked {[ours[k] for k in differ]}); "
+                f"resume with the same settings, or start a new run."
+            )
+        if epoch != len(history) or epoch < 1:
+            raise CheckpointError(f"{state_path}: {epoch} epochs but {len(history)} records.")
+        if epoch >= self.epochs:
+            raise ValueError(
+                f"The run at {path} has done {epoch} epochs already; ask for more than that "
+                f"to go on (epochs {self.epochs})."
+            )
+        try:
+            self.net_.load_state_dict(state["model"])
+            opt.load_state_dict(state["optimizer"])
+            torch.set_rng_state(state["torch_rng"])
+            rng.bit_generator.state = json.loads(state["numpy_rng"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as e:
+            raise CheckpointError(
+                f"{state_path}: the saved state does not fit this model ({e}); start the run again."
+            ) from None
+        self.history_ = history
+        return epoch
+
     # ---- inference -----------------------------------------------------------------------
     def _check_fitted(self):
         if self.net_ is None:
@@ -474,7 +614,7 @@ class CNNPilot:
             out = []
             for s in range(0, len(x), batch):
                 xb = np.ascontiguousarray(x[s : s + batch], np.float32) * np.float32(1 / 255)
-                logits = session.run(None, {"x": xb})[0]
+                logits = session.run(None, {"x": xb})[0][:, : len(KEYS)]
                 z = np.exp(logits - logits.max(axis=1, keepdims=True))
                 out.append((z / z.sum(axis=1, keepdims=True)).astype(np.float32))
             return np.concatenate(out) if out else np.zeros((0, len(KEYS)), np.float32)
@@ -499,6 +639,25 @@ class CNNPilot:
             if len(idx)
             else np.zeros((0, len(KEYS)), np.float32)
         )
+
+    def side(self, samples: KeySamples, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n, 8) the side clearance head's estimates (targets' scale, [0, 1]) for samples
+        `idx` (all by default).
+
+        Raises:
+            ValueError: the model has no side head (`side_weight` 0)."""
+        self._check_fitted()
+        if not self.side_outputs:
+            raise ValueError("This model has no side clearance head (trained with side_weight 0).")
+        idx = np.arange(len(samples)) if idx is None else np.asarray(idx)
+        out = []
+        self.net_.eval()
+        with torch.no_grad():
+            for s in range(0, len(idx), 512):
+                x = self.inputs(samples, idx[s : s + 512])
+                xb = torch.from_numpy(x).float().div_(255.0)
+                out.append(torch.sigmoid(self._outputs(xb)[:, len(KEYS) :]).numpy())
+        return np.concatenate(out) if out else np.zeros((0, self.side_outputs), np.float32)
 
     def accuracy(self, samples: KeySamples, idx: np.ndarray | None = None) -> float:
         """Share of samples `idx` whose highest score is the key pressed."""
@@ -597,6 +756,7 @@ class CNNPilot:
             "seq_stride": self.seq_stride,
             "prev_key": self.prev_key,
             "key_noise": self.key_noise,
+            "side_weight": self.side_weight,
             "seed": self.seed,
         }
 
@@ -607,8 +767,13 @@ class CNNPilot:
         self._check_fitted()
         json_path, npz_path = checkpoint_paths(path)
         json_path.parent.mkdir(parents=True, exist_ok=True)
+        import os
+
         state = {k: v.detach().cpu().numpy() for k, v in self.net_.state_dict().items()}
-        np.savez(npz_path, **{k.replace(".", "/"): v for k, v in state.items()})
+        tmp = npz_path.with_name(npz_path.name + ".tmp")
+        with open(tmp, "wb") as f:  # a run killed while saving keeps the previous weights
+            np.savez(f, **{k.replace(".", "/"): v for k, v in state.items()})
+        os.replace(tmp, npz_path)
         doc = {
             "format": _FORMAT,
             "format_version": 1,
@@ -618,7 +783,9 @@ class CNNPilot:
             "class_counts": self.class_counts_,
             "meta": self.meta_,
         }
-        json_path.write_text(json.dumps(doc, indent=1) + "\n")
+        tmp = json_path.with_name(json_path.name + ".tmp")
+        tmp.write_text(json.dumps(doc, indent=1) + "\n")
+        os.replace(tmp, json_path)
         return json_path, npz_path
 
     @classmethod
@@ -650,7 +817,7 @@ class CNNPilot:
             model = cls(**params)
         except (TypeError, ValueError) as e:
             raise CheckpointError(f"{json_path}: bad parameters ({e}); train it again.") from None
-        net = build_network(model.arch, model.in_channels, model.memory)
+        net = build_network(model.arch, model.in_channels, model.memory, model.side_outputs)
         shapes = {k.replace(".", "/"): tuple(v.shape) for k, v in net.state_dict().items()}
         arrays = read_npz(npz_path, shapes, json_path)
         net.load_state_dict({k.replace("/", "."): torch.from_numpy(v) for k, v in arrays.items()})
