@@ -99,7 +99,8 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
             )
         )
 
-    # a memory model with the side clearance head, its targets from the recorded poses
+    # a memory model with the side clearance head, its targets from the recorded poses,
+    # trained on mirrored samples too
     side = train.run(
         train.Config(
             model="cnn",
@@ -110,12 +111,14 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
             memory="stack",
             stack_offsets="0,10",
             side_weight=2.0,
+            mirror=True,
         )
     )
     assert side["test_frames"] == 120
     from visavoid.models.cnn import CNNPilot
 
-    assert CNNPilot.load(tmp_path / "models" / "side").side_weight == 2.0
+    back = CNNPilot.load(tmp_path / "models" / "side")
+    assert back.side_weight == 2.0 and back.mirror
 
     # DAgger: the network drives, the operator labels; the next model trains on both
     dagger = tmp_path / "keys-dagger"

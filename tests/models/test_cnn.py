@@ -219,6 +219,24 @@ def test_a_side_clearance_head_learns_its_target_and_leaves_the_keys_alone(tmp_p
         CNNPilot(side_weight=-1)
 
 
+def test_mirroring_flips_the_frames_and_swaps_left_and_right():
+    s = _learnable(n_episodes=1)
+    s.side = np.tile(np.arange(8, dtype=np.float32), (len(s), 1))  # left 0-3, right 4-7
+    pilot = CNNPilot("small", "stack", stack_offsets=(0, 1), prev_key=True)
+    x, y = pilot.inputs(s, np.arange(4, 10)), s.key[4:10].astype(np.int64)
+    flip = np.array([True, False, True, False, True, False])
+    mx, my, ms = pilot._mirrored(x, y, s.side[4:10], flip)
+    np.testing.assert_array_equal(mx[flip, :2], x[flip, :2, :, ::-1])  # both frames flipped
+    np.testing.assert_array_equal(mx[~flip], x[~flip])
+    assert my[flip].tolist() == (2 - y[flip]).tolist() and my[~flip].tolist() == y[~flip].tolist()
+    prev = pilot.previous_keys(s, np.arange(4, 10))
+    assert (mx[flip, 2:, 0, 0].argmax(1) == 2 - prev[flip]).all()  # previous key swapped too
+    assert ms[0].tolist() == [4, 5, 6, 7, 0, 1, 2, 3] and ms[1].tolist() == list(range(8))
+    assert x[0, 0, 0, 0] == pilot.inputs(s, np.arange(4, 5))[0, 0, 0, 0]  # inputs untouched
+    trained = CNNPilot("small", epochs=4, mirror=True, seed=0).fit(s, _learnable(2, seed=1))
+    assert trained.history_[-1]["test_accuracy"] > 0.8  # the bar task is mirror-symmetric
+
+
 def _saving(path):
     def save(model, record):
         model.save(path)

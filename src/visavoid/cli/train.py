@@ -100,6 +100,11 @@ class Config:
         "cnn: weight of a second target, the clearance beside the robot (mostly out of "
         "view) from the simulator's pose and world, against the key loss; 0 = none",
     )
+    mirror: bool = opt(
+        False,
+        "cnn: also train on mirrored samples (half of them, chosen afresh every epoch: frame "
+        "flipped left to right, W+A and W+D swapped)",
+    )
     lr: float = opt(0.0, "cnn: Adam learning rate (0: 1e-4 for fumebot, 1e-3 for the others)")
     batch_size: int = opt(32, "cnn: batch size")
     balance: str = opt(

@@ -50,6 +50,7 @@ def run(cfg) -> dict:
         prev_key=cfg.prev_key,
         key_noise=cfg.key_noise,
         side_weight=cfg.side_weight,
+        mirror=cfg.mirror,
         seed=cfg.seed,
         threads=cfg.threads or None,
     )

@@ -239,6 +239,9 @@ class CNNPilot:
             clearance at `SIDE_POINTS_M` beside the robot (`side_clearance`, from the
             simulator), mostly out of view, so that a memory model's features must hold
             what left the view; 0 = no side head. Driving reads the keys only.
+        mirror: train on each sample mirrored left to right half of the time (W+A and W+D
+            swapped, and the side targets' sides): the camera is centred and the operator
+            symmetric, so the mirrored drive is one it could have made.
         seed: initial weights, shuffling and dropout.
         threads: torch threads while fitting (None: leave as is).
 
@@ -264,6 +267,7 @@ class CNNPilot:
         prev_key: bool = False,
         key_noise: float = 0.0,
         side_weight: float = 0.0,
+        mirror: bool = False,
         seed: int = 0,
         threads: int | None = None,
     ) -> None:
@@ -308,7 +312,7 @@ class CNNPilot:
         self.past_frames, self.stack_offsets = past_frames, offsets
         self.seq_len, self.seq_stride, self.seed, self.threads = seq_len, seq_stride, seed, threads
         self.prev_key, self.key_noise = bool(prev_key), float(key_noise)
-        self.side_weight = float(side_weight)
+        self.side_weight, self.mirror = float(side_weight), bool(mirror)
         self.net_: nn.Module | None = None
         self.history_: list[dict] = []
         self.class_counts_: dict = {}
@@ -398,6 +402,24 @@ class CNNPilot:
         return x
 
     # ---- training ------------------------------------------------------------------------
+    def _mirrored(self, x, y, side, flip):
+        """Samples `flip` mirrored left to right: frames flipped, W+A and W+D swapped (in the
+        label and the previous-key planes), left and right side targets swapped."""
+        if not flip.any():
+            return x, y, side
+        x, y = x.copy(), y.copy()
+        x[flip] = x[flip][..., ::-1]
+        y[flip] = len(KEYS) - 1 - y[flip]  # W+A <-> W+D, W stays
+        if self.prev_key:
+            planes = x[flip]
+            planes[:, -len(KEYS) :] = planes[:, -len(KEYS) :][:, ::-1]
+            x[flip] = planes
+        if side is not None:
+            half = len(SIDE_POINTS_M) // 2  # the left points, then the right in the same order
+            side = side.copy()
+            side[flip] = np.concatenate([side[flip][:, half:], side[flip][:, :half]], axis=1)
+        return x, y, side
+
     def _outputs(self, xb: torch.Tensor) -> torch.Tensor:
         out = self.net_(xb)
         return out[:, -1] if self.memory == "recurrent" else out
@@ -484,12 +506,16 @@ class CNNPilot:
                     keys = self.previous_keys(train, b)
                     swap = rng.random(len(b)) < self.key_noise
                     keys[swap] = rng.integers(0, len(KEYS), int(swap.sum()))
-                xb = torch.from_numpy(self.inputs(train, b, keys)).float().div_(255.0)
-                yb = torch.from_numpy(train.key[b].astype(np.int64))
+                x, y = self.inputs(train, b, keys), train.key[b].astype(np.int64)
+                side = None if train.side is None else train.side[b]
+                if self.mirror:
+                    x, y, side = self._mirrored(x, y, side, rng.random(len(b)) < 0.5)
+                xb = torch.from_numpy(x).float().div_(255.0)
+                yb = torch.from_numpy(y)
                 out = self._outputs(xb)
                 loss = loss_fn(out[:, : len(KEYS)], yb)
                 if self.side_outputs:
-                    side = torch.from_numpy(train.side[b])
+                    side = torch.from_numpy(side)
                     loss = loss + self.side_weight * nn.functional.mse_loss(
                         torch.sigmoid(out[:, len(KEYS) :]), side
                     )
@@ -757,6 +783,7 @@ class CNNPilot:
             "prev_key": self.prev_key,
             "key_noise": self.key_noise,
             "side_weight": self.side_weight,
+            "mirror": self.mirror,
             "seed": self.seed,
         }
 
