@@ -76,6 +76,13 @@ def _pose(session):
     return r.get("truth_x_m"), r.get("truth_y_m")
 
 
+def _moved(session, start, metres) -> bool:
+    """The robot is more than `metres` from `start` (the simulator's pace depends on the
+    machine's load, so tests wait for a distance rather than sleep a fixed time)."""
+    x, y = _pose(session)
+    return ((x - start[0]) ** 2 + (y - start[1]) ** 2) ** 0.5 > metres
+
+
 def _wait(predicate, timeout_s=10.0):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -139,14 +146,12 @@ def test_the_page_drives_records_and_switches_the_autopilot(agent, tmp_path):
 
             # W drives the robot forward
             page.click("body")
-            x0, y0 = _pose(session)
+            start = _pose(session)
             page.keyboard.down("w")
-            time.sleep(1.5)
-            assert session.keys == "W"
+            assert _wait(lambda: session.keys == "W")
+            assert _wait(lambda: _moved(session, start, 0.2))  # however busy the machine
             page.keyboard.up("w")
             assert _wait(lambda: session.keys == "")
-            x1, y1 = _pose(session)
-            assert ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 > 0.2
 
             # T records frames and keys; T again finishes the episode on disk
             page.keyboard.press("t")
@@ -175,10 +180,8 @@ def test_the_page_drives_records_and_switches_the_autopilot(agent, tmp_path):
             page.wait_for_function(
                 "document.getElementById('hud').textContent.includes('autopilot')"
             )
-            x0, y0 = _pose(session)
-            time.sleep(1.0)
-            x1, y1 = _pose(session)
-            assert ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 > 0.1  # it drives by itself
+            start = _pose(session)
+            assert _wait(lambda: _moved(session, start, 0.1))  # it drives by itself
             page.keyboard.press("n")
             assert _wait(lambda: not session.autopilot)
 
