@@ -10,6 +10,13 @@ import pytest
 from visavoid.cli import collect_keys, evaluate, main, train
 
 
+def _train_cnn(data, out, **options):
+    """One epoch of `visavoid train cnn`, a third of the episodes held out."""
+    return train.run(
+        train.Config(model="cnn", data=data, out=out, epochs=1, test_fraction=0.34, **options)
+    )
+
+
 @pytest.mark.slow
 def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
     data = tmp_path / "keys"
@@ -70,18 +77,13 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         )
 
     # action memory: a frame stack and the previous key; the reference is repeating it
-    action = train.run(
-        train.Config(
-            model="cnn",
-            data=data,
-            out=tmp_path / "models" / "action",
-            epochs=1,
-            test_fraction=0.34,
-            memory="stack",
-            stack_offsets="0,1,3",
-            prev_key=True,
-            key_noise=0.3,
-        )
+    action = _train_cnn(
+        data,
+        tmp_path / "models" / "action",
+        memory="stack",
+        stack_offsets="0,1,3",
+        prev_key=True,
+        key_noise=0.3,
     )
     assert action["prev_key"] and 0 <= action["test_accuracy_repeat_previous_key"] <= 1
     back = json.loads((tmp_path / "models" / "action.json").read_text())["params"]
@@ -101,18 +103,13 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
 
     # a memory model with the side clearance head, its targets from the recorded poses,
     # trained on mirrored samples too
-    side = train.run(
-        train.Config(
-            model="cnn",
-            data=data,
-            out=tmp_path / "models" / "side",
-            epochs=1,
-            test_fraction=0.34,
-            memory="stack",
-            stack_offsets="0,10",
-            side_weight=2.0,
-            mirror=True,
-        )
+    side = _train_cnn(
+        data,
+        tmp_path / "models" / "side",
+        memory="stack",
+        stack_offsets="0,10",
+        side_weight=2.0,
+        mirror=True,
     )
     assert side["test_frames"] == 120
     from visavoid.models.cnn import CNNPilot
