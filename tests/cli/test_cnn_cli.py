@@ -101,21 +101,24 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
             )
         )
 
-    # a memory model with the side clearance head, its targets from the recorded poses,
-    # trained on mirrored samples too
+    # a memory model with the side clearance and ray range heads, their targets from the
+    # recorded poses, trained on mirrored samples too
     side = _train_cnn(
         data,
         tmp_path / "models" / "side",
         memory="stack",
         stack_offsets="0,10",
         side_weight=2.0,
+        ray_weight=1.0,
         mirror=True,
     )
     assert side["test_frames"] == 120
+    for head in ("side", "rays"):  # each head's held-out error beside its best constant's
+        assert 0 <= side[f"test_{head}_mae"] <= 1 and 0 <= side[f"test_{head}_mae_constant"] <= 1
     from visavoid.models.cnn import CNNPilot
 
     back = CNNPilot.load(tmp_path / "models" / "side")
-    assert back.side_weight == 2.0 and back.mirror
+    assert back.side_weight == 2.0 and back.ray_weight == 1.0 and back.mirror
 
     # DAgger: the network drives, the operator labels; the next model trains on both
     dagger = tmp_path / "keys-dagger"
@@ -153,8 +156,17 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
     out = tmp_path / "eval"
     table = evaluate.run(
         evaluate.Config(
-            policies="cnn,course-operator",
+            policies="cnn,mem=cnn,course-operator",
             model=model,
+            options=json.dumps(
+                {
+                    "mem": {
+                        "model": str(tmp_path / "models" / "side"),
+                        "side_guard": 0.5,
+                        "ray_memory_s": 3.0,
+                    }
+                }
+            ),
             tests="gate,wall90",
             trials=1,
             seconds=4.0,
@@ -163,10 +175,10 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
             progress=False,
         )
     )
-    assert set(table) == {"cnn", "course-operator"}
+    assert set(table) == {"cnn", "mem", "course-operator"}
     assert table["cnn"]["all"]["trials"] == 2
     results = json.loads((out / "results.json").read_text())
-    assert len(results["trials"]) == 4
+    assert len(results["trials"]) == 6
     assert (out / "paths_gate.png").is_file() and (out / "courses.md").is_file()
     assert (out / "pilots.png").stat().st_size > 5000  # every pilot side by side
     assert "| gate |" in capsys.readouterr().out

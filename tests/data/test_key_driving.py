@@ -18,6 +18,8 @@ from visavoid.data.key_driving import (
     write_key_episode,
 )
 from visavoid.data.key_samples import (
+    RAY_COUNT,
+    RAY_MAX_M,
     SIDE_POINTS_M,
     KeySamples,
     class_counts,
@@ -26,6 +28,7 @@ from visavoid.data.key_samples import (
     episode_split,
     frames_from_switch,
     load_key_samples,
+    ray_bearings_rad,
     undersample,
 )
 from visavoid.errors import DatasetError
@@ -110,6 +113,29 @@ def test_side_clearance_targets_see_the_wall_beside_the_robot(tmp_path):
     assert concat_samples([s, load_key_samples(tmp_path / "ds")]).side is None
 
 
+def test_ray_targets_measure_the_way_to_the_wall_in_front_and_beside(tmp_path):
+    """Facing the gate room's bottom wall (y = 0) from 0.3 m, every ray ends on it, the
+    camera being 0.17 m ahead of the axle; heading along it, the rightmost ray meets it at
+    0.3 m / sin 28 deg and the leftmost ones see nothing so near."""
+    spec = KeyEpisodeSpec("gate", {"variant": "standing"}, world_seed=0, seconds=0.5)
+    frames = drive_episode(spec)
+    n = len(frames["key"])
+    frames["pose"] = np.array(
+        [(1.45, 0.3, -np.pi / 2)] * (n // 2) + [(1.45, 0.3, 0.0)] * (n - n // 2)
+    )
+    with Recorder(tmp_path / "ds", key_meta(fumebot_config(20.0, (160, 120)))) as rec:
+        write_key_episode(rec, spec, frames)
+    s = load_key_samples(tmp_path / "ds", rays=True)
+    assert s.side is None and s.rays.shape == (n, RAY_COUNT) and s.rays.dtype == np.float32
+    facing, along = s.rays[0] * RAY_MAX_M, s.rays[-1] * RAY_MAX_M
+    # the wall fills the grid's first row of 2 cm cells: its face is at y = 0.02
+    np.testing.assert_allclose(facing, 0.11 / np.cos(ray_bearings_rad()), atol=0.012)
+    assert along[-1] == pytest.approx(0.28 / np.sin(np.radians(28)), abs=0.03)
+    assert along[0] > along[-1] + 0.3
+    assert concat_samples([s, s.subset(s.frame < 3)]).rays.shape == (n + 3, RAY_COUNT)
+    assert concat_samples([s, load_key_samples(tmp_path / "ds")]).rays is None
+
+
 def test_side_targets_need_the_simulated_world(tmp_path):
     from visavoid.robot.interfaces import Command, Observation, Truth
 
@@ -132,6 +158,8 @@ def test_side_targets_need_the_simulated_world(tmp_path):
     assert len(load_key_samples(tmp_path / "real")) == 3
     with pytest.raises(DatasetError, match="does not name its simulated world"):
         load_key_samples(tmp_path / "real", side=True)
+    with pytest.raises(DatasetError, match="ray range targets need it"):
+        load_key_samples(tmp_path / "real", rays=True)
 
 
 def test_a_dataset_without_keys_is_refused(tmp_path):

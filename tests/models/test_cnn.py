@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from visavoid.data.key_samples import KeySamples
+from visavoid.data.key_samples import RAY_COUNT, KeySamples
 from visavoid.errors import CheckpointError
 from visavoid.models.cnn import CNNPilot, block_shapes, build_network
 
@@ -211,6 +211,12 @@ def test_a_side_clearance_head_learns_its_target_and_leaves_the_keys_alone(tmp_p
     assert back.side_weight == 2.0
     np.testing.assert_allclose(back.side(test), estimate, atol=1e-6)
     np.testing.assert_allclose(back.quantized().scores(test).sum(1), 1.0, atol=1e-5)
+    x = back.inputs(test, np.arange(40))  # one pass gives both outputs, as driving reads them
+    scores, heads = back.outputs_of_inputs(x, batch=16)
+    np.testing.assert_allclose(scores, back.scores(test, np.arange(40)), atol=1e-6)
+    np.testing.assert_allclose(heads["side"], estimate[:40], atol=1e-6)
+    plain = CNNPilot("small", epochs=1).fit(_learnable(n_episodes=1))
+    assert plain.outputs_of_inputs(plain.inputs(test, np.arange(3)))[1] == {}
     with pytest.raises(ValueError, match="needs samples with side"):
         CNNPilot("small", side_weight=1.0).fit(_learnable(n_episodes=1))
     with pytest.raises(ValueError, match="no side clearance head"):
@@ -235,6 +241,33 @@ def test_mirroring_flips_the_frames_and_swaps_left_and_right():
     assert x[0, 0, 0, 0] == pilot.inputs(s, np.arange(4, 5))[0, 0, 0, 0]  # inputs untouched
     trained = CNNPilot("small", epochs=4, mirror=True, seed=0).fit(s, _learnable(2, seed=1))
     assert trained.history_[-1]["test_accuracy"] > 0.8  # the bar task is mirror-symmetric
+    rays = np.tile(np.arange(RAY_COUNT, dtype=np.float32), (6, 1))  # left to right
+    *_, mr = pilot._mirrored(x, y, s.side[4:10], flip, rays)
+    assert mr[0].tolist() == list(range(RAY_COUNT))[::-1] and mr[1].tolist() == rays[1].tolist()
+
+
+def test_a_ray_range_head_learns_what_the_frame_shows_beside_the_side_head(tmp_path):
+    """Ray targets: the bar's column says how near "the obstacle" is on every ray. With the
+    side head as well, each head reads its own outputs; both survive a save and load."""
+    train, test = _learnable(), _learnable(n_episodes=2, seed=1)
+    for s in (train, test):
+        s.rays = np.repeat((s.key / 2.0).astype(np.float32)[:, None], RAY_COUNT, axis=1)
+        s.side = np.repeat((s.key == 1).astype(np.float32)[:, None], 8, axis=1)
+    pilot = CNNPilot("small", epochs=6, side_weight=1.0, ray_weight=2.0).fit(train, test)
+    rays, side = pilot.rays(test), pilot.side(test)
+    assert rays.shape == (len(test), RAY_COUNT) and side.shape == (len(test), 8)
+    for got, want in ((rays, test.rays), (side, test.side)):
+        assert np.abs(got - want).mean() < 0.5 * np.abs(want.mean() - want).mean()
+    pilot.save(tmp_path / "r")
+    back = CNNPilot.load(tmp_path / "r")
+    assert (back.side_weight, back.ray_weight) == (1.0, 2.0)
+    np.testing.assert_allclose(back.rays(test), rays, atol=1e-6)
+    with pytest.raises(ValueError, match="needs samples with ray targets"):
+        CNNPilot("small", ray_weight=1.0).fit(_learnable(n_episodes=1))
+    with pytest.raises(ValueError, match="no ray range head"):
+        CNNPilot("small", epochs=1).fit(_learnable(n_episodes=1)).rays(test)
+    with pytest.raises(ValueError, match="ray_weight"):
+        CNNPilot(ray_weight=101)
 
 
 def _saving(path):

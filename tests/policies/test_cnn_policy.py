@@ -1,4 +1,5 @@
-"""The cnn policy: keys to commands, the paper's rejection rule, memory over an episode."""
+"""The cnn policy: keys to commands, the paper's rejection rule, memory over an episode, the
+side guard."""
 
 from __future__ import annotations
 
@@ -96,3 +97,155 @@ def test_an_action_memory_model_reads_the_key_the_policy_pressed_before(tmp_path
     policy.threshold = 0.0
     policy.act(Observation(0.0, {"front": _frame(10)}))
     assert fed[-1] is None
+
+
+def test_the_side_guard_turns_away_from_the_side_the_head_says_is_near(tmp_path):
+    s = _learnable(n_episodes=2)
+    s.side = np.ones((len(s), 8), np.float32)
+    CNNPilot("small", epochs=1, side_weight=1.0).fit(s).save(tmp_path / "side")
+    config = fumebot_config()
+    policy = make_policy("cnn", config, model=str(tmp_path / "side"), threshold=0.0, side_guard=0.5)
+    said = {}  # what the network "says": scores and side estimates, set per case below
+    policy.pilot.outputs_of_inputs = lambda x: (said["scores"][None], {"side": said["side"][None]})
+    far = np.ones(8, np.float32)
+    # SIDE_POINTS_M: 0-3 left (x -0.15, 0.05, 0.25, 0.45), 4-7 right; the guard reads x > 0
+    cases = [  # (scores, side, key pressed, mode)
+        ([0.1, 0.8, 0.1], far, "W", "drive"),
+        ([0.1, 0.8, 0.1], np.r_[1, 1, 0.2, 1, 1, 1, 1, 1], "W+D", "guard"),
+        ([0.1, 0.8, 0.1], np.r_[1, 1, 1, 1, 1, 0.3, 1, 1], "W+A", "guard"),
+        ([0.8, 0.1, 0.1], np.r_[1, 1, 1, 0.3, 1, 1, 1, 0.1], "W+A", "drive"),  # right nearer
+        ([0.1, 0.8, 0.1], np.r_[0.1, 1, 1, 1, 1, 1, 1, 1], "W", "drive"),  # behind the axle
+        ([0.1, 0.1, 0.8], np.r_[0.4, 0.4, 0.4, 0.4, 1, 1, 1, 1], "W+D", "drive"),
+    ]
+    for scores, side, key, mode in cases:
+        said["scores"], said["side"] = np.asarray(scores, np.float32), np.asarray(side)
+        cmd = policy.act(Observation(0.0, {"front": _frame(40)}))
+        assert (policy.info["key"], policy.info["mode"]) == (key, mode), (scores, side)
+        assert cmd == motion_command(key, config)
+        assert policy._prev_key == KEYS.index(key)  # the pressed key, guard or not
+    assert policy.info["side"] == {"left": 0.4, "right": 1.0}
+    policy.threshold = 0.9  # a rejected frame stays rejected: standing still is safe
+    said["side"] = np.r_[1, 0.1, 1, 1, 1, 1, 1, 1]
+    assert policy.act(Observation(0.0, {"front": _frame(40)})) == Command(0.0, 0.0)
+    assert policy.info["mode"] == "rejected"
+
+
+def test_the_side_guard_needs_a_side_head_and_a_scale_value(model, tmp_path):
+    with pytest.raises(ValueError, match=r"side clearance head.*--side-weight"):
+        make_policy("cnn", fumebot_config(), model=str(model), side_guard=0.5)
+    with pytest.raises(ValueError, match="side_guard must be in"):
+        make_policy("cnn", fumebot_config(), model=str(model), side_guard=1.5)
+    policy = make_policy("cnn", fumebot_config(), model=str(model), threshold=0.0)
+    policy.act(Observation(0.0, {"front": _frame(10)}))
+    assert "side" not in policy.info  # no head, no estimates
+
+
+def test_the_ray_memory_keeps_an_obstacle_that_left_the_view_and_the_guard_steers_off_it(
+    tmp_path,
+):
+    from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M
+    from visavoid.robot.interfaces import Odometry
+
+    s = _learnable(n_episodes=2)
+    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
+    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
+    config = fumebot_config()
+    policy = make_policy(
+        "cnn",
+        config,
+        model=str(tmp_path / "rays"),
+        threshold=0.0,
+        side_guard=0.5,
+        ray_memory_s=3.0,
+    )
+    rays = np.ones(RAY_COUNT, np.float32)
+    rays[0] = 0.9 / RAY_MAX_M  # an obstacle 0.9 m off along the leftmost ray
+    said = {"rays": rays}
+    policy.pilot.outputs_of_inputs = lambda x: (
+        np.array([[0.1, 0.8, 0.1]], np.float32),
+        {"rays": said["rays"][None]},
+    )
+    modes = []
+    for i in range(40):  # 2 s at 20 fps, straight on at 0.25 m/s by the wheels
+        odometry = Odometry(0.25, 0.0) if i else None
+        policy.act(Observation(i * 0.05, {"front": _frame(40)}, odometry=odometry))
+        said["rays"] = np.ones(RAY_COUNT, np.float32)  # seen once, then out of view
+        modes.append((policy.info["key"], policy.info["mode"]))
+    assert modes[0] == ("W", "drive")  # 0.9 m ahead-left: not yet beside the robot
+    assert ("W+D", "guard") in modes  # passing it, the guard turns away from the left
+    assert policy.info["side"]["left"] < policy.info["side"]["right"]
+    # something within GUARD_OPEN_M on the right half of the view: no turn that way; the
+    # network's straight on stands, its turn towards the remembered obstacle does not
+    said["rays"] = np.ones(RAY_COUNT, np.float32)
+    said["rays"][-3:] = 0.3 / RAY_MAX_M
+    policy.act(Observation(2.0, {"front": _frame(40)}, odometry=Odometry(0.0, 0.0)))
+    assert (policy.info["key"], policy.info["mode"]) == ("W", "drive")
+    towards = np.array([[0.8, 0.1, 0.1]], np.float32)  # the network: W+A
+    policy.pilot.outputs_of_inputs = lambda x: (towards, {"rays": said["rays"][None]})
+    policy.act(Observation(2.05, {"front": _frame(40)}, odometry=Odometry(0.0, 0.0)))
+    assert (policy.info["key"], policy.info["mode"]) == ("W", "guard")
+    policy.reset()
+    policy.act(Observation(0.0, {"front": _frame(40)}))
+    assert policy.info["remembered"] == 3  # this frame's three short rays, nothing older
+
+
+def test_the_ray_memory_follows_the_commands_when_the_robot_reports_no_odometry(tmp_path):
+    from visavoid.data.key_samples import RAY_COUNT
+
+    s = _learnable(n_episodes=2)
+    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
+    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
+    policy = make_policy(
+        "cnn", fumebot_config(), model=str(tmp_path / "rays"), threshold=0.0, ray_memory_s=3.0
+    )
+    rays = np.ones(RAY_COUNT, np.float32)
+    rays[RAY_COUNT // 2] = 0.4  # 0.6 m straight ahead of the camera
+    policy.pilot.outputs_of_inputs = lambda x: (
+        np.array([[0.1, 0.8, 0.1]], np.float32),
+        {"rays": rays[None]},
+    )
+    policy.act(Observation(0.0, {"front": _frame(40)}))
+    first = policy.memory.points[0].copy()
+    policy.act(Observation(0.5, {"front": _frame(40)}))  # 0.5 s of W since
+    moved = policy.memory.points[0]
+    speed = motion_command("W", fumebot_config()).v_m_s
+    np.testing.assert_allclose(moved, first - (speed * 0.5, 0.0), atol=1e-9)
+    assert "side" in policy.info and policy.info["remembered"] == 2
+
+
+def test_the_ray_memory_needs_a_ray_head(model):
+    with pytest.raises(ValueError, match=r"ray range head.*--ray-weight"):
+        make_policy("cnn", fumebot_config(), model=str(model), ray_memory_s=2.0)
+    with pytest.raises(ValueError, match=r"ray_memory_s must be in"):
+        make_policy("cnn", fumebot_config(), model=str(model), ray_memory_s=-1.0)
+
+
+def test_the_ray_memory_turns_with_the_gyro_or_the_wheels(tmp_path):
+    from visavoid.data.key_samples import RAY_COUNT
+    from visavoid.robot.interfaces import Odometry
+
+    s = _learnable(n_episodes=2)
+    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
+    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
+    quarter = np.array([0.0, 0.0, np.pi / 2], np.float32)  # a quarter turn left in 1 s
+    for yaw, expected in (("gyro", [0.0, -1.0]), ("odometry", [1.0, 0.0])):
+        policy = make_policy(
+            "cnn",
+            fumebot_config(),
+            model=str(tmp_path / "rays"),
+            threshold=0.0,
+            ray_memory_s=3.0,
+            memory_yaw=yaw,
+        )
+        clear = np.ones(RAY_COUNT, np.float32)
+        policy.pilot.outputs_of_inputs = lambda x, c=clear: (
+            np.array([[0.1, 0.8, 0.1]], np.float32),
+            {"rays": c[None]},
+        )
+        policy.act(Observation(0.0, {"front": _frame(40)}))
+        policy.memory.points, policy.memory.ages_s = np.array([[1.0, 0.0]]), np.zeros(1)
+        obs = Observation(1.0, {"front": _frame(40)}, gyro_rad_s=quarter, odometry=Odometry(0, 0))
+        policy.act(obs)
+        np.testing.assert_allclose(policy.memory.points[0], expected, atol=1e-6)
+    with pytest.raises(ValueError, match="memory_yaw is gyro or odometry"):
+        make_policy("cnn", fumebot_config(), model=str(tmp_path / "rays"), memory_yaw="compass")

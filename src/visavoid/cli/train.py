@@ -100,6 +100,12 @@ class Config:
         "cnn: weight of a second target, the clearance beside the robot (mostly out of "
         "view) from the simulator's pose and world, against the key loss; 0 = none",
     )
+    ray_weight: float = opt(
+        0.0,
+        "cnn: weight of a third target, the range to the first obstacle along rays across "
+        "the view (from the simulator's pose and world), for the cnn policy's ray memory; "
+        "0 = none",
+    )
     mirror: bool = opt(
         False,
         "cnn: also train on mirrored samples (half of them, chosen afresh every epoch: frame "

@@ -50,6 +50,7 @@ def run(cfg) -> dict:
         prev_key=cfg.prev_key,
         key_noise=cfg.key_noise,
         side_weight=cfg.side_weight,
+        ray_weight=cfg.ray_weight,
         mirror=cfg.mirror,
         seed=cfg.seed,
         threads=cfg.threads or None,
@@ -59,18 +60,18 @@ def run(cfg) -> dict:
         train_eps, test_eps = episode_split(
             [e.index for e in ds.episodes], cfg.test_fraction, cfg.seed
         )
-        side = cfg.side_weight > 0
-        train = load_key_samples(data, train_eps, side=side)
-        test = load_key_samples(data, test_eps, side=side)
+        heads = {"side": cfg.side_weight > 0, "rays": cfg.ray_weight > 0}
+        train = load_key_samples(data, train_eps, **heads)
+        test = load_key_samples(data, test_eps, **heads)
         train_idx = test_idx = None
         extra = [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
         if extra:  # aggregated sets (DAgger rounds): all their episodes train
-            train = concat_samples([train] + [load_key_samples(p, side=side) for p in extra])
+            train = concat_samples([train] + [load_key_samples(p, **heads) for p in extra])
     else:
         if cfg.extra.strip():
             raise ValueError("--extra works with --split episodes only.")
         # the paper's protocol: balance the whole set, shuffle, hold out `test_frames`
-        train = test = load_key_samples(data, side=cfg.side_weight > 0)
+        train = test = load_key_samples(data, side=cfg.side_weight > 0, rays=cfg.ray_weight > 0)
         order = (
             undersample(train.key, cfg.seed)
             if cfg.balance == "undersample"
@@ -161,6 +162,17 @@ def run(cfg) -> dict:
             frames_from_switch(test) if test_idx is None else None, test_keys, predicted
         ),
     }
+    for name, weight, target in (
+        ("side", cfg.side_weight, test.side),
+        ("rays", cfg.ray_weight, test.rays),
+    ):
+        if weight > 0:  # the head's held-out error, and that of its best constant
+            idx = np.arange(len(test)) if test_idx is None else test_idx
+            estimate = model.side(test, idx) if name == "side" else model.rays(test, idx)
+            report[f"test_{name}_mae"] = round(float(np.abs(estimate - target[idx]).mean()), 4)
+            report[f"test_{name}_mae_constant"] = round(
+                float(np.abs(target[idx] - np.median(target[idx], axis=0)).mean()), 4
+            )
     if cfg.memory != "recurrent":
         q = model.quantized()
         report["test_accuracy_int8"] = round(q.accuracy(test, test_idx), 4)

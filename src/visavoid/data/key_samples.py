@@ -32,19 +32,38 @@ BALANCE = ("undersample", "weights", "none")
 SIDE_POINTS_M = tuple((x, side * 0.3) for side in (1, -1) for x in (-0.15, 0.05, 0.25, 0.45))
 #: clearances are clipped to this and divided by it: targets in [0, 1], 0 = touching
 SIDE_CLEAR_M = 0.4
+#: the "ray range" targets: RAY_COUNT rays across the camera's view (FumeBot's 62.2 degree
+#: camera, 0.17 m ahead of the axle), each the distance to the first obstacle, up to RAY_MAX_M
+RAY_COUNT = 15
+RAY_MAX_M = 1.5
+RAY_ORIGIN_M = (0.17, 0.0)
+RAY_SPAN_DEG = 56.0
+
+
+def ray_bearings_rad() -> np.ndarray:
+    """(RAY_COUNT,) ray directions in the robot frame, rad, left (+) to right (-): evenly
+    over `RAY_SPAN_DEG`, inside the camera's view. Mirroring the image reverses their order.
+
+    >>> b = np.degrees(ray_bearings_rad()); float(b[0]), float(b[-1])
+    (28.0, -28.0)
+    """
+    half = np.radians(RAY_SPAN_DEG / 2)
+    return np.linspace(half, -half, RAY_COUNT)
 
 
 @dataclass
 class KeySamples:
     """Frames in episode order: `gray` (n, 60, 80) uint8, `key` (n,) int8 class index,
     `episode` (n,) episode index, `frame` (n,) position in its episode; `side` (n, 8)
-    float32, optional: the side clearance targets (`side_clearance`)."""
+    float32, optional: the side clearance targets (`side_clearance`); `rays` (n, RAY_COUNT)
+    float32, optional: the ray range targets (`ray_ranges`)."""
 
     gray: np.ndarray
     key: np.ndarray
     episode: np.ndarray
     frame: np.ndarray
     side: np.ndarray | None = None
+    rays: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.key)
@@ -58,21 +77,28 @@ class KeySamples:
     def subset(self, mask: np.ndarray) -> KeySamples:
         """The samples where `mask` is true (whole episodes keep their order)."""
         side = None if self.side is None else self.side[mask]
+        rays = None if self.rays is None else self.rays[mask]
         return KeySamples(
-            self.gray[mask], self.key[mask], self.episode[mask], self.frame[mask], side
+            self.gray[mask], self.key[mask], self.episode[mask], self.frame[mask], side, rays
         )
 
 
 def load_key_samples(
-    root, episodes: Sequence[int] | None = None, *, progress=False, side: bool = False
+    root,
+    episodes: Sequence[int] | None = None,
+    *,
+    progress=False,
+    side: bool = False,
+    rays: bool = False,
 ):
     """The samples of the key-driving dataset at `root` (all episodes, or `episodes`);
-    with `side`, their side clearance targets too (`side_clearance`).
+    with `side`, their side clearance targets too (`side_clearance`); with `rays`, their
+    ray range targets (`ray_ranges`).
 
     Raises:
         DatasetError: `root` is not a key-driving dataset (no `extra/gray` and `extra/key`,
-            or another key order); the message says how to make one. With `side`, an
-            episode lacks the simulator's world or the robot's pose.
+            or another key order); the message says how to make one. With `side` or
+            `rays`, an episode lacks the simulator's world or the robot's pose.
     """
     from visavoid.data import Dataset
     from visavoid.errors import DatasetError
@@ -104,12 +130,50 @@ def load_key_samples(
     samples = KeySamples(*(np.concatenate(parts[k]) for k in parts))
     if side:
         samples.side = side_clearance(ds, list(dict.fromkeys(samples.episode.tolist())))
+    if rays:
+        samples.rays = ray_ranges(ds, list(dict.fromkeys(samples.episode.tolist())))
     bad = (samples.key < 0) | (samples.key >= len(KEYS))
     if bad.any():
         raise DatasetError(
             f"{root}: {int(bad.sum())} frames have a key index outside 0..{len(KEYS) - 1}."
         )
     return samples
+
+
+def _episode_grids(ds, episodes: Sequence[int], what: str):
+    """(true poses (n, 3), clearance grid, its origin (x0, y0)) of each of `episodes` of `ds`,
+    in order, for the geometric targets called `what` in error messages."""
+    from visavoid.errors import DatasetError
+    from visavoid.experts.key_operator import clearance_grid
+    from visavoid.sim.worlds import make_world
+
+    if "pose" not in ds.meta.features:
+        raise DatasetError(
+            f"{ds.root}: no `pose` field; {what} targets need the simulator's true "
+            f"pose: record with `visavoid collect-keys`, or train without them."
+        )
+    for e in episodes:
+        with ds.episode(e) as ep:
+            a = ep.attrs
+            if not isinstance(a.get("world"), str) or "world_seed" not in a:
+                raise DatasetError(
+                    f"{ds.root}: episode {e} does not name its simulated world (attrs world, "
+                    f"world_seed); {what} targets need it: record with `visavoid "
+                    f"collect-keys`, or train without them."
+                )
+            options = {"variant": a["variant"]} if a.get("variant") else {}
+            world = make_world(a["world"], int(a["world_seed"]), **options)
+            pose = np.asarray(ep["pose"][:], np.float64)
+        yield pose, clearance_grid(world, _CELL_M), world.bounds_m[:2]
+
+
+_CELL_M = 0.02
+
+
+def _lookup(grid: np.ndarray, origin, wx: np.ndarray, wy: np.ndarray) -> np.ndarray:
+    col = np.clip(((wx - origin[0]) / _CELL_M).astype(np.int64), 0, grid.shape[1] - 1)
+    row = np.clip(((wy - origin[1]) / _CELL_M).astype(np.int64), 0, grid.shape[0] - 1)
+    return grid[row, col]
 
 
 def side_clearance(ds, episodes: Sequence[int]) -> np.ndarray:
@@ -122,54 +186,74 @@ def side_clearance(ds, episodes: Sequence[int]) -> np.ndarray:
         DatasetError: an episode lacks its world (`world`, `variant`, `world_seed` attrs)
             or the `pose` field: only simulator recordings have these.
     """
-    from visavoid.errors import DatasetError
-    from visavoid.experts.key_operator import clearance_grid
-    from visavoid.sim.worlds import make_world
-
-    if "pose" not in ds.meta.features:
-        raise DatasetError(
-            f"{ds.root}: no `pose` field; side clearance targets need the simulator's true "
-            f"pose: record with `visavoid collect-keys`, or train without them."
-        )
-    cell = 0.02
     points = np.asarray(SIDE_POINTS_M)
     out = []
-    for e in episodes:
-        with ds.episode(e) as ep:
-            a = ep.attrs
-            if not isinstance(a.get("world"), str) or "world_seed" not in a:
-                raise DatasetError(
-                    f"{ds.root}: episode {e} does not name its simulated world (attrs world, "
-                    f"world_seed); side clearance targets need it: record with `visavoid "
-                    f"collect-keys`, or train without them."
-                )
-            options = {"variant": a["variant"]} if a.get("variant") else {}
-            world = make_world(a["world"], int(a["world_seed"]), **options)
-            pose = np.asarray(ep["pose"][:], np.float64)
-        grid = clearance_grid(world, cell)
-        x0, y0, *_ = world.bounds_m
+    for pose, grid, origin in _episode_grids(ds, episodes, "side clearance"):
         c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
         wx = pose[:, 0:1] + c * points[:, 0] - s * points[:, 1]
         wy = pose[:, 1:2] + s * points[:, 0] + c * points[:, 1]
-        col = np.clip(((wx - x0) / cell).astype(np.int64), 0, grid.shape[1] - 1)
-        row = np.clip(((wy - y0) / cell).astype(np.int64), 0, grid.shape[0] - 1)
-        out.append(np.clip(grid[row, col] / SIDE_CLEAR_M, 0.0, 1.0).astype(np.float32))
+        out.append(np.clip(_lookup(grid, origin, wx, wy) / SIDE_CLEAR_M, 0, 1).astype(np.float32))
     return np.concatenate(out) if out else np.zeros((0, len(points)), np.float32)
+
+
+def ray_ranges(ds, episodes: Sequence[int]) -> np.ndarray:
+    """(n, RAY_COUNT) float32 targets of the frames of `episodes` of dataset `ds`: along
+    each of `ray_bearings_rad()` from the camera (`RAY_ORIGIN_M`, carried by the robot's
+    true pose), the distance to the first wall or obstacle, over `RAY_MAX_M` and clipped to
+    [0, 1] (1 = nothing within `RAY_MAX_M`). What the camera sees in each direction: a
+    target one frame shows, which a memory can carry once it has left the view.
+
+    Raises:
+        DatasetError: as `side_clearance`.
+    """
+    out = []
+    for pose, grid, origin in _episode_grids(ds, episodes, "ray range"):
+        out.append(ray_cast(grid, origin, pose))
+    return np.concatenate(out) if out else np.zeros((0, RAY_COUNT), np.float32)
+
+
+def ray_cast(grid: np.ndarray, origin, pose: np.ndarray) -> np.ndarray:
+    """(n, RAY_COUNT) scaled ranges of the rays of robots at `pose` ((n, 3) world x, y,
+    yaw) in the clearance `grid` (`clearance_grid` at 0.02 m, `origin` its lower-left
+    corner): sphere tracing, each step as long as the clearance where the ray stands (less
+    a cell), until the ray is inside an occupied cell: exact to about a cell.
+
+    >>> grid = np.full((100, 200), 9.0); grid[:, 100:] = 0.0   # a wall at x = 2 m
+    >>> grid[:, :100] = (2.0 - 0.02 * (np.arange(100) + 0.5))[None]
+    >>> r = ray_cast(grid, (0.0, 0.0), np.array([[1.0, 1.0, 0.0]]))[0]
+    >>> bool(abs(r[RAY_COUNT // 2] * RAY_MAX_M - (1.0 - RAY_ORIGIN_M[0])) < 0.03)
+    True
+    """
+    pose = np.asarray(pose, np.float64)
+    yaw = pose[:, 2:3]
+    cx = pose[:, 0:1] + np.cos(yaw) * RAY_ORIGIN_M[0] - np.sin(yaw) * RAY_ORIGIN_M[1]
+    cy = pose[:, 1:2] + np.sin(yaw) * RAY_ORIGIN_M[0] + np.cos(yaw) * RAY_ORIGIN_M[1]
+    angle = yaw + ray_bearings_rad()[None]
+    dx, dy = np.cos(angle), np.sin(angle)
+    t = np.zeros(angle.shape)
+    for _ in range(128):  # long steps in the open, quarter cells by a surface, until inside
+        c = _lookup(grid, origin, cx + t * dx, cy + t * dy)
+        going = (c > 0) & (t < RAY_MAX_M)
+        if not going.any():
+            break
+        t = np.where(going, t + np.maximum(c - _CELL_M, _CELL_M / 4), t)
+    return np.clip(t / RAY_MAX_M, 0.0, 1.0).astype(np.float32)
 
 
 def concat_samples(parts: Sequence[KeySamples]) -> KeySamples:
     """One sample set from several (each in episode order); episode ids of part k are
-    offset by k * 1,000,000 so that they stay distinct. Side targets are kept only if every
-    part has them."""
+    offset by k * 1,000,000 so that they stay distinct. Side and ray targets are kept only
+    if every part has them."""
     if not parts:
         raise ValueError("No sample sets to join.")
-    sides = [p.side for p in parts]
+    sides, rays = [p.side for p in parts], [p.rays for p in parts]
     return KeySamples(
         gray=np.concatenate([p.gray for p in parts]),
         key=np.concatenate([p.key for p in parts]),
         episode=np.concatenate([p.episode + k * 1_000_000 for k, p in enumerate(parts)]),
         frame=np.concatenate([p.frame for p in parts]),
         side=None if any(x is None for x in sides) else np.concatenate(sides),
+        rays=None if any(x is None for x in rays) else np.concatenate(rays),
     )
 
 

@@ -49,6 +49,7 @@ from torch import nn
 
 from visavoid.data.key_samples import (
     BALANCE,
+    RAY_COUNT,
     SIDE_POINTS_M,
     KeySamples,
     class_weights,
@@ -239,6 +240,10 @@ class CNNPilot:
             clearance at `SIDE_POINTS_M` beside the robot (`side_clearance`, from the
             simulator), mostly out of view, so that a memory model's features must hold
             what left the view; 0 = no side head. Driving reads the keys only.
+        ray_weight: weight of a third target: the range along `RAY_COUNT` rays across the
+            camera's view (`ray_ranges`, from the simulator), what one frame shows; the
+            `cnn` policy's ray memory carries these points once they leave the view.
+            0 = no ray head.
         mirror: train on each sample mirrored left to right half of the time (W+A and W+D
             swapped, and the side targets' sides): the camera is centred and the operator
             symmetric, so the mirrored drive is one it could have made.
@@ -267,6 +272,7 @@ class CNNPilot:
         prev_key: bool = False,
         key_noise: float = 0.0,
         side_weight: float = 0.0,
+        ray_weight: float = 0.0,
         mirror: bool = False,
         seed: int = 0,
         threads: int | None = None,
@@ -300,8 +306,9 @@ class CNNPilot:
             raise ValueError(f"key_noise must be in [0, 1). Got {key_noise}.")
         if key_noise and not prev_key:
             raise ValueError("key_noise randomises the previous key: it needs prev_key.")
-        if not 0 <= float(side_weight) <= 100:
-            raise ValueError(f"side_weight must be in [0, 100]. Got {side_weight}.")
+        for name, value in (("side_weight", side_weight), ("ray_weight", ray_weight)):
+            if not 0 <= float(value) <= 100:
+                raise ValueError(f"{name} must be in [0, 100]. Got {value}.")
         self.arch, self.memory, self.epochs, self.batch_size = arch, memory, epochs, batch_size
         self.lr = (
             lr
@@ -313,6 +320,7 @@ class CNNPilot:
         self.seq_len, self.seq_stride, self.seed, self.threads = seq_len, seq_stride, seed, threads
         self.prev_key, self.key_noise = bool(prev_key), float(key_noise)
         self.side_weight, self.mirror = float(side_weight), bool(mirror)
+        self.ray_weight = float(ray_weight)
         self.net_: nn.Module | None = None
         self.history_: list[dict] = []
         self.class_counts_: dict = {}
@@ -402,9 +410,16 @@ class CNNPilot:
         return x
 
     # ---- training ------------------------------------------------------------------------
-    def _mirrored(self, x, y, side, flip):
+    def _mirrored(self, x, y, side, flip, rays=None):
         """Samples `flip` mirrored left to right: frames flipped, W+A and W+D swapped (in the
-        label and the previous-key planes), left and right side targets swapped."""
+        label and the previous-key planes), left and right side targets swapped, the rays'
+        order reversed. Returns (x, y, side), or (x, y, side, rays) when given `rays`."""
+        if rays is not None:
+            x, y, side = self._mirrored(x, y, side, flip)
+            if flip.any():
+                rays = rays.copy()
+                rays[flip] = rays[flip][:, ::-1]
+            return x, y, side, rays
         if not flip.any():
             return x, y, side
         x, y = x.copy(), y.copy()
@@ -431,6 +446,11 @@ class CNNPilot:
     def side_outputs(self) -> int:
         """Outputs of the side clearance head (0 without one)."""
         return len(SIDE_POINTS_M) if self.side_weight > 0 else 0
+
+    @property
+    def ray_outputs(self) -> int:
+        """Outputs of the ray range head (0 without one); they follow the side head's."""
+        return RAY_COUNT if self.ray_weight > 0 else 0
 
     def fit(
         self,
@@ -471,7 +491,15 @@ class CNNPilot:
                 "targets (load_key_samples(..., side=True); `visavoid train cnn --side-weight` "
                 "loads them)."
             )
-        self.net_ = build_network(self.arch, self.in_channels, self.memory, self.side_outputs)
+        if self.ray_weight > 0 and train.rays is None:
+            raise ValueError(
+                "ray_weight > 0 trains a ray range head: it needs samples with ray targets "
+                "(load_key_samples(..., rays=True); `visavoid train cnn --ray-weight` loads "
+                "them)."
+            )
+        self.net_ = build_network(
+            self.arch, self.in_channels, self.memory, self.side_outputs + self.ray_outputs
+        )
         idx = np.arange(len(train)) if train_idx is None else np.asarray(train_idx)
         before = np.bincount(train.key[idx], minlength=len(KEYS))
         weight = None
@@ -508,16 +536,25 @@ class CNNPilot:
                     keys[swap] = rng.integers(0, len(KEYS), int(swap.sum()))
                 x, y = self.inputs(train, b, keys), train.key[b].astype(np.int64)
                 side = None if train.side is None else train.side[b]
+                rays = None if train.rays is None else train.rays[b]
                 if self.mirror:
-                    x, y, side = self._mirrored(x, y, side, rng.random(len(b)) < 0.5)
+                    flip = rng.random(len(b)) < 0.5
+                    if rays is None:  # the same random draws as before ray heads existed
+                        x, y, side = self._mirrored(x, y, side, flip)
+                    else:
+                        x, y, side, rays = self._mirrored(x, y, side, flip, rays)
                 xb = torch.from_numpy(x).float().div_(255.0)
                 yb = torch.from_numpy(y)
                 out = self._outputs(xb)
                 loss = loss_fn(out[:, : len(KEYS)], yb)
-                if self.side_outputs:
-                    side = torch.from_numpy(side)
+                k, n_side = len(KEYS), self.side_outputs
+                if n_side:
                     loss = loss + self.side_weight * nn.functional.mse_loss(
-                        torch.sigmoid(out[:, len(KEYS) :]), side
+                        torch.sigmoid(out[:, k : k + n_side]), torch.from_numpy(side)
+                    )
+                if self.ray_outputs:
+                    loss = loss + self.ray_weight * nn.functional.mse_loss(
+                        torch.sigmoid(out[:, k + n_side :]), torch.from_numpy(rays)
                     )
                 opt.zero_grad()
                 loss.backward()
@@ -601,7 +638,10 @@ class CNNPilot:
         except (KeyError, TypeError, ValueError) as e:
             raise CheckpointError(f"{state_path}: incomplete training state ({e}).") from None
         ours = self.params()
-        differ = sorted(k for k in ours if k != "epochs" and theirs.get(k) != ours[k])
+        defaults = {"ray_weight": 0.0}  # settings added since: a state without one had its default
+        differ = sorted(
+            k for k in ours if k != "epochs" and theirs.get(k, defaults.get(k)) != ours[k]
+        )
         if differ:
             raise CheckpointError(
                 f"{state_path}: the saved run differs in {', '.join(differ)} "
@@ -634,23 +674,39 @@ class CNNPilot:
 
     def scores_of_inputs(self, x: np.ndarray, batch: int = 256) -> np.ndarray:
         """(n, 3) softmax class scores of uint8 inputs `x` (as `inputs` makes them)."""
+        return self.outputs_of_inputs(x, batch)[0]
+
+    def outputs_of_inputs(self, x: np.ndarray, batch: int = 256) -> tuple[np.ndarray, dict]:
+        """((n, 3) softmax class scores, {"side": (n, 8), "rays": (n, RAY_COUNT)} for the
+        heads the model has, on their targets' [0, 1] scale) of uint8 inputs `x`, from one
+        pass of the network."""
         self._check_fitted()
+        k, n_side, n_ray = len(KEYS), self.side_outputs, self.ray_outputs
+        scores, aux = [], []
         session = getattr(self, "_ort", None)
         if session is not None:  # the ONNX Runtime copy (`onnx()`)
-            out = []
             for s in range(0, len(x), batch):
                 xb = np.ascontiguousarray(x[s : s + batch], np.float32) * np.float32(1 / 255)
-                logits = session.run(None, {"x": xb})[0][:, : len(KEYS)]
-                z = np.exp(logits - logits.max(axis=1, keepdims=True))
-                out.append((z / z.sum(axis=1, keepdims=True)).astype(np.float32))
-            return np.concatenate(out) if out else np.zeros((0, len(KEYS)), np.float32)
-        self.net_.eval()
-        out = []
-        with torch.no_grad():
-            for s in range(0, len(x), batch):
-                xb = torch.from_numpy(np.ascontiguousarray(x[s : s + batch])).float().div_(255.0)
-                out.append(torch.softmax(self._logits(xb), dim=-1).numpy())
-        return np.concatenate(out) if out else np.zeros((0, len(KEYS)), np.float32)
+                out = session.run(None, {"x": xb})[0]
+                z = np.exp(out[:, :k] - out[:, :k].max(axis=1, keepdims=True))
+                scores.append((z / z.sum(axis=1, keepdims=True)).astype(np.float32))
+                aux.append((1 / (1 + np.exp(-out[:, k:]))).astype(np.float32))
+        else:
+            self.net_.eval()
+            with torch.no_grad():
+                for s in range(0, len(x), batch):
+                    xb = torch.from_numpy(np.ascontiguousarray(x[s : s + batch])).float()
+                    out = self._outputs(xb.div_(255.0))
+                    scores.append(torch.softmax(out[:, :k], dim=-1).numpy())
+                    aux.append(torch.sigmoid(out[:, k:]).numpy())
+        scores = np.concatenate(scores) if scores else np.zeros((0, k), np.float32)
+        aux = np.concatenate(aux) if aux else np.zeros((0, n_side + n_ray), np.float32)
+        heads = {}
+        if n_side:
+            heads["side"] = aux[:, :n_side]
+        if n_ray:
+            heads["rays"] = aux[:, n_side : n_side + n_ray]
+        return scores, heads
 
     def scores(self, samples: KeySamples, idx: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) class scores of samples `idx` (all by default)."""
@@ -672,18 +728,28 @@ class CNNPilot:
 
         Raises:
             ValueError: the model has no side head (`side_weight` 0)."""
-        self._check_fitted()
         if not self.side_outputs:
             raise ValueError("This model has no side clearance head (trained with side_weight 0).")
+        return self._head(samples, idx, "side", self.side_outputs)
+
+    def rays(self, samples: KeySamples, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n, RAY_COUNT) the ray range head's estimates (targets' scale, [0, 1]) for
+        samples `idx` (all by default).
+
+        Raises:
+            ValueError: the model has no ray head (`ray_weight` 0)."""
+        if not self.ray_outputs:
+            raise ValueError("This model has no ray range head (trained with ray_weight 0).")
+        return self._head(samples, idx, "rays", self.ray_outputs)
+
+    def _head(self, samples, idx, name, width):
+        self._check_fitted()
         idx = np.arange(len(samples)) if idx is None else np.asarray(idx)
-        out = []
-        self.net_.eval()
-        with torch.no_grad():
-            for s in range(0, len(idx), 512):
-                x = self.inputs(samples, idx[s : s + 512])
-                xb = torch.from_numpy(x).float().div_(255.0)
-                out.append(torch.sigmoid(self._outputs(xb)[:, len(KEYS) :]).numpy())
-        return np.concatenate(out) if out else np.zeros((0, self.side_outputs), np.float32)
+        out = [
+            self.outputs_of_inputs(self.inputs(samples, idx[s : s + 512]))[1][name]
+            for s in range(0, len(idx), 512)
+        ]
+        return np.concatenate(out) if out else np.zeros((0, width), np.float32)
 
     def accuracy(self, samples: KeySamples, idx: np.ndarray | None = None) -> float:
         """Share of samples `idx` whose highest score is the key pressed."""
@@ -783,6 +849,7 @@ class CNNPilot:
             "prev_key": self.prev_key,
             "key_noise": self.key_noise,
             "side_weight": self.side_weight,
+            "ray_weight": self.ray_weight,
             "mirror": self.mirror,
             "seed": self.seed,
         }
@@ -844,7 +911,9 @@ class CNNPilot:
             model = cls(**params)
         except (TypeError, ValueError) as e:
             raise CheckpointError(f"{json_path}: bad parameters ({e}); train it again.") from None
-        net = build_network(model.arch, model.in_channels, model.memory, model.side_outputs)
+        net = build_network(
+            model.arch, model.in_channels, model.memory, model.side_outputs + model.ray_outputs
+        )
         shapes = {k.replace(".", "/"): tuple(v.shape) for k, v in net.state_dict().items()}
         arrays = read_npz(npz_path, shapes, json_path)
         net.load_state_dict({k.replace("/", "."): torch.from_numpy(v) for k, v in arrays.items()})

@@ -5,6 +5,16 @@ preferred (the highest score under `threshold`) the prediction is rejected and t
 stops. Memory models read the frames of the current episode from a buffer that `reset`
 empties; an action-memory model (`prev_key`) reads the key this policy pressed at the
 previous frame (W after a stop or a reset, as the robot then is not turning).
+
+A model with a side clearance head (`visavoid train cnn --side-weight`) can also steer by
+what it remembers beside the robot: with `side_guard` g > 0, when the head's estimate of the
+clearance ahead of the axle on one side (the least over that side's points with x > 0 in
+`key_samples.SIDE_POINTS_M`, on the head's [0, 1] scale) is under g and under the other
+side's, the robot presses the turn away from that side whatever key the network chose.
+With `ray_memory_s` > 0 the guard reads its clearances from a `RayMemory` instead: the
+obstacle points a ray range head (`--ray-weight`) saw, carried by the wheel odometry for
+that many seconds; only those that have left the view count (what the camera still shows,
+the network steers by).
 """
 
 from __future__ import annotations
@@ -15,9 +25,17 @@ from pathlib import Path
 import numpy as np
 
 from visavoid.data.key_driving import gray_input
+from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M, SIDE_CLEAR_M, SIDE_POINTS_M
 from visavoid.experts.key_operator import KEYS
+from visavoid.policies.ray_memory import RayMemory
 from visavoid.robot.interfaces import Command, Observation
 from visavoid.sim.robots.fumebot import FumeBotConfig, motion_command
+
+_POINTS = np.asarray(SIDE_POINTS_M)
+_LEFT = _POINTS[:, 1] > 0  # the robot's left (+y): W+A turns towards it
+_AHEAD = _POINTS[:, 0] > 0
+#: with the ray memory, the guard turns away only if the view's half that way is clear this far
+GUARD_OPEN_M = 0.5
 
 
 class CNNPolicy:
@@ -33,14 +51,29 @@ class CNNPolicy:
         runtime: "torch", or "onnx" for ONNX Runtime (the `onnx` extra; feedforward
             models), int8 or float32 as `int8` says.
         camera: camera to read (default: the robot's first).
+        side_guard: turn away from a side whose estimated clearance ahead of the axle is
+            under this, on the side head's [0, 1] scale (0.5 = 0.2 m); 0 (the default)
+            drives by the keys alone. Needs a model with a side clearance head, or
+            `ray_memory_s`.
+        ray_memory_s: > 0: keep the obstacle points the model's ray range head sees for
+            this many seconds, carried by odometry (`RayMemory`), and let the side guard
+            read the clearance to them; 0 (the default): no ray memory. Needs a model with
+            a ray range head.
+        memory_yaw: what turns the ray memory: "gyro" (the body's yaw rate, the default:
+            wheel odometry under-reads FumeBot's turns by about 15 % in the simulator, as
+            skidding wheels do) or "odometry" (for a robot without a gyro).
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
-            "mode": "drive" or "rejected", "infer_ms": float}.
+            "mode": "drive", "rejected" or "guard" (the side guard chose the key),
+            "infer_ms": float}; with a side head or the ray memory also "side":
+            {"left", "right"}: the clearance estimates the guard reads, and with the ray
+            memory "remembered": its points.
 
     Raises:
         CheckpointError: the model files are missing or invalid.
-        ValueError: a bad threshold, or a camera the robot does not have.
+        ValueError: a bad threshold or side guard (or a side guard for a model without a
+            side head), or a camera the robot does not have.
     """
 
     name = "cnn"
@@ -55,6 +88,9 @@ class CNNPolicy:
         int8: bool = False,
         runtime: str = "torch",
         camera: str | None = None,
+        side_guard: float = 0.0,
+        ray_memory_s: float = 0.0,
+        memory_yaw: str = "gyro",
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -74,6 +110,30 @@ class CNNPolicy:
         elif int8:
             self.pilot = self.pilot.quantized()
         self.threshold = float(threshold)
+        if not 0 <= side_guard < 1:
+            raise ValueError(f"The cnn policy's side_guard must be in [0, 1). Got {side_guard}.")
+        if not 0 <= ray_memory_s <= 60:
+            raise ValueError(
+                f"The cnn policy's ray_memory_s must be in [0, 60] s. Got {ray_memory_s}."
+            )
+        if ray_memory_s and not self.pilot.ray_outputs:
+            raise ValueError(
+                f"{model}: ray_memory_s needs a model with a ray range head; train one with "
+                f"`visavoid train cnn --ray-weight 3`, or set ray_memory_s 0."
+            )
+        if side_guard and not (self.pilot.side_outputs or ray_memory_s):
+            raise ValueError(
+                f"{model}: side_guard needs a model with a side clearance head (train one with "
+                f"`visavoid train cnn --side-weight 3`) or the ray memory (ray_memory_s > 0), "
+                f"or set side_guard 0."
+            )
+        if memory_yaw not in ("gyro", "odometry"):
+            raise ValueError(
+                f"The cnn policy's memory_yaw is gyro or odometry. Got {memory_yaw!r}."
+            )
+        self.memory_yaw = memory_yaw
+        self.side_guard = float(side_guard)
+        self.memory = RayMemory(hold_s=ray_memory_s) if ray_memory_s else None
         self.robot_config = (
             robot_config if isinstance(robot_config, FumeBotConfig) else FumeBotConfig()
         )
@@ -84,17 +144,48 @@ class CNNPolicy:
         """Start a new episode: forget the past frames."""
         self._frames = self.pilot.new_history()
         self._prev_key: int | None = None
+        self._side: dict | None = None
+        self._guarded = False
+        self._last_t: float | None = None
+        self._last_cmd = Command(0.0, 0.0)
+        if self.memory is not None:
+            self.memory.reset()
         self.info = {}
 
     def decide(self, image: np.ndarray) -> tuple[str | None, np.ndarray]:
         """(key or None when rejected, (3,) scores) for the next RGB frame."""
         self._frames.append(gray_input(image))
         x = self.pilot.input_from_history(list(self._frames), self._prev_key)
-        scores = self.pilot.scores_of_inputs(x)[0]
+        scores, heads = self.pilot.outputs_of_inputs(x)
+        scores = scores[0]
         best = int(scores.argmax())
         key = KEYS[best] if scores[best] >= self.threshold else None
-        self._prev_key = None if key is None else best
+        self._side, self._guarded = None, False
+        side = heads.get("side")
+        if self.memory is not None:
+            self.memory.add(heads["rays"][0])
+            # what the network still sees is its own business: the guard reads what it cannot
+            near = self.memory.clearance(_POINTS, unseen_only=True)
+            side = np.clip(near / SIDE_CLEAR_M, 0, 1)[None]
+        if side is not None:
+            left, right = (float(side[0, _AHEAD & m].min()) for m in (_LEFT, ~_LEFT))
+            self._side = {"left": round(left, 4), "right": round(right, 4)}
+            if self.side_guard and key is not None and min(left, right) < self.side_guard:
+                toward, away = ("W+A", "W+D") if left < right else ("W+D", "W+A")
+                chosen = away
+                if "rays" in heads and not self._open(heads["rays"][0], away):
+                    chosen = "W" if key == toward else key  # something ahead that way
+                self._guarded = key != chosen
+                key = chosen
+        self._prev_key = None if key is None else KEYS.index(key)
         return key, scores
+
+    @staticmethod
+    def _open(rays: np.ndarray, turn: str) -> bool:
+        """Whether the view's half towards `turn` is clear for `GUARD_OPEN_M` on every ray
+        (the rays run left to right)."""
+        half = rays[: RAY_COUNT // 2] if turn == "W+A" else rays[RAY_COUNT - RAY_COUNT // 2 :]
+        return bool(half.min() * RAY_MAX_M >= GUARD_OPEN_M)
 
     def act(self, obs: Observation) -> Command:
         if self.camera not in obs.images:
@@ -103,14 +194,25 @@ class CNNPolicy:
                 f"{sorted(obs.images)}."
             )
         t0 = time.perf_counter()
+        if self.memory is not None:  # carry what was seen by how far the robot went
+            dt = 0.0 if self._last_t is None else obs.t_s - self._last_t
+            moved = obs.odometry if obs.odometry is not None else self._last_cmd
+            w = float(obs.gyro_rad_s[2]) if self.memory_yaw == "gyro" else moved.w_rad_s
+            self.memory.move(moved.v_m_s, w, dt)
+            self._last_t = obs.t_s
         key, scores = self.decide(obs.images[self.camera])
         self.info = {
             "scores": {k: round(float(s), 4) for k, s in zip(KEYS, scores, strict=True)},
             "key": key,
             "rejected": key is None,
-            "mode": "rejected" if key is None else "drive",
+            "mode": "rejected" if key is None else ("guard" if self._guarded else "drive"),
             "infer_ms": round((time.perf_counter() - t0) * 1000, 3),
         }
-        if key is None:
-            return Command(0.0, 0.0)
-        return motion_command(key, self.robot_config)
+        if self._side is not None:
+            self.info["side"] = self._side
+        if self.memory is not None:
+            self.info["remembered"] = len(self.memory.points)
+        self._last_cmd = (
+            Command(0.0, 0.0) if key is None else motion_command(key, self.robot_config)
+        )
+        return self._last_cmd

@@ -1,0 +1,102 @@
+"""A memory of what the camera saw, carried by odometry: the `cnn` policy's ray memory.
+
+Each frame, a ray range head (`visavoid train cnn --ray-weight`) estimates how far the first
+obstacle lies along `RAY_COUNT` rays across the view; where a ray ends short of `RAY_MAX_M`
+there is an obstacle, and its point goes into the memory in the robot's frame. As the robot
+drives, every point is moved by the robot's own motion (wheel odometry, or the command
+when a robot reports none), so an obstacle that has left the view stays where it is beside
+the robot, for `hold_s` seconds. `clearance` measures the distance from body points to the
+nearest remembered point: what the side guard needs, and what the frames alone cannot say.
+
+>>> m = RayMemory(hold_s=3.0)
+>>> m.add(np.array([0.2] + [1.0] * (RAY_COUNT - 1)))  # one ray ends 0.3 m off, 28 deg left
+>>> m.move(v_m_s=0.25, w_rad_s=0.0, dt_s=1.0)            # 0.25 m on: the point falls back
+>>> p = m.points[0]; bool(abs(p[0] - (0.17 + 0.3 * np.cos(np.radians(28)) - 0.25)) < 1e-9)
+True
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M, RAY_ORIGIN_M, ray_bearings_rad
+
+
+class RayMemory:
+    """Obstacle points seen along the rays, in the robot frame (x ahead of the axle, y to
+    the left, m), each forgotten `hold_s` after it was seen or beyond `radius_m`.
+
+    Args:
+        hold_s: seconds a point is kept (the graze the memory is for comes 2-2.7 s after an
+            obstacle leaves the view at FumeBot's speed).
+        radius_m: points farther from the axle than this are dropped.
+        hit_below: a ray whose scaled range is under this ended on an obstacle (1 = the
+            ray saw nothing within `RAY_MAX_M`).
+
+    Raises:
+        ValueError: a non-positive hold, radius or hit level.
+    """
+
+    def __init__(self, hold_s: float = 3.0, radius_m: float = 2.0, hit_below: float = 0.95):
+        for name, value in (("hold_s", hold_s), ("radius_m", radius_m)):
+            if not value > 0:
+                raise ValueError(f"The ray memory's {name} must be > 0. Got {value}.")
+        if not 0 < hit_below <= 1:
+            raise ValueError(f"The ray memory's hit_below must be in (0, 1]. Got {hit_below}.")
+        self.hold_s, self.radius_m, self.hit_below = float(hold_s), float(radius_m), hit_below
+        b = ray_bearings_rad()
+        self._dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every point."""
+        self.points = np.zeros((0, 2))
+        self.ages_s = np.zeros(0)
+
+    def add(self, ranges: np.ndarray) -> None:
+        """Remember where the rays that hit something ended: `ranges` (RAY_COUNT,) on the
+        ray head's scale ([0, 1] of `RAY_MAX_M`)."""
+        ranges = np.asarray(ranges, np.float64).reshape(-1)
+        if len(ranges) != RAY_COUNT:
+            raise ValueError(f"Expected {RAY_COUNT} ray ranges, got {len(ranges)}.")
+        hit = ranges < self.hit_below
+        new = np.asarray(RAY_ORIGIN_M) + self._dirs[hit] * (ranges[hit, None] * RAY_MAX_M)
+        self.points = np.concatenate([self.points, new])
+        self.ages_s = np.concatenate([self.ages_s, np.zeros(len(new))])
+
+    def move(self, v_m_s: float, w_rad_s: float, dt_s: float) -> None:
+        """The robot drove `dt_s` seconds at forward speed `v_m_s` and yaw rate `w_rad_s`
+        (an arc): carry every point into the new robot frame, age it, drop the old and far."""
+        if dt_s <= 0 or not len(self.points):
+            return
+        turn = w_rad_s * dt_s
+        if abs(turn) < 1e-9:
+            dx, dy = v_m_s * dt_s, 0.0
+        else:
+            r = v_m_s / w_rad_s
+            dx, dy = r * math.sin(turn), r * (1 - math.cos(turn))
+        c, s = math.cos(turn), math.sin(turn)
+        p = self.points - (dx, dy)
+        self.points = np.stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]], axis=1)
+        self.ages_s = self.ages_s + dt_s
+        keep = (self.ages_s <= self.hold_s) & (np.hypot(*self.points.T) <= self.radius_m)
+        self.points, self.ages_s = self.points[keep], self.ages_s[keep]
+
+    def out_of_view(self, hfov_deg: float = 62.2) -> np.ndarray:
+        """(m,) bool: which points lie outside the camera's horizontal view (the camera at
+        `RAY_ORIGIN_M`, looking ahead): those the network can no longer see."""
+        rel = self.points - np.asarray(RAY_ORIGIN_M)
+        bearing = np.abs(np.arctan2(rel[:, 1], rel[:, 0]))
+        return bearing > math.radians(hfov_deg) / 2
+
+    def clearance(self, body_points: np.ndarray, *, unseen_only: bool = False) -> np.ndarray:
+        """(n,) distance from each of `body_points` ((n, 2), robot frame, m) to the nearest
+        remembered point (with `unseen_only`, of those out of view); inf with none."""
+        q = np.asarray(body_points, np.float64)
+        pts = self.points[self.out_of_view()] if unseen_only else self.points
+        if not len(pts):
+            return np.full(len(q), np.inf)
+        d = np.hypot(q[:, None, 0] - pts[None, :, 0], q[:, None, 1] - pts[None, :, 1])
+        return d.min(axis=1)
