@@ -249,3 +249,29 @@ def test_the_ray_memory_turns_with_the_gyro_or_the_wheels(tmp_path):
         np.testing.assert_allclose(policy.memory.points[0], expected, atol=1e-6)
     with pytest.raises(ValueError, match="memory_yaw is gyro or odometry"):
         make_policy("cnn", fumebot_config(), model=str(tmp_path / "rays"), memory_yaw="compass")
+
+
+def test_the_guard_can_read_only_what_left_the_view(tmp_path):
+    from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M
+
+    s = _learnable(n_episodes=2)
+    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
+    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
+    rays = np.ones(RAY_COUNT, np.float32)
+    rays[0] = 0.35 / RAY_MAX_M  # in view, 0.35 m along the leftmost ray: by the front corner
+    for unseen_only, mode in ((False, "guard"), (True, "drive")):
+        policy = make_policy(
+            "cnn",
+            fumebot_config(),
+            model=str(tmp_path / "rays"),
+            threshold=0.0,
+            side_guard=0.5,
+            ray_memory_s=3.0,
+            guard_unseen_only=unseen_only,
+        )
+        policy.pilot.outputs_of_inputs = lambda x: (
+            np.array([[0.1, 0.8, 0.1]], np.float32),
+            {"rays": rays[None]},
+        )
+        policy.act(Observation(0.0, {"front": _frame(40)}))
+        assert policy.info["mode"] == mode

@@ -13,8 +13,7 @@ clearance ahead of the axle on one side (the least over that side's points with 
 side's, the robot presses the turn away from that side whatever key the network chose.
 With `ray_memory_s` > 0 the guard reads its clearances from a `RayMemory` instead: the
 obstacle points a ray range head (`--ray-weight`) saw, carried by the wheel odometry for
-that many seconds; only those that have left the view count (what the camera still shows,
-the network steers by).
+that many seconds (`guard_unseen_only`: only those that have left the view).
 """
 
 from __future__ import annotations
@@ -62,6 +61,9 @@ class CNNPolicy:
         memory_yaw: what turns the ray memory: "gyro" (the body's yaw rate, the default:
             wheel odometry under-reads FumeBot's turns by about 15 % in the simulator, as
             skidding wheels do) or "odometry" (for a robot without a gyro).
+        guard_unseen_only: with the ray memory, let the guard read only the points that
+            have left the view (default: every remembered point, which did better with
+            true ranges).
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -91,6 +93,7 @@ class CNNPolicy:
         side_guard: float = 0.0,
         ray_memory_s: float = 0.0,
         memory_yaw: str = "gyro",
+        guard_unseen_only: bool = False,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -132,6 +135,7 @@ class CNNPolicy:
                 f"The cnn policy's memory_yaw is gyro or odometry. Got {memory_yaw!r}."
             )
         self.memory_yaw = memory_yaw
+        self.guard_unseen_only = bool(guard_unseen_only)
         self.side_guard = float(side_guard)
         self.memory = RayMemory(hold_s=ray_memory_s) if ray_memory_s else None
         self.robot_config = (
@@ -164,8 +168,7 @@ class CNNPolicy:
         side = heads.get("side")
         if self.memory is not None:
             self.memory.add(heads["rays"][0])
-            # what the network still sees is its own business: the guard reads what it cannot
-            near = self.memory.clearance(_POINTS, unseen_only=True)
+            near = self.memory.clearance(_POINTS, unseen_only=self.guard_unseen_only)
             side = np.clip(near / SIDE_CLEAR_M, 0, 1)[None]
         if side is not None:
             left, right = (float(side[0, _AHEAD & m].min()) for m in (_LEFT, ~_LEFT))
