@@ -22,6 +22,23 @@ def model(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="module")
+def ray_model(tmp_path_factory):
+    """A memoryless model with a ray range head (its estimates are replaced in each test)."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    s = _learnable(n_episodes=2)
+    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
+    path = tmp_path_factory.mktemp("rays") / "rays"
+    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(path)
+    return path
+
+
+def _ray_policy(ray_model, **options):
+    """The cnn policy on `ray_model`, never rejecting, with `options`."""
+    return make_policy("cnn", fumebot_config(), model=str(ray_model), threshold=0.0, **options)
+
+
 def _frame(bar_x):
     rgb = np.full((120, 160, 3), 20, np.uint8)
     rgb[40:, 2 * bar_x : 2 * bar_x + 12] = 230
@@ -141,20 +158,13 @@ def test_the_side_guard_needs_a_side_head_and_a_scale_value(model, tmp_path):
 
 
 def test_the_ray_memory_keeps_an_obstacle_that_left_the_view_and_the_guard_steers_off_it(
-    tmp_path,
+    ray_model,
 ):
     from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M
     from visavoid.robot.interfaces import Odometry
 
-    s = _learnable(n_episodes=2)
-    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
-    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
-    config = fumebot_config()
-    policy = make_policy(
-        "cnn",
-        config,
-        model=str(tmp_path / "rays"),
-        threshold=0.0,
+    policy = _ray_policy(
+        ray_model,
         side_guard=0.5,
         ray_memory_s=3.0,
     )
@@ -189,15 +199,10 @@ def test_the_ray_memory_keeps_an_obstacle_that_left_the_view_and_the_guard_steer
     assert policy.info["remembered"] == 3  # this frame's three short rays, nothing older
 
 
-def test_the_ray_memory_follows_the_commands_when_the_robot_reports_no_odometry(tmp_path):
+def test_the_ray_memory_follows_the_commands_when_the_robot_reports_no_odometry(ray_model):
     from visavoid.data.key_samples import RAY_COUNT
 
-    s = _learnable(n_episodes=2)
-    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
-    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
-    policy = make_policy(
-        "cnn", fumebot_config(), model=str(tmp_path / "rays"), threshold=0.0, ray_memory_s=3.0
-    )
+    policy = _ray_policy(ray_model, ray_memory_s=3.0)
     rays = np.ones(RAY_COUNT, np.float32)
     rays[RAY_COUNT // 2] = 0.4  # 0.6 m straight ahead of the camera
     policy.pilot.outputs_of_inputs = lambda x: (
@@ -220,20 +225,14 @@ def test_the_ray_memory_needs_a_ray_head(model):
         make_policy("cnn", fumebot_config(), model=str(model), ray_memory_s=-1.0)
 
 
-def test_the_ray_memory_turns_with_the_gyro_or_the_wheels(tmp_path):
+def test_the_ray_memory_turns_with_the_gyro_or_the_wheels(ray_model):
     from visavoid.data.key_samples import RAY_COUNT
     from visavoid.robot.interfaces import Odometry
 
-    s = _learnable(n_episodes=2)
-    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
-    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
     quarter = np.array([0.0, 0.0, np.pi / 2], np.float32)  # a quarter turn left in 1 s
     for yaw, expected in (("gyro", [0.0, -1.0]), ("odometry", [1.0, 0.0])):
-        policy = make_policy(
-            "cnn",
-            fumebot_config(),
-            model=str(tmp_path / "rays"),
-            threshold=0.0,
+        policy = _ray_policy(
+            ray_model,
             ray_memory_s=3.0,
             memory_yaw=yaw,
         )
@@ -248,23 +247,17 @@ def test_the_ray_memory_turns_with_the_gyro_or_the_wheels(tmp_path):
         policy.act(obs)
         np.testing.assert_allclose(policy.memory.points[0], expected, atol=1e-6)
     with pytest.raises(ValueError, match="memory_yaw is gyro or odometry"):
-        make_policy("cnn", fumebot_config(), model=str(tmp_path / "rays"), memory_yaw="compass")
+        make_policy("cnn", fumebot_config(), model=str(ray_model), memory_yaw="compass")
 
 
-def test_the_guard_can_read_only_what_left_the_view(tmp_path):
+def test_the_guard_can_read_only_what_left_the_view(ray_model):
     from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M
 
-    s = _learnable(n_episodes=2)
-    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
-    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(tmp_path / "rays")
     rays = np.ones(RAY_COUNT, np.float32)
     rays[0] = 0.35 / RAY_MAX_M  # in view, 0.35 m along the leftmost ray: by the front corner
     for unseen_only, mode in ((False, "guard"), (True, "drive")):
-        policy = make_policy(
-            "cnn",
-            fumebot_config(),
-            model=str(tmp_path / "rays"),
-            threshold=0.0,
+        policy = _ray_policy(
+            ray_model,
             side_guard=0.5,
             ray_memory_s=3.0,
             guard_unseen_only=unseen_only,
