@@ -102,7 +102,7 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         )
 
     # a memory model with the side clearance and ray range heads, their targets from the
-    # recorded poses, trained on mirrored samples too
+    # recorded poses, trained on mirrored samples too, with a moving average of its weights
     side = _train_cnn(
         data,
         tmp_path / "models" / "side",
@@ -111,7 +111,9 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         side_weight=2.0,
         ray_weight=1.0,
         mirror=True,
+        average=0.99,
     )
+    assert all("test_accuracy_raw" in h for h in side["history"])
     assert side["test_frames"] == 120
     for head in ("side", "rays"):  # each head's held-out error beside its best constant's
         assert 0 <= side[f"test_{head}_mae"] <= 1 and 0 <= side[f"test_{head}_mae_constant"] <= 1
@@ -119,6 +121,7 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
 
     back = CNNPilot.load(tmp_path / "models" / "side")
     assert back.side_weight == 2.0 and back.ray_weight == 1.0 and back.mirror
+    assert back.average == 0.99
 
     # DAgger: the network drives, the operator labels; the next model trains on both
     dagger = tmp_path / "keys-dagger"
@@ -140,6 +143,35 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         assert ep.attrs["driver"] == str(model)
         driven, labels = ep["extra/driven"][:], ep["extra/key"][:]
     assert (driven != labels).any()  # the network's keys are executed, the operator's stored
+    # a ray-memory pilot drives a round too; its options are checked before any driving
+    ray_driver = dict(
+        courses="gate:standing",
+        episodes=1,
+        seconds=2.0,
+        raw_size="64x48",
+        workers=1,
+        driver=tmp_path / "models" / "side",
+        progress=False,
+    )
+    with pytest.raises(ValueError, match="unexpected keyword argument 'side_gard'"):
+        collect_keys.run(
+            collect_keys.Config(
+                out=tmp_path / "r0", driver_options='{"side_gard": 1}', **ray_driver
+            )
+        )
+    collect_keys.run(
+        collect_keys.Config(
+            out=tmp_path / "r1",
+            driver_options='{"side_guard": 0.5, "ray_memory_s": 3}',
+            **ray_driver,
+        )
+    )
+    with Dataset(tmp_path / "r1").episode(0) as ep:
+        assert json.loads(ep.attrs["driver_options"]) == {
+            "side_guard": 0.5,
+            "ray_memory_s": 3,
+            "threshold": 0.0,
+        }
     both = train.run(
         train.Config(
             model="cnn",
@@ -189,6 +221,17 @@ def test_bad_arguments_name_the_problem(tmp_path, capsys):
     assert "not a FumeBot course" in capsys.readouterr().err
     assert main(["collect-keys", "--out", str(tmp_path / "k"), "--raw-size", "big"]) == 2
     assert "WIDTHxHEIGHT" in capsys.readouterr().err
+    for options, message in (
+        ("[1]", "must be a JSON object"),
+        ("{side_guard: 1}", "must be a JSON object"),
+        ('{"threshold": 0.5}', "threshold is set by --driver-threshold"),
+    ):
+        args = ["collect-keys", "--out", str(tmp_path / "k"), "--driver-options", options]
+        assert main([*args, "--driver", str(tmp_path / "m")]) == 2
+        assert message in capsys.readouterr().err
+    args = ["collect-keys", "--out", str(tmp_path / "k"), "--driver-options", '{"side_guard": 1}']
+    assert main(args) == 2
+    assert "it needs --driver" in capsys.readouterr().err
     assert main(["evaluate", "--policy", "cnn", "--tests", "gate"]) == 2
     assert "needs a trained model" in capsys.readouterr().err
     assert main(["evaluate", "--policy", "course-operator", "--tests", "gates"]) == 2

@@ -6,10 +6,11 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from visavoid.data.key_samples import RAY_COUNT, KeySamples
 from visavoid.errors import CheckpointError
-from visavoid.models.cnn import CNNPilot, block_shapes, build_network
+from visavoid.models.cnn import CNNPilot, RayBranchNet, _ray_loss, block_shapes, build_network
 
 PAPER_SHAPES = [
     (96, 13, 18),  # conv 96 11x11 stride 4 + ReLU on 60x80
@@ -270,6 +271,29 @@ def test_a_ray_range_head_learns_what_the_frame_shows_beside_the_side_head(tmp_p
         CNNPilot(ray_weight=101)
 
 
+@pytest.mark.parametrize("arch", ["small", "fumebot"])
+def test_the_ray_head_is_a_branch_off_the_convolutional_features(arch):
+    """The rays do not pass the key head's dropout bottleneck: the branch reads the flattened
+    convolutional features, and changing it leaves the key and side outputs as they were."""
+    net = build_network(arch, 1, "none", side_outputs=8, ray_outputs=RAY_COUNT).eval()
+    assert isinstance(net, RayBranchNet)
+    x = torch.rand(2, 1, 60, 80)
+    with torch.no_grad():
+        before = net(x)
+        assert before.shape == (2, 3 + 8 + RAY_COUNT)
+        net.rays[-1].bias.add_(1.0)
+        after = net(x)
+    assert torch.equal(after[:, :11], before[:, :11])
+    assert torch.allclose(after[:, 11:], before[:, 11:] + 1.0)
+    assert not isinstance(build_network(arch, 1, "none", side_outputs=8), RayBranchNet)
+
+
+def test_the_ray_loss_counts_a_miss_near_an_obstacle_more_than_one_in_the_open():
+    near, far = torch.tensor([[0.1]]), torch.tensor([[1.0]])
+    assert _ray_loss(near + 0.1, near) > 5 * _ray_loss(far - 0.1, far)
+    assert float(_ray_loss(far, far)) == 0.0
+
+
 def _saving(path):
     def save(model, record):
         model.save(path)
@@ -294,6 +318,40 @@ def test_a_resumed_run_ends_where_an_unbroken_run_ends(tmp_path, memory):
     assert a.keys() == b.keys()
     assert all(np.array_equal(a[k].numpy(), b[k].numpy()) for k in a)
     assert len(CNNPilot.load(tmp_path / "m").history_) == 3  # saved as it went on
+
+
+def test_the_weight_average_is_what_is_saved_and_does_not_change_training(tmp_path):
+    """The averaged weights are tested, saved and driven; Adam goes on from the raw ones,
+    so the raw weights are those of a run without the average, and a resumed averaged run
+    ends where an unbroken one ends."""
+    train, test = _learnable(n_episodes=3), _learnable(n_episodes=1, seed=1)
+    plain = CNNPilot("small", epochs=3, seed=2).fit(train, test)
+    whole = CNNPilot("small", epochs=3, seed=2, average=0.9)
+    whole.fit(train, test, on_epoch=_saving(tmp_path / "whole"))
+    raw = torch.load(tmp_path / "whole.train.pt", weights_only=True)["model"]
+    ours, theirs = plain.net_.state_dict(), whole.net_.state_dict()
+    assert all(np.array_equal(raw[k].numpy(), ours[k].numpy()) for k in ours)
+    moved = [float((theirs[k] - ours[k]).abs().max()) for k in ours]
+    assert min(moved) > 0  # every tensor of the average lags behind the raw weights
+    assert [h["test_accuracy_raw"] for h in whole.history_] == [
+        h["test_accuracy"] for h in plain.history_
+    ]
+    back = CNNPilot.load(tmp_path / "whole")
+    assert back.average == 0.9
+    x = back.inputs(test, np.arange(20))
+    assert np.allclose(back.scores_of_inputs(x), whole.scores_of_inputs(x))
+    CNNPilot("small", epochs=1, seed=2, average=0.9).fit(
+        train, test, on_epoch=_saving(tmp_path / "m")
+    )
+    resumed = CNNPilot("small", epochs=3, seed=2, average=0.9).fit(
+        train, test, resume=tmp_path / "m"
+    )
+    a, b = whole.net_.state_dict(), resumed.net_.state_dict()
+    assert all(np.array_equal(a[k].numpy(), b[k].numpy()) for k in a)
+    with pytest.raises(CheckpointError, match="differs in average"):
+        CNNPilot("small", epochs=3, seed=2).fit(train, resume=tmp_path / "m")
+    with pytest.raises(ValueError, match=r"average.*\[0, 1\)"):
+        CNNPilot(average=1.0)
 
 
 def test_resuming_refuses_other_settings_missing_and_corrupt_states(tmp_path):

@@ -47,9 +47,36 @@ class Config:
         "then train on both sets with `visavoid train cnn --extra`)",
     )
     driver_threshold: float = opt(0.0, "the driver's rejection threshold (0: never stops)")
+    driver_options: str = opt(
+        "",
+        "more options of the driver's `cnn` policy, a JSON object (e.g. "
+        '\'{"side_guard": 0.5, "ray_memory_s": 5}\': a ray-memory pilot drives)',
+    )
     workers: int = opt(2, "worker processes")
     compression: str = opt("lzf", "image compression in the episode files", choices=["lzf", "none"])
     progress: bool = opt(True, "show a progress bar")
+
+
+def _driver_options(cfg: Config) -> dict:
+    """`--driver-options` as a dict (empty without it)."""
+    import json
+
+    if not cfg.driver_options.strip():
+        return {}
+    if cfg.driver is None:
+        raise ValueError("--driver-options sets the driver's options: it needs --driver.")
+    try:
+        options = json.loads(cfg.driver_options)
+    except json.JSONDecodeError as e:
+        raise ValueError(
+            f"--driver-options must be a JSON object, e.g. '{{\"side_guard\": 0.5}}' ({e})."
+        ) from None
+    if not isinstance(options, dict):
+        raise ValueError(f"--driver-options must be a JSON object. Got {cfg.driver_options!r}.")
+    for key, flag in (("model", "--driver"), ("threshold", "--driver-threshold")):
+        if key in options:
+            raise ValueError(f"--driver-options: {key} is set by {flag}; leave it out.")
+    return options
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -98,14 +125,21 @@ def run(cfg: Config) -> dict:
         lag_frames=cfg.lag_frames,
         slip_rate=cfg.slip_rate,
         driver=None if cfg.driver is None else str(cfg.driver),
-        driver_options={"threshold": cfg.driver_threshold},
+        driver_options={**_driver_options(cfg), "threshold": cfg.driver_threshold},
     )
-    if cfg.driver is not None:
-        from visavoid.models.cnn import CNNPilot
-
-        CNNPilot.load(cfg.driver)  # a bad model fails here, not in every worker
-    plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
     config = fumebot_config(cfg.fps, raw)
+    if cfg.driver is not None:
+        from visavoid.policies.cnn import CNNPolicy
+
+        # a bad model or option fails here, not in every worker
+        try:
+            CNNPolicy(config, str(cfg.driver), **fields["driver_options"])
+        except TypeError as e:  # an option the policy does not have
+            raise ValueError(
+                f"--driver-options: {e}; the README lists the cnn policy's options "
+                f"(side_guard, ray_memory_s, ...)."
+            ) from None
+    plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
     rec = Recorder(
         cfg.out,
         key_meta(config),

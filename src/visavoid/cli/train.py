@@ -111,6 +111,11 @@ class Config:
         "cnn: also train on mirrored samples (half of them, chosen afresh every epoch: frame "
         "flipped left to right, W+A and W+D swapped)",
     )
+    average: float = opt(
+        0.0,
+        "cnn: decay of a moving average of the weights (e.g. 0.999), tested, saved and "
+        "driven in place of the last weights; 0 = none",
+    )
     lr: float = opt(0.0, "cnn: Adam learning rate (0: 1e-4 for fumebot, 1e-3 for the others)")
     batch_size: int = opt(32, "cnn: batch size")
     balance: str = opt(

@@ -52,6 +52,7 @@ def run(cfg) -> dict:
         side_weight=cfg.side_weight,
         ray_weight=cfg.ray_weight,
         mirror=cfg.mirror,
+        average=cfg.average,
         seed=cfg.seed,
         threads=cfg.threads or None,
     )

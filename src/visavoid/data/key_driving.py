@@ -16,6 +16,7 @@ format from a person's keys.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -243,6 +244,7 @@ def write_key_episode(rec, spec: KeyEpisodeSpec, frames: dict) -> int:
         "lag_frames": spec.lag_frames,
         "slip_rate": spec.slip_rate,
         "driver": spec.driver or "course-operator",
+        "driver_options": json.dumps(spec.driver_options if spec.driver else {}, sort_keys=True),
         "outcome": frames["outcome"],
     }
     with rec.episode(**attrs) as ep:

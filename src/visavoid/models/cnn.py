@@ -186,17 +186,43 @@ def _onnx_int8(model, *, convs: bool):
         root.setLevel(level)
 
 
+class RayBranchNet(nn.Module):
+    """A network of `_fumebot_blocks` or `_small_blocks` with the ray range head on a branch
+    of its own from the flattened convolutional features (two dense layers, no dropout),
+    beside the dense layers of the keys: sharing the key head's dropout bottleneck, the
+    ranges regressed to their mean (far) near obstacles. Outputs the key logits and side
+    outputs, then the rays, as one (N, 3 + side + rays) tensor like the other networks."""
+
+    def __init__(self, blocks: nn.Sequential, rays: int, hidden: int = 256):
+        super().__init__()
+        cut = next(i for i, b in enumerate(blocks) if isinstance(b, nn.Flatten)) + 1
+        self.trunk, self.head = blocks[:cut], blocks[cut:]
+        width = self.head[0][0].in_features
+        self.rays = nn.Sequential(nn.Linear(width, hidden), nn.ReLU(), nn.Linear(hidden, rays))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = self.trunk(x)
+        return torch.cat([self.head(h), self.rays(h)], dim=1)
+
+
 def build_network(
-    arch: str, in_channels: int = 1, memory: str = "none", side_outputs: int = 0
+    arch: str,
+    in_channels: int = 1,
+    memory: str = "none",
+    side_outputs: int = 0,
+    ray_outputs: int = 0,
 ) -> nn.Module:
     """The untrained network of `arch` for `in_channels` input planes (or the recurrent one),
-    with `side_outputs` more outputs after the 3 key logits (the side clearance head)."""
+    with `side_outputs` more outputs after the 3 key logits (the side clearance head) and
+    then `ray_outputs` (the ray range head: on a branch of its own, `RayBranchNet`, except
+    in the recurrent network, where it shares the last layer)."""
     out = len(KEYS) + side_outputs
     if memory == "recurrent":
-        return RecurrentNet(out=out)
+        return RecurrentNet(out=out + ray_outputs)
     if arch not in ARCHS:
         raise ValueError(f"CNN arch must be one of {ARCHS}. Got {arch!r}.")
-    return (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels, out)
+    blocks = (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels, out)
+    return RayBranchNet(blocks, ray_outputs) if ray_outputs else blocks
 
 
 def training_state_path(path) -> Path:
@@ -214,6 +240,60 @@ def block_shapes(net: nn.Sequential, input_shape: tuple[int, ...]) -> list[tuple
             x = block(x)
             out.append((name, tuple(x.shape[1:])))
     return out
+
+
+#: the ray loss weighs each ray's squared error by 1 / (target + RAY_LOSS_NEAR): a ray
+#: ending on an obstacle close by (what the ray memory is for, and 1 % of the rays) counts
+#: up to 11 times one that sees nothing. Unweighted, the head read 0.4-0.8 m as 0.73 m.
+RAY_LOSS_NEAR = 0.1
+
+
+def _ray_loss(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    return ((estimate - target) ** 2 / (target + RAY_LOSS_NEAR)).mean()
+
+
+class _WeightAverage:
+    """An exponential moving average of a network's parameters, warmed up so that the
+    first steps do not drag the start in: decay min(`decay`, (1 + n) / (10 + n)) after n
+    updates. `swap()` exchanges the network's weights with the average's in place (no
+    copy), so the network is tested with the average, then goes on training."""
+
+    def __init__(self, net: nn.Module, decay: float):
+        self.params = [p for p in net.parameters()]
+        self.other = [p.detach().clone() for p in self.params]
+        self.decay, self.updates, self.swapped = decay, 0, False
+
+    @torch.no_grad()
+    def update(self) -> None:
+        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        for o, p in zip(self.other, self.params, strict=True):
+            o.lerp_(p.detach(), 1.0 - d)
+        self.updates += 1
+
+    @torch.no_grad()
+    def swap(self) -> None:
+        for p, o in zip(self.params, self.other, strict=True):
+            tmp = p.data
+            p.data = o.data
+            o.data = tmp
+        self.swapped = not self.swapped
+
+    def averaged(self) -> list[torch.Tensor]:
+        return self.params if self.swapped else self.other
+
+    def state(self) -> dict:
+        return {"updates": self.updates, "weights": [t.detach().clone() for t in self.averaged()]}
+
+    @torch.no_grad()
+    def load(self, state: dict) -> None:
+        weights = state["weights"]
+        if len(weights) != len(self.other) or any(
+            w.shape != o.shape for w, o in zip(weights, self.other, strict=True)
+        ):
+            raise ValueError("the saved weight average has other shapes than this network")
+        for o, w in zip(self.other, weights, strict=True):
+            o.copy_(w)
+        self.updates = int(state["updates"])
 
 
 class CNNPilot:
@@ -243,10 +323,16 @@ class CNNPilot:
         ray_weight: weight of a third target: the range along `RAY_COUNT` rays across the
             camera's view (`ray_ranges`, from the simulator), what one frame shows; the
             `cnn` policy's ray memory carries these points once they leave the view.
-            0 = no ray head.
+            The head is a branch of its own (`RayBranchNet`), its squared errors weighted
+            toward near rays (`RAY_LOSS_NEAR`). 0 = no ray head.
         mirror: train on each sample mirrored left to right half of the time (W+A and W+D
             swapped, and the side targets' sides): the camera is centred and the operator
             symmetric, so the mirrored drive is one it could have made.
+        average: decay of an exponential moving average of the weights, updated after every
+            step (Polyak averaging; 0.999 averages over about 1,000 steps): the averaged
+            weights are tested after every epoch, saved and driven, while Adam goes on
+            from the raw ones (each epoch's record keeps their accuracy as
+            "test_accuracy_raw"). 0 = none, the paper's last weights.
         seed: initial weights, shuffling and dropout.
         threads: torch threads while fitting (None: leave as is).
 
@@ -274,6 +360,7 @@ class CNNPilot:
         side_weight: float = 0.0,
         ray_weight: float = 0.0,
         mirror: bool = False,
+        average: float = 0.0,
         seed: int = 0,
         threads: int | None = None,
     ) -> None:
@@ -321,6 +408,13 @@ class CNNPilot:
         self.prev_key, self.key_noise = bool(prev_key), float(key_noise)
         self.side_weight, self.mirror = float(side_weight), bool(mirror)
         self.ray_weight = float(ray_weight)
+        if not 0 <= float(average) < 1:
+            raise ValueError(
+                f"average is the decay of the weights' moving average, in [0, 1) (0.999 is "
+                f"typical; 0 = none). Got {average}."
+            )
+        self.average = float(average)
+        self._average: _WeightAverage | None = None
         self.net_: nn.Module | None = None
         self.history_: list[dict] = []
         self.class_counts_: dict = {}
@@ -498,7 +592,7 @@ class CNNPilot:
                 "them)."
             )
         self.net_ = build_network(
-            self.arch, self.in_channels, self.memory, self.side_outputs + self.ray_outputs
+            self.arch, self.in_channels, self.memory, self.side_outputs, self.ray_outputs
         )
         idx = np.arange(len(train)) if train_idx is None else np.asarray(train_idx)
         before = np.bincount(train.key[idx], minlength=len(KEYS))
@@ -514,6 +608,7 @@ class CNNPilot:
         loss_fn = nn.CrossEntropyLoss(weight=weight)
         opt = torch.optim.Adam(self.net_.parameters(), lr=self.lr)
         self.history_ = []
+        self._average = None if not self.average else _WeightAverage(self.net_, self.average)
         first = 0 if resume is None else self._resume(resume, opt, rng)
         self._opt, self._rng = opt, rng
         for epoch in range(first, self.epochs):
@@ -553,15 +648,22 @@ class CNNPilot:
                         torch.sigmoid(out[:, k : k + n_side]), torch.from_numpy(side)
                     )
                 if self.ray_outputs:
-                    loss = loss + self.ray_weight * nn.functional.mse_loss(
+                    loss = loss + self.ray_weight * _ray_loss(
                         torch.sigmoid(out[:, k + n_side :]), torch.from_numpy(rays)
                     )
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
+                if self._average is not None:
+                    self._average.update()
                 total += float(loss.detach()) * len(b)
                 seen += len(b)
             seconds = time.perf_counter() - t0
+            raw = None
+            if self._average is not None:
+                if test is not None and len(test):
+                    raw = self.accuracy(test, test_idx)
+                self._average.swap()  # the averaged weights are tested, saved and driven
             record = {
                 "epoch": epoch + 1,
                 "loss": total / seen,
@@ -571,10 +673,14 @@ class CNNPilot:
             }
             if test is not None and len(test):
                 record["test_accuracy"] = self.accuracy(test, test_idx)
+            if raw is not None:
+                record["test_accuracy_raw"] = raw
             self.history_.append(record)
             if on_epoch is not None:
                 self.net_.eval()
                 on_epoch(self, record)
+            if self._average is not None and epoch + 1 < self.epochs:
+                self._average.swap()  # back to the raw weights, which Adam goes on from
             if progress:
                 shown = {k: round(v, 4) for k, v in record.items() if k != "epoch"}
                 tqdm.write(f"epoch {epoch + 1}: {shown}")
@@ -599,15 +705,27 @@ class CNNPilot:
             "epoch": len(self.history_),
             "params": json.dumps(self.params(), sort_keys=True),
             "history": json.dumps(self.history_),
-            "model": self.net_.state_dict(),
+            "model": self._raw_state(),
             "optimizer": self._opt.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "numpy_rng": json.dumps(self._rng.bit_generator.state),
         }
+        if self._average is not None:
+            state["average"] = self._average.state()
         tmp = out.with_name(out.name + ".tmp")
         torch.save(state, tmp)
         os.replace(tmp, out)
         return out
+
+    def _raw_state(self) -> dict:
+        """The weights Adam trains (the averaged ones are in the network between epochs)."""
+        sd = self.net_.state_dict()
+        if self._average is None or not self._average.swapped:
+            return sd
+        raw = dict(
+            zip((n for n, _ in self.net_.named_parameters()), self._average.other, strict=True)
+        )
+        return {k: raw.get(k, v) for k, v in sd.items()}
 
     def _resume(self, path, opt, rng) -> int:
         """Load the run saved at `path` into the fresh network, `opt` and `rng`; return the
@@ -638,7 +756,10 @@ class CNNPilot:
         except (KeyError, TypeError, ValueError) as e:
             raise CheckpointError(f"{state_path}: incomplete training state ({e}).") from None
         ours = self.params()
-        defaults = {"ray_weight": 0.0}  # settings added since: a state without one had its default
+        defaults = {
+            "ray_weight": 0.0,
+            "average": 0.0,
+        }  # settings added since: a state without one had its default
         differ = sorted(
             k for k in ours if k != "epochs" and theirs.get(k, defaults.get(k)) != ours[k]
         )
@@ -660,6 +781,8 @@ class CNNPilot:
             opt.load_state_dict(state["optimizer"])
             torch.set_rng_state(state["torch_rng"])
             rng.bit_generator.state = json.loads(state["numpy_rng"])
+            if self._average is not None:
+                self._average.load(state["average"])
         except (KeyError, TypeError, ValueError, RuntimeError) as e:
             raise CheckpointError(
                 f"{state_path}: the saved state does not fit this model ({e}); start the run again."
@@ -851,6 +974,7 @@ class CNNPilot:
             "side_weight": self.side_weight,
             "ray_weight": self.ray_weight,
             "mirror": self.mirror,
+            "average": self.average,
             "seed": self.seed,
         }
 
@@ -912,7 +1036,7 @@ class CNNPilot:
         except (TypeError, ValueError) as e:
             raise CheckpointError(f"{json_path}: bad parameters ({e}); train it again.") from None
         net = build_network(
-            model.arch, model.in_channels, model.memory, model.side_outputs + model.ray_outputs
+            model.arch, model.in_channels, model.memory, model.side_outputs, model.ray_outputs
         )
         shapes = {k.replace(".", "/"): tuple(v.shape) for k, v in net.state_dict().items()}
         arrays = read_npz(npz_path, shapes, json_path)
