@@ -218,6 +218,25 @@ def test_the_ray_memory_follows_the_commands_when_the_robot_reports_no_odometry(
     assert "side" in policy.info and policy.info["remembered"] == 2
 
 
+def test_the_ray_memory_keeps_only_rays_that_end_nearer_than_ray_hit_m(ray_model):
+    from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M
+
+    rays = np.ones(RAY_COUNT, np.float32)
+    rays[[2, 7]] = np.array([1.2, 0.6]) / RAY_MAX_M  # one far hit, one near
+    remembered = {}
+    for hit_m in (1.425, 1.0):
+        policy = _ray_policy(ray_model, ray_memory_s=3.0, ray_hit_m=hit_m)
+        policy.pilot.outputs_of_inputs = lambda x: (
+            np.array([[0.1, 0.8, 0.1]], np.float32),
+            {"rays": rays[None]},
+        )
+        policy.act(Observation(0.0, {"front": _frame(40)}))
+        remembered[hit_m] = policy.info["remembered"]
+    assert remembered == {1.425: 2, 1.0: 1}
+    with pytest.raises(ValueError, match=r"ray_hit_m must be in \(0, 1.5\]"):
+        _ray_policy(ray_model, ray_memory_s=3.0, ray_hit_m=2.0)
+
+
 def test_the_ray_memory_needs_a_ray_head(model):
     with pytest.raises(ValueError, match=r"ray range head.*--ray-weight"):
         make_policy("cnn", fumebot_config(), model=str(model), ray_memory_s=2.0)

@@ -64,6 +64,11 @@ class CNNPolicy:
         guard_unseen_only: with the ray memory, let the guard read only the points that
             have left the view (default: every remembered point, which did better with
             true ranges).
+        ray_hit_m: with the ray memory, a ray whose estimated range is under this ended on
+            an obstacle and its point is kept (default 1.425 m, 95 % of `RAY_MAX_M`).
+            Lower keeps fewer phantom points from rays that saw nothing (an obstacle
+            leaves FumeBot's view 0.5-0.67 m ahead of the axle, so it was last seen nearer
+            than 1 m).
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -94,6 +99,7 @@ class CNNPolicy:
         ray_memory_s: float = 0.0,
         memory_yaw: str = "gyro",
         guard_unseen_only: bool = False,
+        ray_hit_m: float = 0.95 * RAY_MAX_M,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -137,7 +143,16 @@ class CNNPolicy:
         self.memory_yaw = memory_yaw
         self.guard_unseen_only = bool(guard_unseen_only)
         self.side_guard = float(side_guard)
-        self.memory = RayMemory(hold_s=ray_memory_s) if ray_memory_s else None
+        if not 0 < ray_hit_m <= RAY_MAX_M:
+            raise ValueError(
+                f"The cnn policy's ray_hit_m must be in (0, {RAY_MAX_M}] m (the ray head's "
+                f"reach). Got {ray_hit_m}."
+            )
+        self.memory = (
+            RayMemory(hold_s=ray_memory_s, hit_below=ray_hit_m / RAY_MAX_M)
+            if ray_memory_s
+            else None
+        )
         self.robot_config = (
             robot_config if isinstance(robot_config, FumeBotConfig) else FumeBotConfig()
         )
