@@ -294,6 +294,28 @@ def test_the_ray_loss_counts_a_miss_near_an_obstacle_more_than_one_in_the_open()
     assert float(_ray_loss(far, far)) == 0.0
 
 
+def test_a_quantile_ray_head_reads_unsure_ranges_nearer(tmp_path):
+    """The pinball loss's best constant estimate of a spread of ranges moves down with the
+    quantile, below the squared loss's; the setting survives a save and load."""
+    targets = torch.linspace(0.4, 0.9, 11)[:, None]
+    grid = torch.linspace(0.0, 1.0, 1001)
+
+    def best(quantile):
+        losses = [float(_ray_loss(torch.full_like(targets, e), targets, quantile)) for e in grid]
+        return float(grid[int(np.argmin(losses))])
+
+    assert best(0.2) < best(0.35) < best(0.5) < best(0.8)
+    assert best(0.2) < best(None) - 0.1
+    assert best(0.2) >= 0.4 and best(0.8) <= 0.9
+    s = _learnable(n_episodes=2)
+    s.rays = np.repeat((s.key / 2.0).astype(np.float32)[:, None], RAY_COUNT, axis=1)
+    CNNPilot("small", epochs=1, ray_weight=1.0, ray_quantile=0.3).fit(s).save(tmp_path / "q")
+    assert CNNPilot.load(tmp_path / "q").ray_quantile == 0.3
+    for kwargs in ({"ray_weight": 1.0, "ray_quantile": 1.0}, {"ray_quantile": 0.3}):
+        with pytest.raises(ValueError, match="ray_quantile"):
+            CNNPilot(**kwargs)
+
+
 def _saving(path):
     def save(model, record):
         model.save(path)

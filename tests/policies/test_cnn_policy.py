@@ -11,7 +11,7 @@ from visavoid.data.key_driving import fumebot_config
 from visavoid.experts.key_operator import KEYS
 from visavoid.models.cnn import CNNPilot
 from visavoid.policies import make_policy
-from visavoid.robot.interfaces import Command, Observation
+from visavoid.robot.interfaces import Command, Observation, Odometry
 from visavoid.sim.robots.fumebot import motion_command
 
 
@@ -261,7 +261,8 @@ def test_the_ray_memory_turns_with_the_gyro_or_the_wheels(ray_model):
             {"rays": c[None]},
         )
         policy.act(Observation(0.0, {"front": _frame(40)}))
-        policy.memory.points, policy.memory.ages_s = np.array([[1.0, 0.0]]), np.zeros(1)
+        policy.memory.reset()
+        policy.memory.place([[1.0, 0.0]])
         obs = Observation(1.0, {"front": _frame(40)}, gyro_rad_s=quarter, odometry=Odometry(0, 0))
         policy.act(obs)
         np.testing.assert_allclose(policy.memory.points[0], expected, atol=1e-6)
@@ -287,3 +288,62 @@ def test_the_guard_can_read_only_what_left_the_view(ray_model):
         )
         policy.act(Observation(0.0, {"front": _frame(40)}))
         assert policy.info["mode"] == mode
+
+
+def test_between_two_remembered_obstacles_the_guard_turns_into_neither(ray_model):
+    """A post 0.15 m off the left side points and one 0.17 m off the right: the plain guard
+    turns away from the nearer (left) into the other; with `guard_between` a turn towards
+    the nearer becomes W and straight on stands. With the right side clear, both turn."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    left_post, right_post = [0.25, 0.45], [0.25, -0.47]
+    got = {}
+    for between in (False, True):
+        for net_key, scores in (("W+A", [0.8, 0.1, 0.1]), ("W", [0.1, 0.8, 0.1])):
+            for posts in ((left_post, right_post), (left_post,)):
+                policy = _ray_policy(
+                    ray_model, side_guard=0.5, ray_memory_s=3.0, guard_between=between
+                )
+                policy.pilot.outputs_of_inputs = lambda x, s=scores: (
+                    np.array([s], np.float32),
+                    {"rays": np.ones((1, RAY_COUNT), np.float32)},
+                )
+                policy.memory.place(posts)
+                policy.act(Observation(0.0, {"front": _frame(40)}))
+                got[between, net_key, len(posts)] = (policy.info["key"], policy.info["mode"])
+    for net_key in ("W+A", "W"):
+        assert got[False, net_key, 2] == ("W+D", "guard")
+        assert got[True, net_key, 1] == got[False, net_key, 1] == ("W+D", "guard")
+    assert got[True, "W+A", 2] == ("W", "guard")
+    assert got[True, "W", 2] == ("W", "drive")
+
+
+def test_the_policy_passes_the_ray_memory_its_span_and_confirmation(ray_model):
+    """`ray_memory_deg` leaves the outer rays out of the memory; with `ray_confirm` 3 a
+    near point seen in one frame does not move the guard, seen in three frames it does."""
+    from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M
+
+    near = np.ones(RAY_COUNT, np.float32)
+    near[[0, -1]] = 0.45 / RAY_MAX_M  # both outer rays end 0.45 m off
+    policy = _ray_policy(ray_model, ray_memory_s=3.0, ray_memory_deg=20)
+    policy.pilot.outputs_of_inputs = lambda x: (
+        np.array([[0.1, 0.8, 0.1]], np.float32),
+        {"rays": near[None]},
+    )
+    policy.act(Observation(0.0, {"front": _frame(40)}))
+    assert policy.info["remembered"] == 0
+    rays = np.ones(RAY_COUNT, np.float32)
+    rays[-2] = 0.4 / RAY_MAX_M  # 24 deg right, 0.4 m off: 0.16 m from a right side point
+    modes = []
+    policy = _ray_policy(ray_model, side_guard=0.5, ray_memory_s=3.0, ray_confirm=3)
+    policy.pilot.outputs_of_inputs = lambda x: (
+        np.array([[0.1, 0.8, 0.1]], np.float32),
+        {"rays": rays[None]},
+    )
+    for i in range(3):  # standing still: the same point three times
+        policy.act(Observation(0.05 * i, {"front": _frame(40)}, odometry=Odometry(0, 0)))
+        modes.append(policy.info["mode"])
+    assert modes == ["drive", "drive", "guard"] and policy.info["key"] == "W+A"
+    for bad in (0, 2.5):
+        with pytest.raises(ValueError, match="ray_confirm is a frame count"):
+            _ray_policy(ray_model, ray_memory_s=3.0, ray_confirm=bad)

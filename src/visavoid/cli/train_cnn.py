@@ -51,6 +51,7 @@ def run(cfg) -> dict:
         key_noise=cfg.key_noise,
         side_weight=cfg.side_weight,
         ray_weight=cfg.ray_weight,
+        ray_quantile=cfg.ray_quantile or None,
         mirror=cfg.mirror,
         average=cfg.average,
         seed=cfg.seed,

@@ -248,8 +248,18 @@ def block_shapes(net: nn.Sequential, input_shape: tuple[int, ...]) -> list[tuple
 RAY_LOSS_NEAR = 0.1
 
 
-def _ray_loss(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    return ((estimate - target) ** 2 / (target + RAY_LOSS_NEAR)).mean()
+def _ray_loss(
+    estimate: torch.Tensor, target: torch.Tensor, quantile: float | None = None
+) -> torch.Tensor:
+    """The ray head's loss: squared errors, or with `quantile` q the pinball loss, whose
+    minimum is the q-quantile of the range given the frame (q < 0.5 reads a range the
+    frame leaves unsure nearer than the mean would); both weighted toward near rays."""
+    error = target - estimate
+    if quantile is None:
+        per_ray = error**2
+    else:
+        per_ray = torch.maximum(quantile * error, (quantile - 1) * error)
+    return (per_ray / (target + RAY_LOSS_NEAR)).mean()
 
 
 class _WeightAverage:
@@ -325,6 +335,10 @@ class CNNPilot:
             `cnn` policy's ray memory carries these points once they leave the view.
             The head is a branch of its own (`RayBranchNet`), its squared errors weighted
             toward near rays (`RAY_LOSS_NEAR`). 0 = no ray head.
+        ray_quantile: None (the default): the ray head estimates the mean range; q in
+            (0, 1): it is trained with the pinball loss to estimate the q-quantile, so
+            with q < 0.5 a range the frame leaves unsure (an obstacle at the view's edge)
+            reads nearer, on the side the ray memory needs.
         mirror: train on each sample mirrored left to right half of the time (W+A and W+D
             swapped, and the side targets' sides): the camera is centred and the operator
             symmetric, so the mirrored drive is one it could have made.
@@ -359,6 +373,7 @@ class CNNPilot:
         key_noise: float = 0.0,
         side_weight: float = 0.0,
         ray_weight: float = 0.0,
+        ray_quantile: float | None = None,
         mirror: bool = False,
         average: float = 0.0,
         seed: int = 0,
@@ -408,6 +423,14 @@ class CNNPilot:
         self.prev_key, self.key_noise = bool(prev_key), float(key_noise)
         self.side_weight, self.mirror = float(side_weight), bool(mirror)
         self.ray_weight = float(ray_weight)
+        if ray_quantile is not None and not 0 < float(ray_quantile) < 1:
+            raise ValueError(
+                f"ray_quantile is the quantile the ray head estimates, in (0, 1) (0.3 reads "
+                f"unsure ranges nearer; None = the mean). Got {ray_quantile}."
+            )
+        if ray_quantile is not None and not self.ray_weight:
+            raise ValueError("ray_quantile shapes the ray head's loss: it needs ray_weight > 0.")
+        self.ray_quantile = None if ray_quantile is None else float(ray_quantile)
         if not 0 <= float(average) < 1:
             raise ValueError(
                 f"average is the decay of the weights' moving average, in [0, 1) (0.999 is "
@@ -649,7 +672,9 @@ class CNNPilot:
                     )
                 if self.ray_outputs:
                     loss = loss + self.ray_weight * _ray_loss(
-                        torch.sigmoid(out[:, k + n_side :]), torch.from_numpy(rays)
+                        torch.sigmoid(out[:, k + n_side :]),
+                        torch.from_numpy(rays),
+                        self.ray_quantile,
                     )
                 opt.zero_grad()
                 loss.backward()
@@ -758,6 +783,7 @@ class CNNPilot:
         ours = self.params()
         defaults = {
             "ray_weight": 0.0,
+            "ray_quantile": None,
             "average": 0.0,
         }  # settings added since: a state without one had its default
         differ = sorted(
@@ -973,6 +999,7 @@ class CNNPilot:
             "key_noise": self.key_noise,
             "side_weight": self.side_weight,
             "ray_weight": self.ray_weight,
+            "ray_quantile": self.ray_quantile,
             "mirror": self.mirror,
             "average": self.average,
             "seed": self.seed,

@@ -24,7 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from visavoid.data.key_driving import gray_input
-from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M, SIDE_CLEAR_M, SIDE_POINTS_M
+from visavoid.data.key_samples import (
+    RAY_COUNT,
+    RAY_MAX_M,
+    RAY_SPAN_DEG,
+    SIDE_CLEAR_M,
+    SIDE_POINTS_M,
+)
 from visavoid.experts.key_operator import KEYS
 from visavoid.policies.ray_memory import RayMemory
 from visavoid.robot.interfaces import Command, Observation
@@ -69,6 +75,16 @@ class CNNPolicy:
             Lower keeps fewer phantom points from rays that saw nothing (an obstacle
             leaves FumeBot's view 0.5-0.67 m ahead of the axle, so it was last seen nearer
             than 1 m).
+        ray_memory_deg: with the ray memory, only rays at most this far off the camera's
+            axis add points (default 28: every ray; `RayMemory.max_bearing_deg`).
+        ray_confirm: with the ray memory, the guard reads only points seen again: with
+            remembered points from at least this many frames within 0.1 m
+            (`RayMemory.confirmed`; default 1: every point). A misread ray's phantom
+            comes and goes; an obstacle stays where odometry carries it.
+        guard_between: when both sides' clearances are under `side_guard` (a gate post
+            or a wall on each side), do not turn away from the nearer into the other: a
+            turn towards the nearer becomes W, any other key stands (default False:
+            turn away from the nearer side).
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -100,6 +116,9 @@ class CNNPolicy:
         memory_yaw: str = "gyro",
         guard_unseen_only: bool = False,
         ray_hit_m: float = 0.95 * RAY_MAX_M,
+        ray_memory_deg: float = RAY_SPAN_DEG / 2,
+        ray_confirm: int = 1,
+        guard_between: bool = False,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -142,6 +161,12 @@ class CNNPolicy:
             )
         self.memory_yaw = memory_yaw
         self.guard_unseen_only = bool(guard_unseen_only)
+        self.guard_between = bool(guard_between)
+        if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
+            raise ValueError(
+                f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
+            )
+        self.ray_confirm = ray_confirm
         self.side_guard = float(side_guard)
         if not 0 < ray_hit_m <= RAY_MAX_M:
             raise ValueError(
@@ -149,7 +174,11 @@ class CNNPolicy:
                 f"reach). Got {ray_hit_m}."
             )
         self.memory = (
-            RayMemory(hold_s=ray_memory_s, hit_below=ray_hit_m / RAY_MAX_M)
+            RayMemory(
+                hold_s=ray_memory_s,
+                hit_below=ray_hit_m / RAY_MAX_M,
+                max_bearing_deg=ray_memory_deg,
+            )
             if ray_memory_s
             else None
         )
@@ -183,7 +212,9 @@ class CNNPolicy:
         side = heads.get("side")
         if self.memory is not None:
             self.memory.add(heads["rays"][0])
-            near = self.memory.clearance(_POINTS, unseen_only=self.guard_unseen_only)
+            near = self.memory.clearance(
+                _POINTS, unseen_only=self.guard_unseen_only, confirm=self.ray_confirm
+            )
             side = np.clip(near / SIDE_CLEAR_M, 0, 1)[None]
         if side is not None:
             left, right = (float(side[0, _AHEAD & m].min()) for m in (_LEFT, ~_LEFT))
@@ -191,7 +222,8 @@ class CNNPolicy:
             if self.side_guard and key is not None and min(left, right) < self.side_guard:
                 toward, away = ("W+A", "W+D") if left < right else ("W+D", "W+A")
                 chosen = away
-                if "rays" in heads and not self._open(heads["rays"][0], away):
+                between = self.guard_between and max(left, right) < self.side_guard
+                if between or ("rays" in heads and not self._open(heads["rays"][0], away)):
                     chosen = "W" if key == toward else key  # something ahead that way
                 self._guarded = key != chosen
                 key = chosen
