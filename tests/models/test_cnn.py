@@ -10,7 +10,14 @@ import torch
 
 from visavoid.data.key_samples import RAY_COUNT, KeySamples
 from visavoid.errors import CheckpointError
-from visavoid.models.cnn import CNNPilot, RayBranchNet, _ray_loss, block_shapes, build_network
+from visavoid.models.cnn import (
+    CNNPilot,
+    RayBranchNet,
+    _ray_loss,
+    _WeightAverage,
+    block_shapes,
+    build_network,
+)
 
 PAPER_SHAPES = [
     (96, 13, 18),  # conv 96 11x11 stride 4 + ReLU on 60x80
@@ -374,6 +381,40 @@ def test_the_weight_average_is_what_is_saved_and_does_not_change_training(tmp_pa
         CNNPilot("small", epochs=3, seed=2).fit(train, resume=tmp_path / "m")
     with pytest.raises(ValueError, match=r"average.*\[0, 1\)"):
         CNNPilot(average=1.0)
+
+
+def test_the_average_warm_up_sets_how_old_the_averaged_steps_are():
+    """Warm-up 2 is the plain mean of the first weights and every step's until the decay
+    takes over; the usual 10 weighs the recent steps more; the setting is saved."""
+    net = torch.nn.Linear(1, 1, bias=False)
+    got = {}
+    for warmup in (2.0, 10.0):
+        with torch.no_grad():
+            net.weight.fill_(0.0)
+        avg = _WeightAverage(net, 0.999, warmup)
+        for step in (1.0, 2.0, 3.0):
+            with torch.no_grad():
+                net.weight.fill_(step)
+            avg.update()
+        got[warmup] = float(avg.averaged()[0])
+    assert got[2.0] == pytest.approx(1.5)  # the mean of 0, 1, 2, 3
+    # 10: decays 1/10, 2/11, 3/12: each step's weight moves the average by 9/10, 9/11, 9/12
+    want = 0.0
+    for n, step in enumerate((1.0, 2.0, 3.0)):
+        want += (step - want) * (1 - (1 + n) / (10 + n))
+    assert got[10.0] == pytest.approx(want) and got[10.0] > got[2.0]
+    with torch.no_grad():
+        net.weight.fill_(0.0)
+    capped = _WeightAverage(net, 0.5, 2.0)
+    for step in (1.0, 2.0, 3.0):
+        with torch.no_grad():
+            net.weight.fill_(step)
+        capped.update()
+    assert float(capped.averaged()[0]) == pytest.approx(2.125)  # 0.5, 1.25, 2.125: decay 0.5
+    pilot = CNNPilot("small", average=0.99, average_warmup=2)
+    assert pilot.params()["average_warmup"] == 2.0 and CNNPilot().average_warmup == 10.0
+    with pytest.raises(ValueError, match="average_warmup must be in"):
+        CNNPilot(average=0.99, average_warmup=1.0)
 
 
 def test_resuming_refuses_other_settings_missing_and_corrupt_states(tmp_path):

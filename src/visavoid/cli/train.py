@@ -121,6 +121,12 @@ class Config:
         "cnn: decay of a moving average of the weights (e.g. 0.999), tested, saved and "
         "driven in place of the last weights; 0 = none",
     )
+    average_warmup: float = opt(
+        10.0,
+        "cnn, --average: the average's decay is min(average, (1 + n) / (average_warmup + n)) "
+        "after n steps (10, usual: the averaged steps are about n / 10 steps old until the "
+        "decay takes over; 2: the mean of every step until then)",
+    )
     lr: float = opt(0.0, "cnn: Adam learning rate (0: 1e-4 for fumebot, 1e-3 for the others)")
     batch_size: int = opt(32, "cnn: batch size")
     balance: str = opt(

@@ -54,6 +54,7 @@ def run(cfg) -> dict:
         ray_quantile=cfg.ray_quantile or None,
         mirror=cfg.mirror,
         average=cfg.average,
+        average_warmup=cfg.average_warmup,
         seed=cfg.seed,
         threads=cfg.threads or None,
     )

@@ -264,18 +264,22 @@ def _ray_loss(
 
 class _WeightAverage:
     """An exponential moving average of a network's parameters, warmed up so that the
-    first steps do not drag the start in: decay min(`decay`, (1 + n) / (10 + n)) after n
-    updates. `swap()` exchanges the network's weights with the average's in place (no
-    copy), so the network is tested with the average, then goes on training."""
+    first steps do not drag the start in: decay min(`decay`, (1 + n) / (warmup + n)) after
+    n updates. While the warm-up rules, the averaged steps are on average n / warmup steps
+    old (under `decay` alone, 1 / (1 - decay)); it rules until n = (warmup - 1) /
+    (1 - decay): with the usual warmup 10 and decay 0.9995, for the first 18,000 steps.
+    `swap()` exchanges the network's weights with the average's in place (no copy), so
+    the network is tested with the average, then goes on training."""
 
-    def __init__(self, net: nn.Module, decay: float):
+    def __init__(self, net: nn.Module, decay: float, warmup: float = 10.0):
         self.params = [p for p in net.parameters()]
         self.other = [p.detach().clone() for p in self.params]
         self.decay, self.updates, self.swapped = decay, 0, False
+        self.warmup = warmup
 
     @torch.no_grad()
     def update(self) -> None:
-        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        d = min(self.decay, (1 + self.updates) / (self.warmup + self.updates))
         for o, p in zip(self.other, self.params, strict=True):
             o.lerp_(p.detach(), 1.0 - d)
         self.updates += 1
@@ -347,6 +351,11 @@ class CNNPilot:
             weights are tested after every epoch, saved and driven, while Adam goes on
             from the raw ones (each epoch's record keeps their accuracy as
             "test_accuracy_raw"). 0 = none, the paper's last weights.
+        average_warmup: the average's decay is min(average, (1 + n) / (average_warmup +
+            n)) after n steps, so that it starts from the first weights without keeping
+            them: until n = (average_warmup - 1) / (1 - average) the averaged steps are on
+            average n / average_warmup steps old. 10 (the default) is the usual choice; 2
+            makes it the plain mean of every step so far until then.
         seed: initial weights, shuffling and dropout.
         threads: torch threads while fitting (None: leave as is).
 
@@ -376,6 +385,7 @@ class CNNPilot:
         ray_quantile: float | None = None,
         mirror: bool = False,
         average: float = 0.0,
+        average_warmup: float = 10.0,
         seed: int = 0,
         threads: int | None = None,
     ) -> None:
@@ -437,6 +447,13 @@ class CNNPilot:
                 f"typical; 0 = none). Got {average}."
             )
         self.average = float(average)
+        if not 1 < float(average_warmup) <= 1000:
+            raise ValueError(
+                f"average_warmup must be in (1, 1000] (the average's decay is min(average, "
+                f"(1 + n) / (average_warmup + n)) after n steps; 10 is usual). Got "
+                f"{average_warmup}."
+            )
+        self.average_warmup = float(average_warmup)
         self._average: _WeightAverage | None = None
         self.net_: nn.Module | None = None
         self.history_: list[dict] = []
@@ -631,7 +648,11 @@ class CNNPilot:
         loss_fn = nn.CrossEntropyLoss(weight=weight)
         opt = torch.optim.Adam(self.net_.parameters(), lr=self.lr)
         self.history_ = []
-        self._average = None if not self.average else _WeightAverage(self.net_, self.average)
+        self._average = (
+            None
+            if not self.average
+            else _WeightAverage(self.net_, self.average, self.average_warmup)
+        )
         first = 0 if resume is None else self._resume(resume, opt, rng)
         self._opt, self._rng = opt, rng
         for epoch in range(first, self.epochs):
@@ -785,6 +806,7 @@ class CNNPilot:
             "ray_weight": 0.0,
             "ray_quantile": None,
             "average": 0.0,
+            "average_warmup": 10.0,
         }  # settings added since: a state without one had its default
         differ = sorted(
             k for k in ours if k != "epochs" and theirs.get(k, defaults.get(k)) != ours[k]
@@ -1002,6 +1024,7 @@ class CNNPilot:
             "ray_quantile": self.ray_quantile,
             "mirror": self.mirror,
             "average": self.average,
+            "average_warmup": self.average_warmup,
             "seed": self.seed,
         }
 
