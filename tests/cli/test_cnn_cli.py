@@ -102,8 +102,8 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         )
 
     # a memory model with the side clearance and ray range heads, their targets from the
-    # recorded poses (the rays' lower 0.3 quantile), trained on mirrored samples too, with a
-    # moving average of its weights
+    # recorded poses (the rays' lower 0.3 quantile, a column map of their own), trained on
+    # mirrored samples too, with a moving average of its weights
     side = _train_cnn(
         data,
         tmp_path / "models" / "side",
@@ -112,6 +112,7 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         side_weight=2.0,
         ray_weight=1.0,
         ray_quantile=0.3,
+        ray_columns=True,
         mirror=True,
         average=0.99,
     )
@@ -123,7 +124,7 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
 
     back = CNNPilot.load(tmp_path / "models" / "side")
     assert back.side_weight == 2.0 and back.ray_weight == 1.0 and back.mirror
-    assert back.average == 0.99 and back.ray_quantile == 0.3
+    assert back.average == 0.99 and back.ray_quantile == 0.3 and back.ray_columns
 
     # DAgger: the network drives, the operator labels; the next model trains on both
     dagger = tmp_path / "keys-dagger"

@@ -295,6 +295,39 @@ def test_the_ray_head_is_a_branch_off_the_convolutional_features(arch):
     assert not isinstance(build_network(arch, 1, "none", side_outputs=8), RayBranchNet)
 
 
+@pytest.mark.parametrize("memory, channels", [("none", 1), ("stack", 3)])
+def test_a_column_ray_branch_reads_the_input_at_a_quarter_of_its_columns(
+    memory, channels, tmp_path
+):
+    """With `ray_columns` the ray branch also reads a map of its own that keeps 20 of the 80
+    columns: a change in one of the frame's last columns reaches it, and the key head does
+    not see the column map; the setting survives a save and load."""
+    net = build_network("small", channels, memory, ray_outputs=RAY_COUNT, ray_columns=True)
+    assert [tuple(s) for _, s in block_shapes(net.columns, (channels, 60, 80))][-2:] == [
+        (32, 2, 20),
+        (32 * 2 * 20,),
+    ]
+    x = torch.rand(1, channels, 60, 80)
+    with torch.no_grad():
+        before = net.eval()(x)
+        net.columns[0].bias.add_(1.0)
+        after = net(x)
+    assert torch.equal(after[:, :3], before[:, :3])
+    assert not torch.allclose(after[:, 3:], before[:, 3:])
+    for bad in ({"ray_outputs": 0}, {"memory": "recurrent", "ray_outputs": RAY_COUNT}):
+        with pytest.raises(ValueError, match="ray_columns"):
+            build_network("small", **{"in_channels": 1, "ray_columns": True, **bad})
+    with pytest.raises(ValueError, match="ray_columns"):
+        CNNPilot(ray_columns=True)
+    s = _learnable(n_episodes=2)
+    s.rays = np.repeat((s.key / 2.0).astype(np.float32)[:, None], RAY_COUNT, axis=1)
+    model = CNNPilot("small", epochs=1, ray_weight=1.0, ray_columns=True).fit(s)
+    model.save(tmp_path / "c")
+    back = CNNPilot.load(tmp_path / "c")
+    assert back.ray_columns and isinstance(back.net_.columns, torch.nn.Sequential)
+    np.testing.assert_allclose(back.rays(s), model.rays(s), atol=1e-6)
+
+
 def test_the_ray_loss_counts_a_miss_near_an_obstacle_more_than_one_in_the_open():
     near, far = torch.tensor([[0.1]]), torch.tensor([[1.0]])
     assert _ray_loss(near + 0.1, near) > 5 * _ray_loss(far - 0.1, far)

@@ -39,6 +39,10 @@ def _ray_policy(ray_model, **options):
     return make_policy("cnn", fumebot_config(), model=str(ray_model), threshold=0.0, **options)
 
 
+#: class scores that make the network press each key
+KEY_SCORES = {"W+A": [0.8, 0.1, 0.1], "W": [0.1, 0.8, 0.1], "W+D": [0.1, 0.1, 0.8]}
+
+
 def _frame(bar_x):
     rgb = np.full((120, 160, 3), 20, np.uint8)
     rgb[40:, 2 * bar_x : 2 * bar_x + 12] = 230
@@ -316,6 +320,36 @@ def test_between_two_remembered_obstacles_the_guard_turns_into_neither(ray_model
         assert got[True, net_key, 1] == got[False, net_key, 1] == ("W+D", "guard")
     assert got[True, "W+A", 2] == ("W", "guard")
     assert got[True, "W", 2] == ("W", "drive")
+
+
+def test_the_vetoing_guard_only_stops_turns_towards_the_near_side(ray_model):
+    """With `guard_veto`, a post 0.15 m off the left side points turns W+A into W; W and
+    W+D stand (the plain guard turns them all into W+D); a far post changes nothing; with
+    a nearer post on the right as well, W+A (towards the farther side) stands."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    left, right, far = [0.25, 0.45], [0.25, -0.38], [0.25, 0.9]
+    got = {}
+    for veto in (False, True):
+        for net_key, scores in KEY_SCORES.items():
+            for name, posts in (("left", [left]), ("far", [far]), ("both", [left, right])):
+                policy = _ray_policy(ray_model, side_guard=0.5, ray_memory_s=3.0, guard_veto=veto)
+                policy.pilot.outputs_of_inputs = lambda x, s=scores: (
+                    np.array([s], np.float32),
+                    {"rays": np.ones((1, RAY_COUNT), np.float32)},
+                )
+                policy.memory.place(posts)
+                policy.act(Observation(0.0, {"front": _frame(40)}))
+                got[veto, net_key, name] = (policy.info["key"], policy.info["mode"])
+    assert got[True, "W+A", "left"] == ("W", "guard")
+    assert got[True, "W", "left"] == ("W", "drive")
+    assert got[True, "W+D", "left"] == ("W+D", "drive")
+    assert got[False, "W+A", "left"] == got[False, "W", "left"] == ("W+D", "guard")
+    assert got[True, "W+A", "both"] == ("W+A", "drive")
+    assert got[True, "W+D", "both"] == ("W", "guard")
+    for veto in (False, True):
+        for net_key in KEY_SCORES:
+            assert got[veto, net_key, "far"] == (net_key, "drive")
 
 
 def test_the_policy_passes_the_ray_memory_its_span_and_confirmation(ray_model):

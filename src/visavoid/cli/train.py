@@ -111,6 +111,11 @@ class Config:
         "cnn, --ray-weight: train the ray head for this quantile of the range (pinball "
         "loss; 0.3 reads ranges the frame leaves unsure nearer); 0 = the mean",
     )
+    ray_columns: bool = opt(
+        False,
+        "cnn, --ray-weight: the ray head also reads a column map of its own (20 of the "
+        "frame's 80 columns), for ranges at the view's edges",
+    )
     mirror: bool = opt(
         False,
         "cnn: also train on mirrored samples (half of them, chosen afresh every epoch: frame "

@@ -52,6 +52,7 @@ def run(cfg) -> dict:
         side_weight=cfg.side_weight,
         ray_weight=cfg.ray_weight,
         ray_quantile=cfg.ray_quantile or None,
+        ray_columns=cfg.ray_columns,
         mirror=cfg.mirror,
         average=cfg.average,
         average_warmup=cfg.average_warmup,

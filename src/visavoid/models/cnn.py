@@ -186,23 +186,56 @@ def _onnx_int8(model, *, convs: bool):
         root.setLevel(level)
 
 
+def _column_trunk(c: int) -> nn.Sequential:
+    """Convolutions that keep a quarter of the frame's columns: (c, 60, 80) -> 32x2x20
+    flattened (1,280), for a ray head that must place an obstacle within a few pixel
+    columns of the view's edge (the trunks pool the width down to 3 or 4 columns)."""
+    return nn.Sequential(
+        nn.Conv2d(c, 16, 5, stride=2, padding=2),  # 16x30x40
+        nn.ReLU(),
+        nn.Conv2d(16, 32, 3, stride=2, padding=1),  # 32x15x20
+        nn.ReLU(),
+        nn.Conv2d(32, 32, 3, stride=(2, 1), padding=1),  # 32x8x20
+        nn.ReLU(),
+        nn.MaxPool2d((4, 1)),  # 32x2x20
+        nn.Flatten(),
+    )
+
+
+#: features of `_column_trunk`
+COLUMN_FEATURES = 32 * 2 * 20
+
+
 class RayBranchNet(nn.Module):
     """A network of `_fumebot_blocks` or `_small_blocks` with the ray range head on a branch
     of its own from the flattened convolutional features (two dense layers, no dropout),
     beside the dense layers of the keys: sharing the key head's dropout bottleneck, the
-    ranges regressed to their mean (far) near obstacles. Outputs the key logits and side
-    outputs, then the rays, as one (N, 3 + side + rays) tensor like the other networks."""
+    ranges regressed to their mean (far) near obstacles. With `columns` the branch also
+    reads a column map of the input of its own (`_column_trunk`). Outputs the key logits
+    and side outputs, then the rays, as one (N, 3 + side + rays) tensor like the other
+    networks."""
 
-    def __init__(self, blocks: nn.Sequential, rays: int, hidden: int = 256):
+    def __init__(
+        self,
+        blocks: nn.Sequential,
+        rays: int,
+        hidden: int = 256,
+        *,
+        columns: bool = False,
+    ):
         super().__init__()
         cut = next(i for i, b in enumerate(blocks) if isinstance(b, nn.Flatten)) + 1
         self.trunk, self.head = blocks[:cut], blocks[cut:]
         width = self.head[0][0].in_features
+        first = next(m for m in self.trunk.modules() if isinstance(m, nn.Conv2d))
+        self.columns = _column_trunk(first.in_channels) if columns else None
+        width += COLUMN_FEATURES if columns else 0
         self.rays = nn.Sequential(nn.Linear(width, hidden), nn.ReLU(), nn.Linear(hidden, rays))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         h = self.trunk(x)
-        return torch.cat([self.head(h), self.rays(h)], dim=1)
+        r = h if self.columns is None else torch.cat([h, self.columns(x)], dim=1)
+        return torch.cat([self.head(h), self.rays(r)], dim=1)
 
 
 def build_network(
@@ -211,18 +244,25 @@ def build_network(
     memory: str = "none",
     side_outputs: int = 0,
     ray_outputs: int = 0,
+    ray_columns: bool = False,
 ) -> nn.Module:
     """The untrained network of `arch` for `in_channels` input planes (or the recurrent one),
     with `side_outputs` more outputs after the 3 key logits (the side clearance head) and
     then `ray_outputs` (the ray range head: on a branch of its own, `RayBranchNet`, except
-    in the recurrent network, where it shares the last layer)."""
+    in the recurrent network, where it shares the last layer; `ray_columns`: the branch
+    reads a column map of its own as well)."""
     out = len(KEYS) + side_outputs
+    if ray_columns and not (ray_outputs and memory != "recurrent"):
+        raise ValueError(
+            "ray_columns widens the ray branch: it needs ray_outputs > 0 and memory none, "
+            "concat or stack."
+        )
     if memory == "recurrent":
         return RecurrentNet(out=out + ray_outputs)
     if arch not in ARCHS:
         raise ValueError(f"CNN arch must be one of {ARCHS}. Got {arch!r}.")
     blocks = (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels, out)
-    return RayBranchNet(blocks, ray_outputs) if ray_outputs else blocks
+    return RayBranchNet(blocks, ray_outputs, columns=ray_columns) if ray_outputs else blocks
 
 
 def training_state_path(path) -> Path:
@@ -343,6 +383,10 @@ class CNNPilot:
             (0, 1): it is trained with the pinball loss to estimate the q-quantile, so
             with q < 0.5 a range the frame leaves unsure (an obstacle at the view's edge)
             reads nearer, on the side the ray memory needs.
+        ray_columns: the ray branch also reads a map of its own that keeps 20 of the
+            frame's 80 columns (`_column_trunk`), where the trunk keeps 3 or 4: the outer
+            rays end on obstacles in the last few columns. Needs ray_weight > 0, memory
+            none, concat or stack.
         mirror: train on each sample mirrored left to right half of the time (W+A and W+D
             swapped, and the side targets' sides): the camera is centred and the operator
             symmetric, so the mirrored drive is one it could have made.
@@ -383,6 +427,7 @@ class CNNPilot:
         side_weight: float = 0.0,
         ray_weight: float = 0.0,
         ray_quantile: float | None = None,
+        ray_columns: bool = False,
         mirror: bool = False,
         average: float = 0.0,
         average_warmup: float = 10.0,
@@ -441,6 +486,12 @@ class CNNPilot:
         if ray_quantile is not None and not self.ray_weight:
             raise ValueError("ray_quantile shapes the ray head's loss: it needs ray_weight > 0.")
         self.ray_quantile = None if ray_quantile is None else float(ray_quantile)
+        if ray_columns and not (self.ray_weight and memory != "recurrent"):
+            raise ValueError(
+                "ray_columns widens the ray head's branch: it needs ray_weight > 0 and memory "
+                "none, concat or stack."
+            )
+        self.ray_columns = bool(ray_columns)
         if not 0 <= float(average) < 1:
             raise ValueError(
                 f"average is the decay of the weights' moving average, in [0, 1) (0.999 is "
@@ -632,7 +683,12 @@ class CNNPilot:
                 "them)."
             )
         self.net_ = build_network(
-            self.arch, self.in_channels, self.memory, self.side_outputs, self.ray_outputs
+            self.arch,
+            self.in_channels,
+            self.memory,
+            self.side_outputs,
+            self.ray_outputs,
+            self.ray_columns,
         )
         idx = np.arange(len(train)) if train_idx is None else np.asarray(train_idx)
         before = np.bincount(train.key[idx], minlength=len(KEYS))
@@ -805,6 +861,7 @@ class CNNPilot:
         defaults = {
             "ray_weight": 0.0,
             "ray_quantile": None,
+            "ray_columns": False,
             "average": 0.0,
             "average_warmup": 10.0,
         }  # settings added since: a state without one had its default
@@ -1022,6 +1079,7 @@ class CNNPilot:
             "side_weight": self.side_weight,
             "ray_weight": self.ray_weight,
             "ray_quantile": self.ray_quantile,
+            "ray_columns": self.ray_columns,
             "mirror": self.mirror,
             "average": self.average,
             "average_warmup": self.average_warmup,
@@ -1086,7 +1144,12 @@ class CNNPilot:
         except (TypeError, ValueError) as e:
             raise CheckpointError(f"{json_path}: bad parameters ({e}); train it again.") from None
         net = build_network(
-            model.arch, model.in_channels, model.memory, model.side_outputs, model.ray_outputs
+            model.arch,
+            model.in_channels,
+            model.memory,
+            model.side_outputs,
+            model.ray_outputs,
+            model.ray_columns,
         )
         shapes = {k.replace(".", "/"): tuple(v.shape) for k, v in net.state_dict().items()}
         arrays = read_npz(npz_path, shapes, json_path)

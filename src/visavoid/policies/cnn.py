@@ -85,6 +85,11 @@ class CNNPolicy:
             or a wall on each side), do not turn away from the nearer into the other: a
             turn towards the nearer becomes W, any other key stands (default False:
             turn away from the nearer side).
+        guard_veto: the side guard only vetoes: a turn towards the nearer side, when its
+            clearance is under `side_guard`, becomes W, and nothing else changes (it never
+            turns the robot on its own; between two near sides a turn towards the farther
+            stands). A range read too near then costs a straight stretch, not a turn into
+            something else (default False: turn away from the nearer side).
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -119,6 +124,7 @@ class CNNPolicy:
         ray_memory_deg: float = RAY_SPAN_DEG / 2,
         ray_confirm: int = 1,
         guard_between: bool = False,
+        guard_veto: bool = False,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -162,6 +168,7 @@ class CNNPolicy:
         self.memory_yaw = memory_yaw
         self.guard_unseen_only = bool(guard_unseen_only)
         self.guard_between = bool(guard_between)
+        self.guard_veto = bool(guard_veto)
         if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
             raise ValueError(
                 f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
@@ -223,8 +230,9 @@ class CNNPolicy:
                 toward, away = ("W+A", "W+D") if left < right else ("W+D", "W+A")
                 chosen = away
                 between = self.guard_between and max(left, right) < self.side_guard
-                if between or ("rays" in heads and not self._open(heads["rays"][0], away)):
-                    chosen = "W" if key == toward else key  # something ahead that way
+                blocked = "rays" in heads and not self._open(heads["rays"][0], away)
+                if self.guard_veto or between or blocked:  # no turn away; none towards
+                    chosen = "W" if key == toward else key
                 self._guarded = key != chosen
                 key = chosen
         self._prev_key = None if key is None else KEYS.index(key)
