@@ -352,6 +352,41 @@ def test_the_vetoing_guard_only_stops_turns_towards_the_near_side(ray_model):
             assert got[veto, net_key, "far"] == (net_key, "drive")
 
 
+def test_the_guard_holds_the_side_it_took_until_the_other_reads_clearly_nearer(ray_model):
+    """Posts on both sides read a few centimetres apart: the plain guard swaps the side it
+    turns away from as their order swaps; with `guard_hold` 0.25 it keeps its first side
+    until the other reads nearer by more than 0.25 (0.1 m), and forgets it once nothing is
+    near."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    frames = [  # (left post, right post): 0.15 / 0.17 m, 0.17 / 0.15, 0.35 / 0.15 m off
+        ([0.25, 0.45], [0.25, -0.47]),
+        ([0.25, 0.47], [0.25, -0.45]),
+        ([0.25, 0.65], [0.25, -0.45]),
+        ([0.25, 0.45], [0.25, -0.47]),
+        ([0.25, 0.9], [0.25, -0.9]),  # nothing near: the guard lets go
+        ([0.25, 0.47], [0.25, -0.45]),
+    ]
+    got = {}
+    for hold in (0.0, 0.25):
+        policy = _ray_policy(ray_model, side_guard=0.5, ray_memory_s=3.0, guard_hold=hold)
+        policy.pilot.outputs_of_inputs = lambda x: (
+            np.array([KEY_SCORES["W"]], np.float32),
+            {"rays": np.ones((1, RAY_COUNT), np.float32)},
+        )
+        keys = []
+        for posts in frames:
+            policy.memory.reset()
+            policy.memory.place(posts)
+            policy.act(Observation(0.0, {"front": _frame(40)}))
+            keys.append(policy.info["key"])
+        got[hold] = keys
+    assert got[0.0] == ["W+D", "W+A", "W+A", "W+D", "W", "W+A"]
+    assert got[0.25] == ["W+D", "W+D", "W+A", "W+A", "W", "W+A"]
+    with pytest.raises(ValueError, match=r"guard_hold must be in \[0, 1\)"):
+        _ray_policy(ray_model, side_guard=0.5, ray_memory_s=3.0, guard_hold=1.5)
+
+
 def test_the_policy_passes_the_ray_memory_its_span_and_confirmation(ray_model):
     """`ray_memory_deg` leaves the outer rays out of the memory; with `ray_confirm` 3 a
     near point seen in one frame does not move the guard, seen in three frames it does."""

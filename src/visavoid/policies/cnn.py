@@ -90,6 +90,11 @@ class CNNPolicy:
             turns the robot on its own; between two near sides a turn towards the farther
             stands). A range read too near then costs a straight stretch, not a turn into
             something else (default False: turn away from the nearer side).
+        guard_hold: hysteresis of the guard's side, on the clearances' [0, 1] scale: once
+            the guard has taken one side for the nearer, it keeps it while it stays engaged
+            unless the other side reads nearer by more than this (default 0: the nearer
+            side of each frame). With two near sides read alike the plain guard otherwise
+            swaps the side it turns away from every frame or two.
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -125,6 +130,7 @@ class CNNPolicy:
         ray_confirm: int = 1,
         guard_between: bool = False,
         guard_veto: bool = False,
+        guard_hold: float = 0.0,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -169,6 +175,12 @@ class CNNPolicy:
         self.guard_unseen_only = bool(guard_unseen_only)
         self.guard_between = bool(guard_between)
         self.guard_veto = bool(guard_veto)
+        if not 0 <= guard_hold < 1:
+            raise ValueError(
+                f"The cnn policy's guard_hold must be in [0, 1) (a clearance margin on the "
+                f"guard's scale). Got {guard_hold}."
+            )
+        self.guard_hold = float(guard_hold)
         if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
             raise ValueError(
                 f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
@@ -201,6 +213,7 @@ class CNNPolicy:
         self._prev_key: int | None = None
         self._side: dict | None = None
         self._guarded = False
+        self._near_left: bool | None = None  # the side the engaged guard took for nearer
         self._last_t: float | None = None
         self._last_cmd = Command(0.0, 0.0)
         if self.memory is not None:
@@ -226,8 +239,16 @@ class CNNPolicy:
         if side is not None:
             left, right = (float(side[0, _AHEAD & m].min()) for m in (_LEFT, ~_LEFT))
             self._side = {"left": round(left, 4), "right": round(right, 4)}
-            if self.side_guard and key is not None and min(left, right) < self.side_guard:
-                toward, away = ("W+A", "W+D") if left < right else ("W+D", "W+A")
+            engaged = self.side_guard and key is not None and min(left, right) < self.side_guard
+            if not engaged:
+                self._near_left = None
+            else:
+                near_left = left < right
+                if self.guard_hold and self._near_left is not None:
+                    gap = (right - left) if self._near_left else (left - right)
+                    near_left = self._near_left if gap > -self.guard_hold else not self._near_left
+                self._near_left = near_left
+                toward, away = ("W+A", "W+D") if near_left else ("W+D", "W+A")
                 chosen = away
                 between = self.guard_between and max(left, right) < self.side_guard
                 blocked = "rays" in heads and not self._open(heads["rays"][0], away)
