@@ -387,6 +387,43 @@ def test_the_guard_holds_the_side_it_took_until_the_other_reads_clearly_nearer(r
         _ray_policy(ray_model, side_guard=0.5, ray_memory_s=3.0, guard_hold=1.5)
 
 
+def test_the_path_check_turns_to_the_open_side_when_a_point_lies_in_the_swept_path(ray_model):
+    """With `guard_path_m` 0.4, a point 0.3 m ahead and 5 cm left of the centre line turns
+    the robot towards the side that reads clearer (right: a post beside the left side points),
+    over the network's W and over the vetoing guard's W; a point beside the path, one beyond
+    0.4 m or no path check leave the key alone."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    post = [0.25, 0.45]
+    got = {}
+    for path_m in (0.0, 0.4):
+        for net_key in ("W", "W+A"):
+            for name, point in (("in", [0.3, 0.05]), ("beside", [0.3, 0.3]), ("far", [0.6, 0.0])):
+                policy = _ray_policy(
+                    ray_model,
+                    side_guard=0.5,
+                    ray_memory_s=3.0,
+                    guard_veto=True,
+                    guard_path_m=path_m,
+                )
+                policy.pilot.outputs_of_inputs = lambda x, k=net_key: (
+                    np.array([KEY_SCORES[k]], np.float32),
+                    {"rays": np.ones((1, RAY_COUNT), np.float32)},
+                )
+                policy.memory.place([post, point])
+                policy.act(Observation(0.0, {"front": _frame(40)}))
+                got[path_m, net_key, name] = (policy.info["key"], policy.info["mode"])
+    assert got[0.4, "W", "in"] == got[0.4, "W+A", "in"] == ("W+D", "guard")
+    for name in ("beside", "far"):
+        assert got[0.4, "W", name] == got[0.0, "W", name] == ("W", "drive")
+        assert got[0.4, "W+A", name] == ("W", "guard")  # the veto alone
+    assert got[0.0, "W", "in"] == ("W", "drive")
+    with pytest.raises(ValueError, match=r"guard_path_m reads the ray memory"):
+        _ray_policy(ray_model, guard_path_m=0.4)
+    with pytest.raises(ValueError, match=r"guard_path_m must be in \[0, 1.5\]"):
+        _ray_policy(ray_model, ray_memory_s=3.0, guard_path_m=2.0)
+
+
 def test_the_policy_passes_the_ray_memory_its_span_and_confirmation(ray_model):
     """`ray_memory_deg` leaves the outer rays out of the memory; with `ray_confirm` 3 a
     near point seen in one frame does not move the guard, seen in three frames it does."""

@@ -41,6 +41,8 @@ _LEFT = _POINTS[:, 1] > 0  # the robot's left (+y): W+A turns towards it
 _AHEAD = _POINTS[:, 0] > 0
 #: with the ray memory, the guard turns away only if the view's half that way is clear this far
 GUARD_OPEN_M = 0.5
+#: `guard_path_m`: the swept path checked ahead is this much wider than the robot each side, m
+GUARD_PATH_MARGIN_M = 0.02
 
 
 class CNNPolicy:
@@ -95,6 +97,12 @@ class CNNPolicy:
             unless the other side reads nearer by more than this (default 0: the nearer
             side of each frame). With two near sides read alike the plain guard otherwise
             swaps the side it turns away from every frame or two.
+        guard_path_m: with the ray memory, look this far ahead of the axle along the
+            robot's swept path (its half width plus `GUARD_PATH_MARGIN_M` either side of
+            the centre line): when a remembered point lies in it, turn towards the side
+            whose clearance reads larger, whatever the network and the side guard chose
+            (default 0: no path check). A gap narrower than the robot is then turned away
+            from before the posts leave the view.
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -131,6 +139,7 @@ class CNNPolicy:
         guard_between: bool = False,
         guard_veto: bool = False,
         guard_hold: float = 0.0,
+        guard_path_m: float = 0.0,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -181,6 +190,16 @@ class CNNPolicy:
                 f"guard's scale). Got {guard_hold}."
             )
         self.guard_hold = float(guard_hold)
+        if not 0 <= guard_path_m <= RAY_MAX_M:
+            raise ValueError(
+                f"The cnn policy's guard_path_m must be in [0, {RAY_MAX_M}] m. Got {guard_path_m}."
+            )
+        if guard_path_m and not ray_memory_s:
+            raise ValueError(
+                f"{model}: guard_path_m reads the ray memory; set ray_memory_s > 0 (with a "
+                f"model trained with --ray-weight), or guard_path_m 0."
+            )
+        self.guard_path_m = float(guard_path_m)
         if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
             raise ValueError(
                 f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
@@ -256,8 +275,21 @@ class CNNPolicy:
                     chosen = "W" if key == toward else key
                 self._guarded = key != chosen
                 key = chosen
+            if self.guard_path_m and key is not None and self._path_blocked():
+                open_turn = "W+A" if left > right else "W+D"
+                self._guarded = self._guarded or key != open_turn
+                key = open_turn
         self._prev_key = None if key is None else KEYS.index(key)
         return key, scores
+
+    def _path_blocked(self) -> bool:
+        """Whether a remembered point lies in the swept path within `guard_path_m` ahead."""
+        cfg = self.robot_config
+        half = cfg.half_axle_m + cfg.wheel_half_width_m + GUARD_PATH_MARGIN_M
+        p = self.memory.points
+        return bool(
+            np.any((p[:, 0] > 0) & (p[:, 0] < self.guard_path_m) & (np.abs(p[:, 1]) < half))
+        )
 
     @staticmethod
     def _open(rays: np.ndarray, turn: str) -> bool:
