@@ -7,7 +7,8 @@ Two counts over the episodes of a `visavoid collect-keys` dataset driven by the 
 - how much the bearing to the operator's aim point changes from one frame to the next,
   over all frames and at the switch frames, replaying `CourseOperator.aim` on the recorded
   poses: the aim is the centre of a plan cell `lookahead_m` ahead, so the bearing jumps as
-  the robot crosses cell edges, which the camera cannot see.
+  the robot crosses cell edges, which the camera cannot see (unless the set was recorded
+  with `--smooth-aim`, replayed as such), and the largest change.
 
     python bench/key_switch_causes.py DATA [--episodes N]
 """
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> dict:
         world = make_world(
             str(attrs["world"]), int(attrs["world_seed"]), variant=str(attrs["variant"])
         )
-        op = CourseOperator(world, fumebot_config())
+        op = CourseOperator(world, fumebot_config(), smooth_aim=bool(attrs.get("smooth_aim")))
         bearing = np.unwrap(
             [
                 math.atan2(ay - y, ax - x)
@@ -80,6 +81,11 @@ def main(argv: list[str] | None = None) -> dict:
             "all_frames": round(float(np.mean(np.array(d_aim) > 1)), 3),
             "switch_frames": round(float(np.mean(np.array(d_aim_switch) > 1)), 3),
         },
+        "aim_change_percentiles_deg": {
+            str(q): round(float(np.percentile(d_aim, q)), 2) for q in (50, 90, 99, 99.9)
+        },
+        "aim_change_over_3deg_share": round(float(np.mean(np.array(d_aim) > 3)), 4),
+        "largest_aim_change_deg": round(float(np.max(d_aim)), 2),
         "mean_heading_change_at_switch_deg": round(float(np.mean(d_yaw_switch)), 2),
     }
     print(json.dumps(out, indent=1))

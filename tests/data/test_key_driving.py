@@ -66,7 +66,14 @@ def key_dataset(tmp_path_factory):
     with Recorder(root, key_meta(config), compression="lzf") as rec:
         for k, world in enumerate(["gate", "gate", "cylinder-course"]):
             spec = KeyEpisodeSpec(
-                world, {}, world_seed=k, seed=k, seconds=3.0, raw_size=(64, 48), slip_rate=0.2
+                world,
+                {},
+                world_seed=k,
+                seed=k,
+                seconds=3.0,
+                raw_size=(64, 48),
+                slip_rate=0.2,
+                smooth_aim=k == 2,
             )
             frames = drive_episode(spec)
             write_key_episode(rec, spec, frames)
@@ -81,11 +88,14 @@ def test_recorded_frames_read_back_exactly(key_dataset):
     assert ds.meta.label_semantics["fps"] == 20.0
     with ds.episode(2) as ep:
         assert ep.attrs["world"] == "cylinder-course" and ep.attrs["outcome"] == "timeout"
+        assert bool(ep.attrs["smooth_aim"])  # the operator's settings travel with the drive
         np.testing.assert_array_equal(ep["images/front"][:], last["raw"])
         np.testing.assert_array_equal(ep["extra/gray"][:], last["gray"])
         np.testing.assert_array_equal(ep["extra/key"][:], last["key"])
         # the gray input is the raw frame's, downsized
         np.testing.assert_array_equal(ep["extra/gray"][5], gray_input(ep["images/front"][5]))
+    with ds.episode(0) as ep:
+        assert not bool(ep.attrs["smooth_aim"])
     samples = load_key_samples(root)
     assert len(samples) == 3 * 60
     assert samples.episode.tolist() == [0] * 60 + [1] * 60 + [2] * 60

@@ -90,6 +90,27 @@ def test_worlds_without_a_goal_and_observations_without_truth_are_refused():
     assert cmd.v_m_s > 0 and op.key in KEYS
 
 
+def test_the_smooth_aim_moves_with_the_robot_where_the_cell_aim_jumps():
+    world = make_world("cylinder-course", seed=3, variant="plain")
+    cell = CourseOperator(world, fumebot_config())
+    smooth = CourseOperator(world, fumebot_config(), smooth_aim=True)
+    x0, y0, *_ = world.bounds_m
+    # at a cell centre the blend is that cell's own aim
+    cx, cy = x0 + 40.5 * cell.cell_m, y0 + 30.5 * cell.cell_m
+    assert smooth.aim(cx, cy) == pytest.approx(cell.aim(cx, cy))
+    # walk 1 mm steps across a dozen cell edges from the first start
+    sx, sy, yaw = world.starts[0]
+    path = [(sx + d * math.cos(yaw), sy + d * math.sin(yaw)) for d in np.arange(0, 0.5, 0.001)]
+    steps = {}
+    for name, op in (("cell", cell), ("smooth", smooth)):
+        aims = np.array([op.aim(x, y) for x, y in path])
+        steps[name] = np.hypot(*np.diff(aims, axis=0).T)
+    assert steps["cell"].max() >= cell.cell_m * 0.99  # jumps a whole cell at an edge
+    assert np.count_nonzero(steps["cell"]) < len(path) / 10  # and stands still between
+    assert steps["smooth"].max() < cell.cell_m / 4  # moves a little every step
+    assert np.count_nonzero(steps["smooth"] > 1e-9) > len(path) / 2
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "world,options",
@@ -97,12 +118,16 @@ def test_worlds_without_a_goal_and_observations_without_truth_are_refused():
         ("gate", {"variant": "standing"}),
         ("corridor-obstacles", {"variant": "c"}),
         ("cylinder-course", {"variant": "plain"}),
+        ("cylinder-course", {"variant": "plain", "smooth_aim": True}),
     ],
 )
 def test_the_operator_drives_the_course_to_its_goal(world, options):
     from visavoid.data.key_driving import KeyEpisodeSpec, drive_episode
 
-    frames = drive_episode(KeyEpisodeSpec(world, options, world_seed=3, seed=3, lag_frames=5))
+    options = dict(options)
+    smooth = options.pop("smooth_aim", False)
+    spec = KeyEpisodeSpec(world, options, world_seed=3, seed=3, lag_frames=5, smooth_aim=smooth)
+    frames = drive_episode(spec)
     assert frames["outcome"] == "goal"
     assert not frames["collision"].any()
     counts = np.bincount(frames["key"], minlength=3)

@@ -39,6 +39,11 @@ class Config:
     raw_size: str = opt("160x120", "stored camera frame, WIDTHxHEIGHT px (the paper: 320x240)")
     lag_frames: int = opt(5, "operator reaction lag, frames")
     slip_rate: float = opt(0.02, "operator slips (a random key held briefly) per frame")
+    smooth_aim: bool = opt(
+        False,
+        "the operator's aim moves continuously with the robot (blended over the four plan "
+        "cells around it) instead of jumping at plan-cell edges",
+    )
     world_seed: int = opt(0, "first world seed (evaluation uses 1000 and up)")
     seed: int = opt(0, "seed of the starts and slips")
     driver: Path | None = opt(
@@ -124,6 +129,7 @@ def run(cfg: Config) -> dict:
         raw_size=raw,
         lag_frames=cfg.lag_frames,
         slip_rate=cfg.slip_rate,
+        smooth_aim=cfg.smooth_aim,
         driver=None if cfg.driver is None else str(cfg.driver),
         driver_options={**_driver_options(cfg), "threshold": cfg.driver_threshold},
     )

@@ -104,6 +104,7 @@ class KeyEpisodeSpec:
         raw_size: (width, height) of the stored camera frame, pixels.
         lag_frames: the operator's reaction lag, frames.
         slip_rate: the operator's slip chance per frame.
+        smooth_aim: the operator's aim moves continuously (`CourseOperator.smooth_aim`).
         driver: a CNN model (`visavoid train cnn`) that drives while the operator only
             labels: dataset aggregation (DAgger), the states the network drives into
             labelled with what the operator would press. None: the operator drives.
@@ -120,6 +121,7 @@ class KeyEpisodeSpec:
     raw_size: tuple[int, int] = (160, 120)
     lag_frames: int = 5
     slip_rate: float = 0.02
+    smooth_aim: bool = False
     driver: str | None = None
     driver_options: dict = field(default_factory=dict)
 
@@ -138,7 +140,13 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
 
     world = make_world(spec.world, spec.world_seed, **spec.world_options)
     config = fumebot_config(spec.fps, spec.raw_size)
-    operator = CourseOperator(world, config, lag_frames=spec.lag_frames, slip_rate=spec.slip_rate)
+    operator = CourseOperator(
+        world,
+        config,
+        lag_frames=spec.lag_frames,
+        slip_rate=spec.slip_rate,
+        smooth_aim=spec.smooth_aim,
+    )
     operator.reset(spec.seed)
     driver = None
     if spec.driver is not None:
@@ -243,6 +251,7 @@ def write_key_episode(rec, spec: KeyEpisodeSpec, frames: dict) -> int:
         "seed": spec.seed,
         "lag_frames": spec.lag_frames,
         "slip_rate": spec.slip_rate,
+        "smooth_aim": spec.smooth_aim,
         "driver": spec.driver or "course-operator",
         "driver_options": json.dumps(spec.driver_options if spec.driver else {}, sort_keys=True),
         "outcome": frames["outcome"],

@@ -103,6 +103,11 @@ class CourseOperator:
             degrees (None: half the deadband). Equal to the deadband, the key is a function
             of the pose alone; below it, of the pose and the key before (hysteresis).
         goal_radius_m: the course is done within this distance of its goal, m.
+        smooth_aim: aim at the bilinear blend of the aim points of the four plan cells
+            around the robot, weighted by its position between their centres, instead of
+            the aim of the cell it stands in: the aim then moves continuously with the
+            robot, where the cell's aim jumps as the robot crosses a cell edge (a bearing
+            change the camera cannot see, which sets off a third of the key switches).
 
     Attributes:
         key: the key pressed last (after lag and slips), one of `KEYS`.
@@ -121,6 +126,7 @@ class CourseOperator:
     deadband_deg: float = 12.0
     release_deg: float | None = None
     goal_radius_m: float = 0.4
+    smooth_aim: bool = False
 
     name = "course-operator"
     expert = True  # it reads the world's geometry and the true pose
@@ -148,6 +154,7 @@ class CourseOperator:
         cost[self._clear < hard] *= 20.0  # squeezing past is possible, but costly
         cost[self._clear < half_width * 0.5] = np.inf
         self._dist = cost_to_goal(cost, self._cell(*self.world.goal_m))
+        self._cell_aims: dict[tuple[int, int], tuple[float, float]] = {}
         self.info: dict = {}
         self.reset(seed=0)
 
@@ -172,8 +179,34 @@ class CourseOperator:
         return math.hypot(gx - x, gy - y) < self.goal_radius_m
 
     def aim(self, x: float, y: float) -> tuple[float, float]:
-        """The point `lookahead_m` ahead of (x, y) along the plan's steepest descent, m."""
-        r, c = self._cell(x, y)
+        """The point `lookahead_m` ahead of (x, y) along the plan's steepest descent, m
+        (with `smooth_aim`, blended over the four cells around (x, y))."""
+        if not self.smooth_aim:
+            return self._cell_aim(*self._cell(x, y))
+        x0, y0, *_ = self.world.bounds_m
+        ny, nx = self._dist.shape
+        # position in cell-centre coordinates: cell (r, c) has its centre at (c, r)
+        u = min(max((x - x0) / self.cell_m - 0.5, 0.0), nx - 1.0)
+        v = min(max((y - y0) / self.cell_m - 0.5, 0.0), ny - 1.0)
+        c0, r0 = min(int(u), nx - 2), min(int(v), ny - 2)
+        fu, fv = u - c0, v - r0
+        ax = ay = 0.0
+        for dr, dc, weight in (
+            (0, 0, (1 - fu) * (1 - fv)),
+            (0, 1, fu * (1 - fv)),
+            (1, 0, (1 - fu) * fv),
+            (1, 1, fu * fv),
+        ):
+            cx, cy = self._cell_aim(r0 + dr, c0 + dc)
+            ax, ay = ax + weight * cx, ay + weight * cy
+        return ax, ay
+
+    def _cell_aim(self, r: int, c: int) -> tuple[float, float]:
+        """The aim of plan cell (r, c): the centre of the cell `lookahead_m` down the plan
+        (the goal itself once the descent reaches the goal's cell); cached."""
+        start = (r, c)
+        if start in self._cell_aims:
+            return self._cell_aims[start]
         ny, nx = self._dist.shape
         for _ in range(max(1, round(self.lookahead_m / self.cell_m))):
             best = (self._dist[r, c], r, c)
@@ -187,8 +220,11 @@ class CourseOperator:
             r, c = best[1], best[2]
         x0, y0, *_ = self.world.bounds_m
         if (r, c) == self._cell(*self.world.goal_m):
-            return self.world.goal_m
-        return x0 + (c + 0.5) * self.cell_m, y0 + (r + 0.5) * self.cell_m
+            point = tuple(map(float, self.world.goal_m))
+        else:
+            point = (x0 + (c + 0.5) * self.cell_m, y0 + (r + 0.5) * self.cell_m)
+        self._cell_aims[start] = point
+        return point
 
     def key_for_pose(self, x: float, y: float, yaw: float) -> str:
         """The key the plan asks for at pose (x, y, yaw), before lag and slips."""
