@@ -3,9 +3,10 @@ last second and the bearing of what it hit, from a course evaluation's results.
 
     python bench/cnn_unseen_collisions.py RESULTS.json LABEL MODEL [--trials 25]
 
-Prints each replayed trial (test, world seed, bearing of the nearest point of what was hit,
-positive = left; the last 20 keys, A = W+A, w = W, D = W+D, . = stop) and how many hits came
-while turning towards that side.
+The pilot's options (side guard, ray memory...) are read from the evaluation's config, so
+a guarded pilot replays as it drove. Prints each replayed trial (test, world seed, bearing
+of the nearest point of what was hit, positive = left; the last 20 keys, A = W+A, w = W,
+D = W+D, . = stop) and how many hits came while turning towards that side.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ def main() -> None:
     from visavoid.sim.worlds import make_world
 
     results = json.loads(args.results.read_text())
+    options = json.loads(results.get("config", {}).get("options") or "{}").get(args.label, {})
+    options = {**options, "model": args.model, "threshold": options.get("threshold", 0)}
     trials = [t for t in results["trials"] if t["policy"] == args.label and t["unseen_collision"]][
         : args.trials
     ]
@@ -50,7 +53,7 @@ def main() -> None:
             world_seed=t["world_seed"],
             seed=t["seed"],
             seconds=60,
-            policy_options={"model": args.model, "threshold": 0},
+            policy_options=options,
             label=args.label,
         )
         r = run_course_trial(spec)
