@@ -3,7 +3,9 @@
 Two counts over the episodes of a `visavoid collect-keys` dataset driven by the operator:
 
 - how long each key is held between two switches (a turn that always lasted the same
-  number of frames could be ended by counting; one that varies needs the image), and
+  number of frames could be ended by counting; one that varies needs the image), and what
+  the best counting rule ("end every turn after k frames") would gain over repeating the
+  previous key, in frames of the set (the turn's hazard at k must pass one half), and
 - how much the bearing to the operator's aim point changes from one frame to the next,
   over all frames and at the switch frames, replaying `CourseOperator.aim` on the recorded
   poses: the aim is the centre of a plan cell `lookahead_m` ahead, so the bearing jumps as
@@ -77,6 +79,7 @@ def main(argv: list[str] | None = None) -> dict:
             for k, v in runs.items()
             if v
         },
+        "turn_end_by_counting": _counting_rule(runs["W+A"] + runs["W+D"]),
         "aim_jump_over_1deg_share": {
             "all_frames": round(float(np.mean(np.array(d_aim) > 1)), 3),
             "switch_frames": round(float(np.mean(np.array(d_aim_switch) > 1)), 3),
@@ -90,6 +93,22 @@ def main(argv: list[str] | None = None) -> dict:
     }
     print(json.dumps(out, indent=1))
     return out
+
+
+def _counting_rule(turns: list[int]) -> dict:
+    """The best "end every turn after k frames" rule: against repeating the previous key it
+    gains the first W frame of each turn that lasts exactly k and loses one frame of each
+    turn that lasts longer."""
+    if not turns:
+        return {}
+    lengths = np.asarray(turns)
+    net = {int(k): int(np.sum(lengths == k) - np.sum(lengths > k)) for k in np.unique(lengths)}
+    best = max(net, key=net.get)
+    return {
+        "best_k": best,
+        "hazard_at_best_k": round(float(np.sum(lengths == best) / np.sum(lengths >= best)), 3),
+        "net_frames": net[best],
+    }
 
 
 if __name__ == "__main__":

@@ -424,6 +424,44 @@ def test_the_path_check_turns_to_the_open_side_when_a_point_lies_in_the_swept_pa
         _ray_policy(ray_model, ray_memory_s=3.0, guard_path_m=2.0)
 
 
+def test_the_spin_escape_turns_in_place_away_from_a_side_read_nearer_than_its_threshold(
+    ray_model,
+):
+    """With `guard_spin` 0.2, a post 5 cm inside the left side points spins the robot right
+    in place (motion D, no forward speed, the key W+D); a post within the guard's reach but
+    beyond the spin's leaves the motion to the key; the mirror image spins left."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    seen = {}
+    for name, post in (
+        ("touching", [0.05, 0.25]),
+        ("near", [0.25, 0.45]),
+        ("right", [0.05, -0.25]),
+    ):
+        policy = _ray_policy(
+            ray_model, side_guard=0.5, ray_memory_s=3.0, guard_veto=True, guard_spin=0.2
+        )
+        policy.pilot.outputs_of_inputs = lambda x: (
+            np.array([KEY_SCORES["W"]], np.float32),
+            {"rays": np.ones((1, RAY_COUNT), np.float32)},
+        )
+        policy.memory.place([post])
+        cmd = policy.act(Observation(0.0, {"front": _frame(40)}))
+        seen[name] = (policy.info["key"], policy.info["motion"], cmd, policy.info["side"])
+    key, motion, cmd, side = seen["touching"]
+    assert side["left"] < 0.2 <= side["right"]
+    assert (key, motion) == ("W+D", "D") and cmd.v_m_s == 0 and cmd.w_rad_s < 0
+    key, motion, cmd, side = seen["near"]
+    assert 0.2 <= side["left"] < 0.5  # the guard is engaged, the spin is not
+    assert motion == key == "W" and cmd.v_m_s > 0
+    key, motion, cmd, _ = seen["right"]
+    assert (key, motion) == ("W+A", "A") and cmd.v_m_s == 0 and cmd.w_rad_s > 0
+    with pytest.raises(ValueError, match=r"guard_spin must be in \[0, side_guard\)"):
+        _ray_policy(ray_model, side_guard=0.5, ray_memory_s=3.0, guard_spin=0.5)
+    with pytest.raises(ValueError, match=r"guard_spin must be in"):
+        _ray_policy(ray_model, ray_memory_s=3.0, guard_spin=0.1)  # no side guard
+
+
 def test_the_policy_passes_the_ray_memory_its_span_and_confirmation(ray_model):
     """`ray_memory_deg` leaves the outer rays out of the memory; with `ray_confirm` 3 a
     near point seen in one frame does not move the guard, seen in three frames it does."""

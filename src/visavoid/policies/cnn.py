@@ -103,13 +103,21 @@ class CNNPolicy:
             whose clearance reads larger, whatever the network and the side guard chose
             (default 0: no path check). A gap narrower than the robot is then turned away
             from before the posts leave the view.
+        guard_spin: with the side guard, when the nearer side's clearance reads under
+            this (on the same [0, 1] scale, below `side_guard`), spin in place away from
+            it (FumeBot's A or D motion) instead of driving on, whatever was chosen before
+            (default 0: never spin). A curved turn away (radius 0.33 m) still carries the
+            robot's outer side forward into what is beside it; a spin moves it far less.
+            `info["key"]` then names the turn's direction (W+A or W+D) and
+            `info["motion"]` the spin.
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
             "mode": "drive", "rejected" or "guard" (the side guard chose the key),
             "infer_ms": float}; with a side head or the ray memory also "side":
-            {"left", "right"}: the clearance estimates the guard reads, and with the ray
-            memory "remembered": its points.
+            {"left", "right"}: the clearance estimates the guard reads, with the ray
+            memory "remembered": its points, and "motion": the FumeBot motion driven (the
+            key, or the spin A or D of `guard_spin`).
 
     Raises:
         CheckpointError: the model files are missing or invalid.
@@ -140,6 +148,7 @@ class CNNPolicy:
         guard_veto: bool = False,
         guard_hold: float = 0.0,
         guard_path_m: float = 0.0,
+        guard_spin: float = 0.0,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -200,6 +209,13 @@ class CNNPolicy:
                 f"model trained with --ray-weight), or guard_path_m 0."
             )
         self.guard_path_m = float(guard_path_m)
+        if not 0 <= guard_spin < max(side_guard, 1e-9) or (guard_spin and not side_guard):
+            raise ValueError(
+                f"The cnn policy's guard_spin must be in [0, side_guard) (a clearance on the "
+                f"guard's scale, nearer than where the guard engages; side_guard is "
+                f"{side_guard}). Got {guard_spin}."
+            )
+        self.guard_spin = float(guard_spin)
         if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
             raise ValueError(
                 f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
@@ -232,6 +248,7 @@ class CNNPolicy:
         self._prev_key: int | None = None
         self._side: dict | None = None
         self._guarded = False
+        self._spin: str | None = None  # the spin (A or D) `guard_spin` chose this frame
         self._near_left: bool | None = None  # the side the engaged guard took for nearer
         self._last_t: float | None = None
         self._last_cmd = Command(0.0, 0.0)
@@ -247,7 +264,7 @@ class CNNPolicy:
         scores = scores[0]
         best = int(scores.argmax())
         key = KEYS[best] if scores[best] >= self.threshold else None
-        self._side, self._guarded = None, False
+        self._side, self._guarded, self._spin = None, False, None
         side = heads.get("side")
         if self.memory is not None:
             self.memory.add(heads["rays"][0])
@@ -279,6 +296,9 @@ class CNNPolicy:
                 open_turn = "W+A" if left > right else "W+D"
                 self._guarded = self._guarded or key != open_turn
                 key = open_turn
+            if self.guard_spin and key is not None and min(left, right) < self.guard_spin:
+                key, self._spin = ("W+D", "D") if left < right else ("W+A", "A")
+                self._guarded = True
         self._prev_key = None if key is None else KEYS.index(key)
         return key, scores
 
@@ -323,7 +343,9 @@ class CNNPolicy:
             self.info["side"] = self._side
         if self.memory is not None:
             self.info["remembered"] = len(self.memory.points)
+        motion = self._spin or key
+        self.info["motion"] = motion
         self._last_cmd = (
-            Command(0.0, 0.0) if key is None else motion_command(key, self.robot_config)
+            Command(0.0, 0.0) if motion is None else motion_command(motion, self.robot_config)
         )
         return self._last_cmd
