@@ -62,6 +62,17 @@ def test_runs_under_one_label_pool_and_labels_stay_apart(runs):
     assert keys["completed"] == pytest.approx(1 / 3, abs=1e-4)
     assert keys["switch_rate_hz"] == pytest.approx(5.0)
     assert veto["trials"] == 2 and veto["collisions"] == 1 and veto["unseen_collisions"] == 0
+    assert keys["stopped_share"] == 0.0  # results written before the brake have none
+
+
+def test_the_share_of_braked_frames_is_pooled(tmp_path):
+    braked = [
+        _trial("b", "gate", 1000 + i) | {"stopped_share": s} for i, s in enumerate((0.2, 0.4))
+    ]
+    table = summarize_courses(
+        combine_course_runs(parse_runs(f"b={_write(tmp_path / 'e', braked)}"))
+    )
+    assert table["b"]["all"]["stopped_share"] == pytest.approx(0.3)
 
 
 def test_a_trial_counted_twice_or_an_unnamed_policy_is_refused(runs):
@@ -87,6 +98,7 @@ def test_a_trial_counted_twice_or_an_unnamed_policy_is_refused(runs):
         ({"world_seed": True}, "world_seed=True, expected int"),
         ({"switch_rate_hz": "fast"}, "switch_rate_hz='fast'"),
         ({"unseen_for_s": -1.0}, "unseen_for_s=-1.0"),
+        ({"stopped_share": 1.5}, "stopped_share=1.5"),
     ],
 )
 def test_a_malformed_trial_is_named_with_its_field(tmp_path, change, problem):

@@ -491,3 +491,91 @@ def test_the_policy_passes_the_ray_memory_its_span_and_confirmation(ray_model):
     for bad in (0, 2.5):
         with pytest.raises(ValueError, match="ray_confirm is a frame count"):
             _ray_policy(ray_model, ray_memory_s=3.0, ray_confirm=bad)
+
+
+def test_the_sweep_check_keeps_the_whole_body_clear_of_what_is_remembered(ray_model):
+    """With `guard_sweep_s` 1: a post beside the left side, out of view, is swept into by the
+    front corner on the arc of W+D (the turn away), so the network's W+D becomes W; a post
+    ahead in the path turns W into the network's likelier free turn; with no sweep check, or
+    nothing remembered near, the network's key stands. `info["contact_s"]` has each key's
+    time to contact."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    got = {}
+    for sweep in (0.0, 1.0):
+        for name, net, points in (
+            ("beside", [0.1, 0.1, 0.8], [[0.0, 0.23]]),
+            ("ahead", [0.3, 0.5, 0.2], [[0.4, 0.1]]),
+            ("ahead-d", [0.2, 0.5, 0.3], [[0.4, -0.1]]),
+            ("clear", [0.1, 0.1, 0.8], [[0.0, 0.6]]),
+        ):
+            policy = _ray_policy(ray_model, ray_memory_s=3.0, guard_sweep_s=sweep)
+            policy.pilot.outputs_of_inputs = lambda x, s=net: (
+                np.array([s], np.float32),
+                {"rays": np.ones((1, RAY_COUNT), np.float32)},
+            )
+            policy.memory.place(points)
+            policy.act(Observation(0.0, {"front": _frame(40)}))
+            got[sweep, name] = (policy.info["key"], policy.info["mode"])
+            if sweep and name == "beside":
+                contact = policy.info["contact_s"]
+    assert got[1.0, "beside"] == ("W", "guard")
+    assert contact["W+D"] is not None and contact["W"] is None and contact["W+A"] is None
+    # ahead and a little left: W+A and W run into it, W+D does not (and the reverse)
+    assert got[1.0, "ahead"] == ("W+D", "guard")
+    assert got[1.0, "ahead-d"] == ("W+A", "guard")
+    assert got[1.0, "clear"] == ("W+D", "drive")
+    for name, key in (("beside", "W+D"), ("ahead", "W"), ("ahead-d", "W"), ("clear", "W+D")):
+        assert got[0.0, name] == (key, "drive")
+    # a post 0.45 m ahead, 3.4 cm outside the body's side: clear with the default margin,
+    # in the way of W (and of W+A) with a margin of 5 cm
+    for margin, key in ((0.02, "W"), (0.05, "W+D")):
+        policy = _ray_policy(
+            ray_model, ray_memory_s=3.0, guard_sweep_s=1.0, guard_sweep_margin_m=margin
+        )
+        policy.pilot.outputs_of_inputs = lambda x: (
+            np.array([KEY_SCORES["W"]], np.float32),
+            {"rays": np.ones((1, RAY_COUNT), np.float32)},
+        )
+        policy.memory.place([[0.45, 0.215]])
+        policy.act(Observation(0.0, {"front": _frame(40)}))
+        assert policy.info["key"] == key, margin
+    with pytest.raises(ValueError, match=r"guard_sweep_margin_m must be in \[0, 0.5\]"):
+        _ray_policy(ray_model, ray_memory_s=3.0, guard_sweep_s=1.0, guard_sweep_margin_m=0.6)
+    with pytest.raises(ValueError, match=r"guard_sweep_s reads the ray memory"):
+        _ray_policy(ray_model, guard_sweep_s=1.0)
+    with pytest.raises(ValueError, match=r"guard_sweep_s must be in \[0, 5\]"):
+        _ray_policy(ray_model, ray_memory_s=3.0, guard_sweep_s=-1.0)
+
+
+def test_the_brake_stops_the_robot_when_every_key_would_touch_what_is_remembered(ray_model):
+    """A post 0.27 m ahead, 5 cm left of the centre line: every key touches it within 0.25 s,
+    so with `guard_brake_s` 0.25 the robot stops (no key, mode "brake", not a rejection);
+    without the brake the sweep check presses the key that touches last (W+A or W, 0.25 s,
+    over W+D's 0.2 s: W, the least change from the network's W); a post 0.3 m ahead
+    on the centre line leaves W 0.35 s, the latest of the three, and the brake stays off."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    seen = {}
+    for brake in (0.0, 0.25):
+        for name, post in (("near", [0.27, 0.05]), ("farther", [0.3, 0.0])):
+            policy = _ray_policy(
+                ray_model, ray_memory_s=3.0, guard_sweep_s=1.0, guard_brake_s=brake
+            )
+            policy.pilot.outputs_of_inputs = lambda x: (
+                np.array([KEY_SCORES["W"]], np.float32),
+                {"rays": np.ones((1, RAY_COUNT), np.float32)},
+            )
+            policy.memory.place([post])
+            cmd = policy.act(Observation(0.0, {"front": _frame(40)}))
+            seen[brake, name] = (policy.info["key"], policy.info["mode"], cmd)
+    key, mode, cmd = seen[0.25, "near"]
+    assert (key, mode) == (None, "brake") and cmd == Command(0.0, 0.0)
+    assert seen[0.0, "near"][:2] == ("W", "drive")
+    for brake in (0.0, 0.25):
+        key, mode, cmd = seen[brake, "farther"]
+        assert (key, mode) == ("W", "drive") and cmd.v_m_s > 0
+    with pytest.raises(ValueError, match=r"guard_brake_s must be in \[0, guard_sweep_s\]"):
+        _ray_policy(ray_model, ray_memory_s=3.0, guard_sweep_s=1.0, guard_brake_s=1.5)
+    with pytest.raises(ValueError, match=r"guard_brake_s must be in"):
+        _ray_policy(ray_model, ray_memory_s=3.0, guard_brake_s=0.2)  # no sweep check

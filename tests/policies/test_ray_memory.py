@@ -117,3 +117,43 @@ def test_only_points_that_left_the_view_count_when_asked():
     body = np.array([[0.9, 0.1]])
     assert m.clearance(body)[0] == pytest.approx(0.1)
     assert m.clearance(body, unseen_only=True)[0] == pytest.approx(np.hypot(0.7, 0.2))
+
+
+def test_time_to_contact_matches_driving_the_arc_step_by_step():
+    """For points around the robot and FumeBot's three arcs, the time to contact is the first
+    step at which `move` carries a point into the footprint (inf when none comes within the
+    horizon), and a point inside the footprint already is left out."""
+    from visavoid.sim.robots.fumebot import motion_command
+
+    half_l, half_w, step = 0.22, 0.2, 0.05
+    rng = np.random.default_rng(3)
+    points = rng.uniform([-0.6, -0.6], [0.8, 0.6], size=(40, 2))
+    points = points[(np.abs(points[:, 0]) > half_l) | (np.abs(points[:, 1]) > half_w)]
+    found = {"finite": 0, "inf": 0}
+    for key in ("W+A", "W", "W+D"):
+        cmd = motion_command(key)
+        for p in points:
+            m = RayMemory(hold_s=60.0)
+            m.place([p])
+            got = m.time_to_contact(
+                cmd.v_m_s, cmd.w_rad_s, half_length_m=half_l, half_width_m=half_w, horizon_s=1.5
+            )
+            walk = RayMemory(hold_s=60.0)
+            walk.place([p])
+            want = math.inf
+            for k in range(1, 31):
+                walk.move(cmd.v_m_s, cmd.w_rad_s, step)
+                q = walk.points[0]
+                if abs(q[0]) <= half_l and abs(q[1]) <= half_w:
+                    want = k * step
+                    break
+            assert got == pytest.approx(want), (key, p)
+            found["finite" if want < math.inf else "inf"] += 1
+    assert found["finite"] > 5 and found["inf"] > 5  # both outcomes were exercised
+    m = RayMemory(hold_s=60.0)
+    m.place([[0.1, 0.0], [0.5, 0.0]])  # one inside the body, one 0.5 m ahead
+    assert m.time_to_contact(0.25, 0.0, half_length_m=0.2, half_width_m=0.2, horizon_s=2.0) == (
+        pytest.approx(1.2)
+    )
+    with pytest.raises(ValueError, match="horizon_s > 0"):
+        m.time_to_contact(0.25, 0.0, half_length_m=0.2, half_width_m=0.2, horizon_s=0.0)

@@ -374,7 +374,8 @@ def run_courses(cfg: Config) -> dict:
 
 
 def courses_markdown(table: dict) -> str:
-    """Completed share / collisions (out of view) / key switches per s, per test and policy."""
+    """Completed share / collisions (out of view) / key switches per s (and the share of
+    frames a brake stopped the robot, where there were any), per test and policy."""
     policies = list(table)
     tests = [t for t in dict.fromkeys(t for p in policies for t in table[p]) if t != "all"]
     tests.append("all")
@@ -390,6 +391,7 @@ def courses_markdown(table: dict) -> str:
                 if r is None
                 else f"{r['completed']:.0%} done, {r['collisions']} hit "
                 f"({r['unseen_collisions']} unseen{_unseen_for(r)}), {r['switch_rate_hz']:.2f}/s"
+                + (f", stopped {r['stopped_share']:.0%}" if r.get("stopped_share") else "")
             )
         rows.append(f"| {t} | " + " | ".join(cells) + " |")
     return "\n".join([head, rule, *rows])

@@ -53,6 +53,7 @@ class RecordedTrial:
     rejected_share: float
     unseen_for_s: float | None = None
     source: str = ""
+    stopped_share: float = 0.0  # absent from results written before the brake
 
 
 def parse_runs(text: str) -> list[tuple[str, str, str | None]]:
@@ -116,6 +117,7 @@ def load_course_trials(path: str | Path, policy: str | None, label: str) -> list
             rejected_share=float(t["rejected_share"]),
             unseen_for_s=None if t.get("unseen_for_s") is None else float(t["unseen_for_s"]),
             source=str(path),
+            stopped_share=float(t.get("stopped_share", 0.0)),
         )
         for t in trials
         if t["policy"] == policy
@@ -141,6 +143,11 @@ def _check_trial(path: Path, i: int, t) -> None:
         isinstance(unseen, bool) or not isinstance(unseen, (int, float)) or not unseen >= 0
     ):
         raise ValueError(f"{path}: trial {i} has unseen_for_s={unseen!r}, expected s >= 0 or null.")
+    stopped = t.get("stopped_share", 0.0)
+    if isinstance(stopped, bool) or not isinstance(stopped, (int, float)) or not 0 <= stopped <= 1:
+        raise ValueError(
+            f"{path}: trial {i} has stopped_share={stopped!r}, expected a share in [0, 1]."
+        )
 
 
 def combine_course_runs(runs: Sequence[tuple[str, str | Path, str | None]]) -> list[RecordedTrial]:

@@ -123,8 +123,9 @@ class CourseTrialResult:
     `unseen_for_s` (with an unseen collision: how long what was hit had been out of view,
     s, the memory a pilot would have needed; the whole trial if it never was in view;
     None otherwise), `time_s`, `distance_m`, `switch_rate_hz` (key changes per second),
-    `rejected_share` (frames the policy refused to decide), `path` (n, 3) and `keys` (n,)
-    (-1 = stop)."""
+    `rejected_share` (frames the policy refused to decide), `stopped_share` (frames it
+    pressed no key without a rejection: a brake, `cnn`'s `guard_brake_s`), `path` (n, 3)
+    and `keys` (n,) (-1 = stop)."""
 
     spec: CourseTrialSpec
     completed: bool
@@ -138,6 +139,7 @@ class CourseTrialResult:
     path: np.ndarray
     keys: np.ndarray
     unseen_for_s: float | None = None
+    stopped_share: float = 0.0
 
     def summary(self) -> dict:
         return {
@@ -153,8 +155,22 @@ class CourseTrialResult:
             "distance_m": round(self.distance_m, 3),
             "switch_rate_hz": round(self.switch_rate_hz, 3),
             "rejected_share": round(self.rejected_share, 4),
+            "stopped_share": round(self.stopped_share, 4),
             "step_ms": round(self.step_ms, 3),
         }
+
+
+def frame_keys(info: dict) -> tuple[int, bool, bool]:
+    """(key index, -1 for none; rejected; stopped) of one frame from a policy's `info`:
+    a frame without a key is a rejection unless the policy says it is not (a brake).
+
+    >>> frame_keys({"key": "W"}), frame_keys({}), frame_keys({"key": None, "rejected": False})
+    ((1, False, False), (-1, True, False), (-1, False, True))
+    """
+    key = info.get("key")
+    pressed = key in KEYS
+    refused = bool(info.get("rejected", not pressed))
+    return (KEYS.index(key) if pressed else -1), refused, not pressed and not refused
 
 
 def in_view(points: np.ndarray, pose: np.ndarray, camera, max_range_m: float = 8.0) -> bool:
@@ -249,7 +265,7 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
     poses, keys, step_s = [], [], []
     completed = collided = unseen = False
     unseen_for = None
-    rejected = 0
+    rejected = stopped = 0
     try:
         obs = robot.observe()
         poses.append(obs.truth.pose.copy())
@@ -257,9 +273,10 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
             t0 = time.perf_counter()
             robot.apply(policy.act(obs))
             step_s.append(time.perf_counter() - t0)
-            key = getattr(policy, "info", {}).get("key")
-            keys.append(KEYS.index(key) if key in KEYS else -1)
-            rejected += key not in KEYS
+            key, refused, braked = frame_keys(getattr(policy, "info", {}))
+            keys.append(key)
+            rejected += refused
+            stopped += braked
             before = obs.truth.pose
             obs = robot.observe()
             poses.append(obs.truth.pose.copy())
@@ -288,6 +305,7 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
         distance_m=float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()),
         switch_rate_hz=switch_rate_hz(keys_arr, spec.fps),
         rejected_share=rejected / max(1, len(keys)),
+        stopped_share=stopped / max(1, len(keys)),
         step_ms=float(np.median(step_s) * 1000) if step_s else 0.0,
         path=path,
         keys=keys_arr,
@@ -316,8 +334,8 @@ def _run_on_one_core(spec: CourseTrialSpec) -> CourseTrialResult:
 def summarize_courses(results: Sequence[CourseTrialResult]) -> dict[str, dict[str, dict]]:
     """policy -> test -> {"trials", "completed", "collisions", "unseen_collisions",
     "unseen_for_median_s" (how long what was hit out of view had been out of view, median;
-    None without such hits), "switch_rate_hz", "rejected_share"}, plus an "all" row per
-    policy."""
+    None without such hits), "switch_rate_hz", "rejected_share", "stopped_share"}, plus an
+    "all" row per policy."""
     table: dict[str, dict[str, dict]] = {}
     groups: dict[tuple[str, str], list[CourseTrialResult]] = {}
     for r in results:
@@ -334,6 +352,7 @@ def summarize_courses(results: Sequence[CourseTrialResult]) -> dict[str, dict[st
             ),
             "switch_rate_hz": round(float(np.mean([r.switch_rate_hz for r in rs])), 3),
             "rejected_share": round(float(np.mean([r.rejected_share for r in rs])), 4),
+            "stopped_share": round(float(np.mean([r.stopped_share for r in rs])), 4),
         }
     return table
 

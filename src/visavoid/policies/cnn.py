@@ -13,7 +13,10 @@ clearance ahead of the axle on one side (the least over that side's points with 
 side's, the robot presses the turn away from that side whatever key the network chose.
 With `ray_memory_s` > 0 the guard reads its clearances from a `RayMemory` instead: the
 obstacle points a ray range head (`--ray-weight`) saw, carried by the wheel odometry for
-that many seconds (`guard_unseen_only`: only those that have left the view).
+that many seconds (`guard_unseen_only`: only those that have left the view). Further guards
+read the same memory: `guard_veto`, `guard_path_m` (a point in the swept path ahead),
+`guard_sweep_s` (where the whole body would sweep on each key, `RayMemory.time_to_contact`)
+and `guard_brake_s` (stop when every key would touch soon).
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ _AHEAD = _POINTS[:, 0] > 0
 GUARD_OPEN_M = 0.5
 #: `guard_path_m`: the swept path checked ahead is this much wider than the robot each side, m
 GUARD_PATH_MARGIN_M = 0.02
+#: `guard_sweep_s`: the footprint checked is by default this much larger than the body, m
+GUARD_SWEEP_MARGIN_M = 0.02
 
 
 class CNNPolicy:
@@ -110,6 +115,25 @@ class CNNPolicy:
             robot's outer side forward into what is beside it; a spin moves it far less.
             `info["key"]` then names the turn's direction (W+A or W+D) and
             `info["motion"]` the spin.
+        guard_sweep_s: with the ray memory, the last word: drive each of W+A, W, W+D
+            ahead this many seconds in the memory (`RayMemory.time_to_contact`, the whole
+            footprint plus `guard_sweep_margin_m`); when the key chosen so far would bring a
+            remembered point into the body within that time, press the key that keeps clear
+            (the least change of those that do: W for a turn, the network's likelier turn
+            for W), or, when none does, the one that touches last (default 0: no sweep
+            check). It sees what the other guards miss: the outer front corner swinging
+            into something beside the robot while the front turns away from it.
+            `info["contact_s"]` has each key's time.
+        guard_sweep_margin_m: the sweep check's footprint is this much larger than the body
+            each way (default `GUARD_SWEEP_MARGIN_M`, 0.02 m). The rays, 4 degrees apart,
+            end on an obstacle's face rather than at its edge, so the memory tends to place
+            an obstacle short of the edge nearest the path.
+        guard_brake_s: with the sweep check, when even the key it chose would touch a
+            remembered point within this many seconds, stop (default 0: never brake).
+            Then `info["key"]` is None and `info["mode"]` "brake"; a course trial counts
+            the frame as no key and no rejection. (Backing away is no escape: the memory
+            holds only what the camera saw ahead, and a robot that backed blind hit the
+            wall behind it in the first trial tried.)
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -149,6 +173,9 @@ class CNNPolicy:
         guard_hold: float = 0.0,
         guard_path_m: float = 0.0,
         guard_spin: float = 0.0,
+        guard_sweep_s: float = 0.0,
+        guard_sweep_margin_m: float = GUARD_SWEEP_MARGIN_M,
+        guard_brake_s: float = 0.0,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -216,6 +243,28 @@ class CNNPolicy:
                 f"{side_guard}). Got {guard_spin}."
             )
         self.guard_spin = float(guard_spin)
+        if not 0 <= guard_sweep_s <= 5:
+            raise ValueError(
+                f"The cnn policy's guard_sweep_s must be in [0, 5] s. Got {guard_sweep_s}."
+            )
+        if guard_sweep_s and not ray_memory_s:
+            raise ValueError(
+                f"{model}: guard_sweep_s reads the ray memory; set ray_memory_s > 0 (with a "
+                f"model trained with --ray-weight), or guard_sweep_s 0."
+            )
+        self.guard_sweep_s = float(guard_sweep_s)
+        if not 0 <= guard_sweep_margin_m <= 0.5:
+            raise ValueError(
+                f"The cnn policy's guard_sweep_margin_m must be in [0, 0.5] m. "
+                f"Got {guard_sweep_margin_m}."
+            )
+        self.guard_sweep_margin_m = float(guard_sweep_margin_m)
+        if not 0 <= guard_brake_s <= guard_sweep_s or (guard_brake_s and not guard_sweep_s):
+            raise ValueError(
+                f"The cnn policy's guard_brake_s must be in [0, guard_sweep_s] (it reads the "
+                f"sweep check's times; guard_sweep_s is {guard_sweep_s}). Got {guard_brake_s}."
+            )
+        self.guard_brake_s = float(guard_brake_s)
         if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
             raise ValueError(
                 f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
@@ -249,6 +298,8 @@ class CNNPolicy:
         self._side: dict | None = None
         self._guarded = False
         self._spin: str | None = None  # the spin (A or D) `guard_spin` chose this frame
+        self._contact: dict | None = None  # `guard_sweep_s`: each key's time to contact
+        self._brake = False  # `guard_brake_s` stopped the robot this frame
         self._near_left: bool | None = None  # the side the engaged guard took for nearer
         self._last_t: float | None = None
         self._last_cmd = Command(0.0, 0.0)
@@ -264,7 +315,8 @@ class CNNPolicy:
         scores = scores[0]
         best = int(scores.argmax())
         key = KEYS[best] if scores[best] >= self.threshold else None
-        self._side, self._guarded, self._spin = None, False, None
+        self._side, self._guarded, self._spin, self._contact = None, False, None, None
+        self._brake = False
         side = heads.get("side")
         if self.memory is not None:
             self.memory.add(heads["rays"][0])
@@ -296,11 +348,45 @@ class CNNPolicy:
                 open_turn = "W+A" if left > right else "W+D"
                 self._guarded = self._guarded or key != open_turn
                 key = open_turn
+            if self.guard_sweep_s and key is not None:
+                key = self._sweep_checked(key, scores)
+                t = self._contact[key]
+                if self.guard_brake_s and t is not None and t <= self.guard_brake_s:
+                    self._brake, key = True, None
             if self.guard_spin and key is not None and min(left, right) < self.guard_spin:
                 key, self._spin = ("W+D", "D") if left < right else ("W+A", "A")
                 self._guarded = True
         self._prev_key = None if key is None else KEYS.index(key)
         return key, scores
+
+    def _contact_of(self, motion: str) -> float:
+        """Seconds until FumeBot `motion` brings a remembered point into the body (inf:
+        not within `guard_sweep_s`)."""
+        cfg = self.robot_config
+        cmd = motion_command(motion, cfg)
+        return self.memory.time_to_contact(
+            cmd.v_m_s,
+            cmd.w_rad_s,
+            half_length_m=cfg.chassis_half_m[0] + self.guard_sweep_margin_m,
+            half_width_m=cfg.half_axle_m + cfg.wheel_half_width_m + self.guard_sweep_margin_m,
+            horizon_s=self.guard_sweep_s,
+        )
+
+    def _sweep_checked(self, key: str, scores: np.ndarray) -> str:
+        """`guard_sweep_s`: `key`, or the key that keeps the body clear of the memory."""
+        contact = {k: self._contact_of(k) for k in KEYS}
+        self._contact = {k: (None if t == np.inf else t) for k, t in contact.items()}
+        if contact[key] == np.inf:
+            return key
+        at = KEYS.index(key)  # the least change first: a turn blocked becomes W
+        best = max(
+            KEYS,
+            key=lambda k: (contact[k], -abs(KEYS.index(k) - at), scores[KEYS.index(k)]),
+        )
+        if contact[best] > contact[key]:
+            self._guarded = True
+            return best
+        return key
 
     def _path_blocked(self) -> bool:
         """Whether a remembered point lies in the swept path within `guard_path_m` ahead."""
@@ -335,14 +421,22 @@ class CNNPolicy:
         self.info = {
             "scores": {k: round(float(s), 4) for k, s in zip(KEYS, scores, strict=True)},
             "key": key,
-            "rejected": key is None,
-            "mode": "rejected" if key is None else ("guard" if self._guarded else "drive"),
+            "rejected": key is None and not self._brake,
+            "mode": (
+                "brake"
+                if self._brake
+                else "rejected"
+                if key is None
+                else ("guard" if self._guarded else "drive")
+            ),
             "infer_ms": round((time.perf_counter() - t0) * 1000, 3),
         }
         if self._side is not None:
             self.info["side"] = self._side
         if self.memory is not None:
             self.info["remembered"] = len(self.memory.points)
+        if self._contact is not None:
+            self.info["contact_s"] = self._contact
         motion = self._spin or key
         self.info["motion"] = motion
         self._last_cmd = (

@@ -122,6 +122,52 @@ class RayMemory:
         self.points, self.ages_s = self.points[keep], self.ages_s[keep]
         self.frames = self.frames[keep]
 
+    def time_to_contact(
+        self,
+        v_m_s: float,
+        w_rad_s: float,
+        *,
+        half_length_m: float,
+        half_width_m: float,
+        horizon_s: float,
+        step_s: float = 0.05,
+    ) -> float:
+        """Seconds until a remembered point would lie inside the robot's footprint (a
+        rectangle `half_length_m` ahead and behind the axle, `half_width_m` either side)
+        if it drove the arc (`v_m_s`, `w_rad_s`) from now, checked every `step_s` up to
+        `horizon_s`; inf when none does within the horizon. Points inside the footprint
+        already are left out (a misread ray's phantom, or what the robot touches now: no
+        motion's choice changes that). Every part of the body counts: on an arc the rear
+        swings out as the front turns away, which a check of the path ahead alone misses.
+
+        >>> m = RayMemory(hold_s=3.0)
+        >>> m.place(np.array([[0.5, 0.0]]))  # 0.5 m ahead of the axle
+        >>> m.time_to_contact(0.25, 0.0, half_length_m=0.2, half_width_m=0.18, horizon_s=2.0)
+        1.2
+        >>> m.time_to_contact(0.25, 0.0, half_length_m=0.2, half_width_m=0.18, horizon_s=1.0)
+        inf
+        """
+        if not (horizon_s > 0 and step_s > 0):
+            raise ValueError(
+                f"time_to_contact needs horizon_s > 0 and step_s > 0. Got {horizon_s}, {step_s}."
+            )
+        if not len(self.points):
+            return math.inf
+        t = np.arange(0, round(horizon_s / step_s) + 1) * step_s  # (k,)
+        turn = w_rad_s * t
+        if abs(w_rad_s) < 1e-9:
+            x, y = v_m_s * t, np.zeros_like(t)
+        else:
+            r = v_m_s / w_rad_s
+            x, y = r * np.sin(turn), r * (1 - np.cos(turn))
+        c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]
+        px = self.points[None, :, 0] - x[:, None]
+        py = self.points[None, :, 1] - y[:, None]
+        bx, by = c * px + s * py, -s * px + c * py  # (k, n) in the robot frame at each step
+        inside = (np.abs(bx) <= half_length_m) & (np.abs(by) <= half_width_m)
+        hit = np.flatnonzero(inside[:, ~inside[0]].any(axis=1))
+        return float(round(t[hit[0]], 9)) if len(hit) else math.inf
+
     def out_of_view(self, hfov_deg: float = 62.2) -> np.ndarray:
         """(m,) bool: which points lie outside the camera's horizontal view (the camera at
         `RAY_ORIGIN_M`, looking ahead): those the network can no longer see."""
