@@ -579,3 +579,41 @@ def test_the_brake_stops_the_robot_when_every_key_would_touch_what_is_remembered
         _ray_policy(ray_model, ray_memory_s=3.0, guard_sweep_s=1.0, guard_brake_s=1.5)
     with pytest.raises(ValueError, match=r"guard_brake_s must be in"):
         _ray_policy(ray_model, ray_memory_s=3.0, guard_brake_s=0.2)  # no sweep check
+
+
+def test_the_braked_robot_spins_towards_the_clearer_side_and_keeps_its_direction(ray_model):
+    """With `guard_brake_turn`, the brake on a post 0.27 m ahead and 5 cm left spins the
+    robot right in place (D: no key, mode "brake"); with the post moved to the mirror image
+    the spin under way goes on (still clear), where a fresh brake would spin left; with
+    both sides' spins blocked it stands."""
+    from visavoid.data.key_samples import RAY_COUNT
+
+    def policy_on(points, policy=None):
+        policy = policy or _ray_policy(
+            ray_model,
+            ray_memory_s=3.0,
+            guard_sweep_s=1.0,
+            guard_brake_s=0.25,
+            guard_brake_turn=True,
+        )
+        policy.pilot.outputs_of_inputs = lambda x: (
+            np.array([KEY_SCORES["W"]], np.float32),
+            {"rays": np.ones((1, RAY_COUNT), np.float32)},
+        )
+        policy.memory.reset()
+        policy.memory.place(points)
+        cmd = policy.act(Observation(0.0, {"front": _frame(40)}))
+        return policy, cmd
+
+    policy, cmd = policy_on([[0.27, 0.05]])
+    assert (policy.info["key"], policy.info["mode"], policy.info["motion"]) == (None, "brake", "D")
+    assert cmd.v_m_s == 0 and cmd.w_rad_s < 0
+    policy, cmd = policy_on([[0.27, -0.05]], policy)
+    assert policy.info["motion"] == "D"  # the spin under way stays clear, so it goes on
+    fresh, cmd = policy_on([[0.27, -0.05]])
+    assert fresh.info["motion"] == "A" and cmd.w_rad_s > 0
+    boxed, cmd = policy_on([[0.23, 0.15], [0.23, -0.15]])  # each spin sweeps a corner into one
+    assert boxed.info["mode"] == "brake" and boxed.info["motion"] is None
+    assert cmd == Command(0.0, 0.0)
+    with pytest.raises(ValueError, match=r"guard_brake_turn turns the braked robot"):
+        _ray_policy(ray_model, ray_memory_s=3.0, guard_sweep_s=1.0, guard_brake_turn=True)

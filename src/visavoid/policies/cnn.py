@@ -50,6 +50,20 @@ GUARD_PATH_MARGIN_M = 0.02
 GUARD_SWEEP_MARGIN_M = 0.02
 
 
+def _memory_option(
+    name: str, value, high: float, unit: str, ray_memory_s, model, *, needs: bool = True
+) -> float:
+    """A guard option in [0, high]; with `needs`, one that is set reads the ray memory."""
+    if not 0 <= value <= high:
+        raise ValueError(f"The cnn policy's {name} must be in [0, {high}]{unit}. Got {value}.")
+    if needs and value and not ray_memory_s:
+        raise ValueError(
+            f"{model}: {name} reads the ray memory; set ray_memory_s > 0 (with a model trained "
+            f"with --ray-weight), or {name} 0."
+        )
+    return float(value)
+
+
 class CNNPolicy:
     """Frames of the robot's first camera -> a FumeBot key -> a velocity command.
 
@@ -134,6 +148,12 @@ class CNNPolicy:
             the frame as no key and no rejection. (Backing away is no escape: the memory
             holds only what the camera saw ahead, and a robot that backed blind hit the
             wall behind it in the first trial tried.)
+        guard_brake_turn: when the brake is on, spin in place (FumeBot's A or D) instead of
+            standing, towards the side whose clearance reads larger, if that spin keeps
+            the body clear of the memory for `guard_brake_s` (else the other way, else
+            stop; the same test the brake puts the keys to); a spin once begun keeps its
+            direction while it stays clear, so the robot turns until a forward key is
+            free again. `info["motion"]` names it.
 
     Attributes:
         info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
@@ -176,6 +196,7 @@ class CNNPolicy:
         guard_sweep_s: float = 0.0,
         guard_sweep_margin_m: float = GUARD_SWEEP_MARGIN_M,
         guard_brake_s: float = 0.0,
+        guard_brake_turn: bool = False,
     ):
         from visavoid.models.cnn import CNNPilot
 
@@ -226,16 +247,9 @@ class CNNPolicy:
                 f"guard's scale). Got {guard_hold}."
             )
         self.guard_hold = float(guard_hold)
-        if not 0 <= guard_path_m <= RAY_MAX_M:
-            raise ValueError(
-                f"The cnn policy's guard_path_m must be in [0, {RAY_MAX_M}] m. Got {guard_path_m}."
-            )
-        if guard_path_m and not ray_memory_s:
-            raise ValueError(
-                f"{model}: guard_path_m reads the ray memory; set ray_memory_s > 0 (with a "
-                f"model trained with --ray-weight), or guard_path_m 0."
-            )
-        self.guard_path_m = float(guard_path_m)
+        self.guard_path_m = _memory_option(
+            "guard_path_m", guard_path_m, RAY_MAX_M, " m", ray_memory_s, model
+        )
         if not 0 <= guard_spin < max(side_guard, 1e-9) or (guard_spin and not side_guard):
             raise ValueError(
                 f"The cnn policy's guard_spin must be in [0, side_guard) (a clearance on the "
@@ -243,28 +257,30 @@ class CNNPolicy:
                 f"{side_guard}). Got {guard_spin}."
             )
         self.guard_spin = float(guard_spin)
-        if not 0 <= guard_sweep_s <= 5:
-            raise ValueError(
-                f"The cnn policy's guard_sweep_s must be in [0, 5] s. Got {guard_sweep_s}."
-            )
-        if guard_sweep_s and not ray_memory_s:
-            raise ValueError(
-                f"{model}: guard_sweep_s reads the ray memory; set ray_memory_s > 0 (with a "
-                f"model trained with --ray-weight), or guard_sweep_s 0."
-            )
-        self.guard_sweep_s = float(guard_sweep_s)
-        if not 0 <= guard_sweep_margin_m <= 0.5:
-            raise ValueError(
-                f"The cnn policy's guard_sweep_margin_m must be in [0, 0.5] m. "
-                f"Got {guard_sweep_margin_m}."
-            )
-        self.guard_sweep_margin_m = float(guard_sweep_margin_m)
+        self.guard_sweep_s = _memory_option(
+            "guard_sweep_s", guard_sweep_s, 5, " s", ray_memory_s, model
+        )
+        self.guard_sweep_margin_m = _memory_option(
+            "guard_sweep_margin_m",
+            guard_sweep_margin_m,
+            0.5,
+            " m",
+            ray_memory_s,
+            model,
+            needs=False,
+        )
         if not 0 <= guard_brake_s <= guard_sweep_s or (guard_brake_s and not guard_sweep_s):
             raise ValueError(
                 f"The cnn policy's guard_brake_s must be in [0, guard_sweep_s] (it reads the "
                 f"sweep check's times; guard_sweep_s is {guard_sweep_s}). Got {guard_brake_s}."
             )
         self.guard_brake_s = float(guard_brake_s)
+        if guard_brake_turn and not guard_brake_s:
+            raise ValueError(
+                "The cnn policy's guard_brake_turn turns the braked robot; set guard_brake_s "
+                "> 0 too, or guard_brake_turn false."
+            )
+        self.guard_brake_turn = bool(guard_brake_turn)
         if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
             raise ValueError(
                 f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
@@ -300,6 +316,7 @@ class CNNPolicy:
         self._spin: str | None = None  # the spin (A or D) `guard_spin` chose this frame
         self._contact: dict | None = None  # `guard_sweep_s`: each key's time to contact
         self._brake = False  # `guard_brake_s` stopped the robot this frame
+        self._brake_spin: str | None = None  # `guard_brake_turn`: the spin under way
         self._near_left: bool | None = None  # the side the engaged guard took for nearer
         self._last_t: float | None = None
         self._last_cmd = Command(0.0, 0.0)
@@ -353,15 +370,29 @@ class CNNPolicy:
                 t = self._contact[key]
                 if self.guard_brake_s and t is not None and t <= self.guard_brake_s:
                     self._brake, key = True, None
+                    if self.guard_brake_turn:
+                        self._spin = self._brake_spin_towards("A" if left > right else "D")
+            if not self._brake:
+                self._brake_spin = None
             if self.guard_spin and key is not None and min(left, right) < self.guard_spin:
                 key, self._spin = ("W+D", "D") if left < right else ("W+A", "A")
                 self._guarded = True
         self._prev_key = None if key is None else KEYS.index(key)
         return key, scores
 
-    def _contact_of(self, motion: str) -> float:
+    def _brake_spin_towards(self, clearer: str) -> str | None:
+        """`guard_brake_turn`: the spin to make (the one under way while it stays clear,
+        else towards the clearer side, else the other way), None when neither is clear."""
+        other = "D" if clearer == "A" else "A"
+        order = [self._brake_spin] if self._brake_spin else []
+        order += [m for m in (clearer, other) if m not in order]
+        clear = [m for m in order if self._contact_of(m, self.guard_brake_s) == np.inf]
+        self._brake_spin = clear[0] if clear else None
+        return self._brake_spin
+
+    def _contact_of(self, motion: str, horizon_s: float | None = None) -> float:
         """Seconds until FumeBot `motion` brings a remembered point into the body (inf:
-        not within `guard_sweep_s`)."""
+        not within `horizon_s`, by default `guard_sweep_s`)."""
         cfg = self.robot_config
         cmd = motion_command(motion, cfg)
         return self.memory.time_to_contact(
@@ -369,7 +400,7 @@ class CNNPolicy:
             cmd.w_rad_s,
             half_length_m=cfg.chassis_half_m[0] + self.guard_sweep_margin_m,
             half_width_m=cfg.half_axle_m + cfg.wheel_half_width_m + self.guard_sweep_margin_m,
-            horizon_s=self.guard_sweep_s,
+            horizon_s=horizon_s or self.guard_sweep_s,
         )
 
     def _sweep_checked(self, key: str, scores: np.ndarray) -> str:
