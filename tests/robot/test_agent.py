@@ -225,3 +225,37 @@ def test_a_command_between_cycles_reaches_real_motors_at_once():
             if msg.type == "telemetry" and msg.header["executed"]["frame"] is None:
                 acks.append(msg.header["executed"]["v_m_s"])
         assert acks == [0.2]
+
+
+def test_a_late_cycle_drops_the_missed_cycles_instead_of_bursting():
+    import numpy as np
+
+    class Slow:  # hardware whose fourth cycle stalls for ten periods
+        def __init__(self):
+            self.starts = []
+
+        def capture(self):
+            return {"front": np.zeros((24, 32, 3), np.uint8)}
+
+        def drive(self, command):
+            self.starts.append(time.monotonic())
+            if len(self.starts) == 4:
+                time.sleep(0.2)
+            return command
+
+        def readings(self):
+            return {}
+
+        def close(self):
+            pass
+
+    backend = Slow()
+    with AgentLink(_free_address(), token=TOKEN) as link:
+        RobotAgent(backend, link, rate_hz=50).run(seconds=0.5)  # a period of 20 ms
+    gaps = np.diff(backend.starts)
+    # after the stall one cycle starts at once, then the 20 ms rhythm goes on; running the
+    # ten missed cycles back to back would leave a row of ten gaps near zero (a busy machine
+    # may make a cycle or two late on its own)
+    assert np.sum(gaps < 0.005) <= 3, np.round(gaps, 3).tolist()
+    assert 0.19 < gaps[3] < 0.3
+    assert len(backend.starts) < 0.5 * 50 - 5

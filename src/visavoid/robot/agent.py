@@ -243,13 +243,17 @@ class RobotAgent:
             )
 
     def run(self, *, seconds: float | None = None, stop=None) -> None:
-        """Cycle at `rate_hz` for `seconds` (None: until `stop()` returns True or Ctrl-C)."""
+        """Cycle at `rate_hz` for `seconds` (None: until `stop()` returns True or Ctrl-C).
+
+        A cycle that ends late starts the next one at once and drops the ones it missed
+        instead of running them back to back: the streams never go faster than their rates
+        (a busy machine sends fewer frames, not a burst of them)."""
         t_end = None if seconds is None else time.monotonic() + seconds
         t_next = time.monotonic()
         try:
             while (t_end is None or time.monotonic() < t_end) and not (stop and stop()):
                 self.step()
-                t_next += self.period_s
+                t_next = max(t_next + self.period_s, time.monotonic())
                 self._between_cycles(t_next)
         except KeyboardInterrupt:  # pragma: no cover - interactive
             log.info("agent stopped by the user")
