@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The optical-flow system at the paper's scale, end to end, for one flow backend: the
-# commands behind the README's closed-loop NNOA figures, in order.
+# commands behind the closed-loop NNOA figures (README, docs/measured.md), in order.
 #
 #   bash bench/nnoa_recipe.sh [lk|dis] [OUT] [WORLD_SEED]
 #

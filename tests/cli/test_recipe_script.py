@@ -1,4 +1,4 @@
-"""`bench/nnoa_recipe.sh`, the README's paper-scale NNOA commands, stays in step with the CLI."""
+"""`bench/nnoa_recipe.sh`, the paper-scale NNOA commands (docs/measured.md), follows the CLI."""
 
 from __future__ import annotations
 
