@@ -139,3 +139,30 @@ def test_evaluate_runs_one_policy_under_labels_with_their_options(tmp_path):
             evaluate.build_specs(evaluate.Config(policies="constant", options=options))
     with pytest.raises(ValueError, match="nnoa needs a trained model"):
         evaluate.build_specs(evaluate.Config(policies="nnoa"))
+
+
+def test_evaluate_checks_each_learned_policy_before_any_trial(tmp_path, monkeypatch):
+    """A missing model (or a bad option) used to surface only when its first trial ran, after
+    the other policies' trials; now the specs are refused up front."""
+    import visavoid.evaluation.trials as trials
+    from visavoid.cli import evaluate
+    from visavoid.errors import CheckpointError
+
+    ran = []
+    real = trials.run_trials
+    monkeypatch.setattr(
+        trials, "run_trials", lambda specs, **kw: ran.append(specs) or real(specs, **kw)
+    )
+    cfg = evaluate.Config(
+        policies="constant,nnoa",
+        model=tmp_path / "missing",
+        world="corridor",
+        trials=1,
+        seconds=1.0,
+        workers=1,
+        out=tmp_path / "eval",
+        progress=False,
+    )
+    with pytest.raises(CheckpointError, match=r"missing\.json not found"):
+        evaluate.run(cfg)
+    assert not ran  # no trial started, not even the constant policy's

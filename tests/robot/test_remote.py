@@ -64,3 +64,20 @@ def test_remote_robot_observes_and_drives_the_sim_agent(tmp_path):
     finally:
         proc.kill()
         proc.communicate(timeout=10)
+
+
+def test_evaluate_over_the_link_checks_every_policy_before_the_robot_moves(tmp_path):
+    """A bad model of the second policy stops the run before the first one drives: with no
+    agent listening, the error is the model's, not the link's."""
+    from visavoid.cli import evaluate
+    from visavoid.errors import CheckpointError
+
+    cfg = evaluate.Config(
+        policies="constant,nnoa",
+        model=tmp_path / "missing",
+        robot=_free_address(),
+        seconds=1.0,
+        out=tmp_path / "remote",
+    )
+    with pytest.raises(CheckpointError, match=r"missing\.json not found"):
+        evaluate.run(cfg)

@@ -134,6 +134,8 @@ def build_specs(cfg: Config) -> list:
                 options[label].setdefault("model", str(cfg.model))
             if "model" not in options[label]:
                 raise ValueError(f"{label} needs a trained model: pass --model PATH.")
+            # a missing or bad model, or a bad option, stops here, before any trial runs
+            make_policy(name, robot_config(robot), **options[label])
     per_world = cfg.starts_per_world
     starts: dict[int, list] = {}
     specs = []
@@ -497,12 +499,15 @@ def run_remote(cfg: Config) -> dict:
     per_label = _label_options(cfg, entries)
     config = robot_config(cfg.remote_robot)
     token = read_token(None)
-    rows = {}
+    policies = {}  # all built first: a bad model or option stops before the robot moves
     for label, name in entries.items():
         options = dict(per_label.get(label, {}))
         if is_learned(name) and cfg.model is not None:
             options.setdefault("model", str(cfg.model))
-        policy = make_policy(name, config, **options)
+        policies[label] = make_policy(name, config, **options)
+    rows = {}
+    for label, name in entries.items():
+        policy = policies[label]
         policy.reset(cfg.seed)
         with RemoteRobot(cfg.robot, config, token=token) as robot:
             obs = robot.observe()
@@ -532,6 +537,6 @@ def run_remote(cfg: Config) -> dict:
         hit = "unknown" if not poses else collided
         ms = rows[label]["median_step_ms"]
         print(f"{label:<18} {n} steps, {distance:.2f} m, collision: {hit}, step {ms} ms")
-    _write_results(cfg, remote=rows)
+        _write_results(cfg, remote=rows)  # after each policy: a later failure keeps these
     print(f"wrote {cfg.out / 'results.json'}")
     return rows
