@@ -71,13 +71,19 @@ def test_commands_drive_the_sim_robot_and_the_watchdog_stops_it():
         moved = backend.obs.truth.pose[:2] - start[:2]
         # 30 steps of the sim's 0.1 s control period at 0.2 m/s (less the start-up)
         assert 0.45 < float((moved**2).sum() ** 0.5) < 0.62
-        # commands stop: the robot must stop within the watchdog's 0.5 s (+ one cycle)
-        stopped_at = None
+        # commands stop: the robot must stop once the watchdog's 0.5 s have passed, not before.
+        # Each poll is timed when it starts, where the agent checks the watchdog, so a slow
+        # step on a busy machine does not move the figure.
+        polls = []  # (seconds since the last command, stopped?)
         while time.monotonic() - t_last < 1.0:
-            if agent.step() == STOP and stopped_at is None:
-                stopped_at = time.monotonic() - t_last
+            t = time.monotonic() - t_last
+            polls.append((t, agent.step() == STOP))
             time.sleep(0.05)
-        assert stopped_at is not None and 0.45 <= stopped_at <= 0.6
+        moving = [t for t, stopped in polls if not stopped]
+        halted = [t for t, stopped in polls if stopped]
+        assert halted and moving, polls
+        assert max(moving) < min(halted), polls  # once stopped, it stays stopped
+        assert min(halted) >= 0.45 and max(moving) < 0.56, polls
         tel = _telemetry(client)
         assert tel.header["readings"]["watchdog_stopped"] == 1.0
         assert tel.header["executed"]["v_m_s"] == 0.0
