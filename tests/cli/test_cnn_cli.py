@@ -256,3 +256,16 @@ def test_course_table_gives_how_long_the_unseen_hits_had_been_out_of_view():
     text = evaluate.courses_markdown(table)
     assert "2 unseen, out of view 1.5 s" in text
     assert "0 unseen)" in text  # nothing to say without out-of-view hits
+
+
+def test_course_tests_check_a_model_before_any_trial(tmp_path, capsys, monkeypatch):
+    """The operator first and a missing model second: refused before the operator drives."""
+    import visavoid.evaluation.course_trials as course_trials
+
+    ran = []
+    monkeypatch.setattr(course_trials, "run_course_trials", lambda specs, **kw: ran.append(1))
+    args = ["evaluate", "--policies", "course-operator,cnn", "--tests", "gate",
+            "--model", str(tmp_path / "nomodel"), "--out", str(tmp_path / "e")]  # fmt: skip
+    assert main(args) == 2
+    assert "nomodel.json not found" in capsys.readouterr().err
+    assert not ran

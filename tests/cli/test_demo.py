@@ -22,6 +22,11 @@ TINY = {
     "video_seconds": 3.0,
     "mrf_images": 16,
     "aerial_trials": 1,
+    "cnn_episodes": 3,
+    "cnn_epochs": 1,
+    "cnn_seconds": 6.0,
+    "cnn_trials": 1,
+    "cnn_rounds": 1,
     "progress": False,
 }
 
@@ -104,7 +109,7 @@ def test_demo_writes_every_stage_and_the_summary_holds_its_numbers(tiny_demo):
     # the readable summary names every number and file
     md = (out / "summary.md").read_text()
     assert set(s["stage_seconds"]) == {
-        "record", "collect", "train", "trials", "analysis", "video", "mrf"
+        "record", "collect", "train", "trials", "analysis", "video", "mrf", "cnn"
     }  # fmt: skip
     for text in [
         s["picture"],
@@ -143,6 +148,49 @@ def test_demo_runs_the_single_image_mrf_pipeline(tiny_demo):
     assert "## 7. Single-image MRF" in (out / "summary.md").read_text()
 
 
+@pytest.mark.slow
+def test_demo_runs_the_fumebot_cnn_pipeline(tiny_demo):
+    out, s = tiny_demo
+    c = s["cnn"]
+    # the operator's drives, and the round the first network drove, as recorded
+    assert set(c["data"]) == {"operator", "round 1"} and set(c["models"]) == {"cnn", "cnn-r1"}
+    for name, folder in (("operator", "keys"), ("round 1", "keys-r1")):
+        collected = json.loads((out / folder / "collect.json").read_text())
+        d = c["data"][name]
+        assert d["episodes"] == collected["episodes"] == TINY["cnn_episodes"]
+        assert len(Dataset(out / folder)) == TINY["cnn_episodes"]
+        assert d["frames"] == collected["frames"] == sum(d["keys"])
+    assert c["data"]["round 1"]["driver"] == c["models"]["cnn"]["model"]
+    # the networks, tested on the operator's whole held-out drives; the round trains too
+    first, second = c["models"]["cnn"], c["models"]["cnn-r1"]
+    for m in (first, second):
+        report = json.loads(Path(m["model"] + ".report.json").read_text())
+        assert {k: report[k] for k in m if k != "model"} == {
+            k: v for k, v in m.items() if k != "model"
+        }
+        assert report["split"] == "episodes" and report["epochs"] == TINY["cnn_epochs"]
+        assert m["test_frames"] == first["test_frames"]
+    assert first["train_frames"] + first["test_frames"] == c["data"]["operator"]["frames"]
+    assert second["train_frames"] == first["train_frames"] + c["data"]["round 1"]["frames"]
+    # the corridor tests: every pilot on the same unseen world seeds
+    saved = json.loads(Path(c["results"]).read_text())
+    assert saved["courses"] == c["courses"]
+    assert set(c["courses"]) == {"cnn", "cnn-r1", "course-operator"}
+    trials = saved["trials"]
+    assert len(trials) == 3 * 3 * TINY["cnn_trials"]
+    seeds = {p: sorted((t["test"], t["world_seed"]) for t in trials if t["policy"] == p)
+             for p in c["courses"]}  # fmt: skip
+    assert seeds["cnn"] == seeds["cnn-r1"] == seeds["course-operator"]
+    assert {t for t, _ in seeds["cnn"]} == {"corridor-a", "corridor-b", "corridor-c"}
+    assert all(w >= 1000 for _, w in seeds["cnn"])  # never a recording's seed
+    for figure in [c["pilots"], *c["maps"]]:
+        _image(figure)
+    md = (out / "summary.md").read_text()
+    assert "## 8. FumeBot CNN" in md
+    for text in (c["pilots"], c["results"], f"{100 * second['test_accuracy']:.1f} %"):
+        assert text in md, text
+
+
 def test_quick_shrinks_only_the_options_left_at_their_defaults():
     cfg = demo._apply_quick(demo.Config(quick=True, trials=3))
     assert cfg.trials == 3 and cfg.train_samples == demo.QUICK["train_samples"]
@@ -155,6 +203,8 @@ def test_demo_rejects_bad_sizes_and_an_existing_demo(tmp_path, capsys):
         demo.run(demo.Config(out=tmp_path, trials=0))
     with pytest.raises(ValueError, match="--video-seconds must be above 0 s"):
         demo.run(demo.Config(out=tmp_path, video_seconds=0.0))
+    with pytest.raises(ValueError, match=r"--cnn-episodes must be at least 2 \(whole drives"):
+        demo.run(demo.Config(out=tmp_path, cnn_episodes=1))
     (tmp_path / "models").mkdir()
     with pytest.raises(FileExistsError, match=r"models already exists; pass another --out"):
         demo.run(demo.Config(out=tmp_path))

@@ -3,15 +3,20 @@ samples with the VFF laser expert in `office`, train the NNOA network (and its r
 variant), run closed-loop trials in `office` and the unseen `lab`, analyse the network's
 weights, and write a video of one closed-loop `lab` run; then the single-image MRF
 pipeline: render labelled images, train the region model, fly aerial avoidance trials
-(the paper's Table II and a flanked variant, beside a policy that never looks); and a
-summary of every number.
+(the paper's Table II and a flanked variant, beside a policy that never looks); then the
+FumeBot CNN pipeline: the course operator records frames and keys in the corridor with
+obstacles, the small CNN learns them (tested on held-out drives), an aggregation round lets
+it drive while the operator labels, and both networks drive the corridor course tests beside
+the operator; and a summary of every number.
 
 What it writes under OUT: `dataset/` and `demo.png` (the scripted drive, recorded and read
 back), `flow/` (train and test samples), `models/` (the networks, their reports and error
 histograms), `eval/office` and `eval/lab` (results.json and path maps), `analysis/` (Hinton
 diagrams, contours, neurons.json), `demo-lab.mp4`, `models/mrf*` (the region model, its
 report and Figure 6 curve), `eval/aerial` and `eval/aerial-flank` (Table II, trial sheets),
-`summary.json` and `summary.md`.
+`keys/` and `keys-r1/` (the operator's key-driving drives, and an aggregation round's),
+`models/cnn*` (the CNNs, their reports and accuracy curves), `eval/courses` (the course table,
+path maps, `pilots.png`), `summary.json` and `summary.md`.
 `--quick` shrinks every stage that is left at its default to a smoke-test scale.
 
 Example:
@@ -51,12 +56,25 @@ QUICK = {
     "video_seconds": 10.0,
     "mrf_images": 24,
     "aerial_trials": 1,
+    "cnn_episodes": 3,
+    "cnn_epochs": 1,
+    "cnn_seconds": 20.0,
+    "cnn_trials": 1,
 }
 #: aerial trials: the MRF policy and, as the baseline, one that never looks (every
 #: manoeuvre "safe", so it always flies the first of the preference order)
 AERIAL_POLICIES = "mrf,blind=mrf"
 AERIAL_OPTIONS = {"blind": {"threshold": 1.0}}
 AERIAL_CLASSES = "tree,fence,pole"
+#: the FumeBot stage: the paper's corridor (its Table 1 set), the small frame-stack CNN, and
+#: the corridor course tests with the operator beside the network
+CNN_COURSE = "corridor-obstacles"
+CNN_TRAIN = {"arch": "small", "memory": "stack", "stack_offsets": "0,1,3", "balance": "none"}
+CNN_POLICIES = "cnn,course-operator"
+CNN_TESTS = "corridor-a,corridor-b,corridor-c"
+CNN_REPORT = ("train_frames", "test_frames", "epochs", "seconds", "test_accuracy",
+              "test_balanced_accuracy", "test_accuracy_repeat_previous_key",
+              "test_accuracy_int8", "figures")  # fmt: skip
 
 
 @dataclass
@@ -84,6 +102,20 @@ class Config:
     mrf: bool = opt(True, "also run the single-image MRF pipeline (region model, aerial trials)")
     mrf_images: int = opt(120, "labelled images rendered for the region model (80/20 split)")
     aerial_trials: int = opt(6, "aerial trials per obstacle class and protocol")
+    cnn: bool = opt(
+        True, "also run the FumeBot CNN pipeline (key-driving data, the CNN, course tests)"
+    )
+    cnn_episodes: int = opt(
+        12,
+        "drives of the corridor with obstacles (a, b, c in turn) by the operator, and in each "
+        "aggregation round; one in five of the operator's held out",
+    )
+    cnn_epochs: int = opt(8, "training epochs of the small CNN")
+    cnn_rounds: int = opt(
+        1, "aggregation rounds: the CNN drives, the operator labels, the CNN trains on all"
+    )
+    cnn_seconds: float = opt(60.0, "longest operator drive and course trial, simulated s")
+    cnn_trials: int = opt(2, "course trials per corridor test and pilot")
     workers: int = opt(2, "worker processes for the collection and the trials")
     quick: bool = opt(False, "smoke-test scale for the stage options left at their defaults")
     progress: bool = opt(True, "show progress bars")
@@ -100,19 +132,28 @@ def _apply_quick(cfg: Config) -> Config:
 
 def _check(cfg: Config) -> None:
     for name in ("steps", "train_samples", "test_samples", "max_epochs", "trials", "workers",
-                 "aerial_trials"):  # fmt: skip
+                 "aerial_trials", "cnn_epochs", "cnn_trials"):  # fmt: skip
         if getattr(cfg, name) < 1:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
             )
     if cfg.mrf_images < 10:
         raise ValueError(f"--mrf-images must be at least 10. Got {cfg.mrf_images}.")
-    for name in ("collect_seconds", "trial_seconds", "video_seconds"):
+    if cfg.cnn_rounds < 0:
+        raise ValueError(f"--cnn-rounds must be at least 0. Got {cfg.cnn_rounds}.")
+    if cfg.cnn_episodes < 2:
+        raise ValueError(
+            "--cnn-episodes must be at least 2 (whole drives are held out). "
+            f"Got {cfg.cnn_episodes}."
+        )
+    for name in ("collect_seconds", "trial_seconds", "video_seconds", "cnn_seconds"):
         if not getattr(cfg, name) > 0:
             raise ValueError(
                 f"--{name.replace('_', '-')} must be above 0 s. Got {getattr(cfg, name)}."
             )
-    for part in ("dataset", "flow", "models", "eval", "analysis", VIDEO_NAME, "summary.json"):
+    rounds = [f"keys-r{r}" for r in range(1, cfg.cnn_rounds + 1)]
+    for part in ("dataset", "flow", "models", "eval", "analysis", "keys", *rounds, VIDEO_NAME,
+                 "summary.json"):  # fmt: skip
         if (cfg.out / part).exists():
             raise FileExistsError(
                 f"{cfg.out / part} already exists; pass another --out or remove it."
@@ -158,6 +199,11 @@ def run(cfg: Config) -> dict:
         t0 = time.perf_counter()
         summary["mrf"] = _mrf(cfg)
         seconds["mrf"] = time.perf_counter() - t0
+
+    if cfg.cnn:
+        t0 = time.perf_counter()
+        summary["cnn"] = _cnn(cfg)
+        seconds["cnn"] = time.perf_counter() - t0
 
     summary["stage_seconds"] = {k: round(v, 1) for k, v in seconds.items()}
     summary["seconds"] = round(time.perf_counter() - t_start, 1)
@@ -450,6 +496,128 @@ def _mrf(cfg: Config) -> dict:
     return out
 
 
+def _cnn(cfg: Config) -> dict:
+    """Key-driving data from the course operator, the small CNN, aggregation rounds (the CNN
+    drives, the operator labels, the CNN trains again on everything), and the corridor tests
+    with every model beside the operator."""
+    from visavoid.cli import collect_keys, evaluate, train
+
+    def collect(out: Path, world_seed: int, driver: Path | None = None) -> dict:
+        done = collect_keys.run(
+            collect_keys.Config(
+                out=out,
+                courses=CNN_COURSE,
+                episodes=cfg.cnn_episodes,
+                seconds=cfg.cnn_seconds,
+                lag_frames=0,
+                slip_rate=0.0,
+                world_seed=world_seed,
+                seed=cfg.seed,
+                driver=driver,
+                workers=cfg.workers,
+                progress=cfg.progress,
+            )
+        )
+        keep = ("episodes", "frames", "keys", "key_switch_hz_mean", "outcomes")
+        return {"path": str(out), **{k: done[k] for k in keep}}
+
+    def fit(out: Path, extra: list[str]) -> dict:
+        report = train.run(
+            train.Config(
+                model="cnn",
+                data=cfg.out / "keys",
+                extra=",".join(extra),
+                out=out,
+                epochs=cfg.cnn_epochs,
+                seed=cfg.seed,
+                **CNN_TRAIN,
+            )
+        )
+        return {"model": str(out), **{k: report.get(k) for k in CNN_REPORT}}
+
+    data = {"operator": collect(cfg.out / "keys", cfg.seed)}
+    models = {"cnn": fit(cfg.out / "models" / "cnn", [])}
+    extra: list[str] = []
+    for r in range(1, cfg.cnn_rounds + 1):
+        driver = Path(models[f"cnn-r{r - 1}" if r > 1 else "cnn"]["model"])
+        round_data = collect(cfg.out / f"keys-r{r}", cfg.seed + 100 * r, driver)
+        data[f"round {r}"] = {**round_data, "driver": str(driver)}
+        extra.append(round_data["path"])
+        models[f"cnn-r{r}"] = fit(cfg.out / "models" / f"cnn-r{r}", extra)
+    eval_out = cfg.out / "eval" / "courses"
+    labels = [*models, "course-operator"]
+    table = evaluate.run(
+        evaluate.Config(
+            policies=",".join(f"{label}=cnn" if label in models else label for label in labels),
+            options=json.dumps({label: {"model": m["model"]} for label, m in models.items()}),
+            tests=CNN_TESTS,
+            trials=cfg.cnn_trials,
+            seconds=cfg.cnn_seconds,
+            world_seed=cfg.world_seed,
+            seed=cfg.seed,
+            workers=cfg.workers,
+            maps=1,
+            out=eval_out,
+            progress=cfg.progress,
+        )
+    )
+    return {
+        "data": data,
+        "models": models,
+        "courses": table,
+        "results": str(eval_out / "results.json"),
+        "courses_md": str(eval_out / "courses.md"),
+        "pilots": str(eval_out / "pilots.png"),
+        "maps": [str(eval_out / f"paths_{t}.png") for t in CNN_TESTS.split(",")],
+    }
+
+
+def _cnn_markdown(c: dict) -> list[str]:
+    from visavoid.cli.evaluate import courses_markdown
+
+    lines = [
+        "## 8. FumeBot CNN: key-driving data, the CNN, aggregation and the corridor tests",
+        "",
+        f"Drives of `{CNN_COURSE}` at 20 fps (a, b and c in turn):",
+        "",
+        "| data | drives | frames | keys W+A / W / W+D | key switches / s | how they ended |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, d in c["data"].items():
+        who = "the course operator" if name == "operator" else f"{name}: `{d['driver']}` drove"
+        ends = ", ".join(f"{k} {v}" for k, v in d["outcomes"].items())
+        lines.append(
+            f"| {who}, `{d['path']}` | {d['episodes']} | {d['frames']} | "
+            f"{' / '.join(str(n) for n in d['keys'])} | {d['key_switch_hz_mean']} | {ends} |"
+        )
+    lines += [
+        "",
+        "The small CNN (frames t, t-1, t-3), tested on the operator's held-out drives:",
+        "",
+        "| model | training frames | epochs | s | held out | balanced | int8 | "
+        "pressing the previous key again |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for label, m in c["models"].items():
+        lines.append(
+            f"| {label} (`{m['model']}`) | {m['train_frames']} | {m['epochs']} | {m['seconds']} | "
+            f"{_pct(m['test_accuracy'])} | {_pct(m['test_balanced_accuracy'])} | "
+            f"{_pct(m['test_accuracy_int8'])} | {_pct(m['test_accuracy_repeat_previous_key'])} |"
+        )
+    maps = ", ".join(f"`{m}`" for m in c["maps"])
+    lines += [
+        "",
+        "Course tests on unseen world seeds, every model beside the operator:",
+        "",
+        courses_markdown(c["courses"]),
+        "",
+        f"Numbers: `{c['results']}`; pilots side by side: `{c['pilots']}`; path maps (start X, "
+        f"end Y): {maps}.",
+        "",
+    ]
+    return lines
+
+
 def _mrf_markdown(m: dict) -> list[str]:
     from visavoid.cli.train_mrf import markdown_rows
 
@@ -604,6 +772,8 @@ def summary_markdown(s: dict) -> str:
     ]
     if "mrf" in s:
         lines += _mrf_markdown(s["mrf"])
+    if "cnn" in s:
+        lines += _cnn_markdown(s["cnn"])
     return "\n".join(lines)
 
 
@@ -635,4 +805,13 @@ def _print_summary(s: dict) -> None:
             row = ", ".join(f"{label} {_pct(r['total']['overall'])}"
                             for label, r in t["table_two"].items())  # fmt: skip
             print(f"  {name} trials, avoided: {row}")
+    if "cnn" in s:
+        c = s["cnn"]
+        r = c["models"]["cnn"]
+        done = ", ".join(
+            f"{label} {_pct(t['all']['completed'])}" for label, t in c["courses"].items()
+        )
+        print(f"  FumeBot CNN: {_pct(r['test_accuracy'])} on held-out drives (repeating the "
+              f"previous key {_pct(r['test_accuracy_repeat_previous_key'])}); corridor tests "
+              f"completed: {done}")  # fmt: skip
     print(f"  in {s['seconds']} s; every number and file: {s['summary_md']}")

@@ -327,6 +327,8 @@ def course_specs(cfg: Config) -> list:
                 options[label].setdefault("model", str(cfg.model))
             if "model" not in options[label]:
                 raise ValueError(f"{label} needs a trained model: pass --model PATH.")
+            # a missing or bad model, or a bad option, stops here, before any trial runs
+            make_policy(name, robot_config("fumebot"), **options[label])
     specs = []
     for test in tests:
         for i in range(cfg.trials):
