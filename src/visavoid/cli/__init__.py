@@ -15,7 +15,7 @@ from visavoid.errors import VisavoidError
 
 #: command -> (module, one-line help)
 COMMANDS = {
-    "demo": ("visavoid.cli.demo", "build a world, drive it, record a dataset, draw the result"),
+    "demo": ("visavoid.cli.demo", "run the three systems at small scale (NNOA, MRF, FumeBot CNN)"),
     "worlds": ("visavoid.cli.worlds", "list the registered worlds"),
     "view": ("visavoid.cli.view", "draw a world from above with each camera's view"),
     "drive": ("visavoid.cli.drive", "drive a robot with a scripted driver, recording a dataset"),

@@ -1,13 +1,16 @@
-"""The main job, end to end at a small scale: record a scripted drive, collect optical-flow
-samples with the VFF laser expert in `office`, train the NNOA network (and its recovery
-variant), run closed-loop trials in `office` and the unseen `lab`, analyse the network's
-weights, and write a video of one closed-loop `lab` run; then the single-image MRF
-pipeline: render labelled images, train the region model, fly aerial avoidance trials
-(the paper's Table II and a flanked variant, beside a policy that never looks); then the
-FumeBot CNN pipeline: the course operator records frames and keys in the corridor with
-obstacles, the small CNN learns them (tested on held-out drives), an aggregation round lets
-it drive while the operator labels, and both networks drive the corridor course tests beside
-the operator; and a summary of every number.
+"""Run the three systems end to end at a small scale, each beside its expert or operator:
+1. optical flow -> heading rate: record a scripted drive, collect optical-flow samples with
+   the VFF laser expert in `office`, train the NNOA network (and its recovery variant), run
+   closed-loop trials in `office` and the unseen `lab`, analyse the network's weights, and
+   film one closed-loop `lab` run;
+2. single image -> obstacle map -> manoeuvre: render labelled outdoor images, train the
+   region model, fly aerial avoidance trials (the paper's Table II and a flanked variant,
+   beside a policy that never looks);
+3. FumeBot, camera frame -> WASD key: the course operator drives the corridor with
+   obstacles, the small CNN learns its keys (tested on held-out drives), an aggregation
+   round lets it drive while the operator labels, and both networks drive the corridor
+   course tests beside the operator;
+then write a summary of every number (`--no-mrf`, `--no-cnn` skip stages 2 and 3).
 
 What it writes under OUT: `dataset/` and `demo.png` (the scripted drive, recorded and read
 back), `flow/` (train and test samples), `models/` (the networks, their reports and error
