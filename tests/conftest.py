@@ -14,6 +14,15 @@ from visavoid.sim.worlds.custom import custom_world as hand_world
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
+@pytest.fixture(autouse=True)
+def _own_config_home(tmp_path_factory, monkeypatch):
+    """Every test gets its own config folder: the robot agent's default token file
+    (`$XDG_CONFIG_HOME/visavoid/link-token`) is made there, never in the real ~/.config, and
+    a token in the environment does not leak in."""
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config")))
+    monkeypatch.delenv("VISAVOID_LINK_TOKEN", raising=False)
+
+
 @pytest.fixture
 def webhook():
     """A local HTTP server keeping every POSTed JSON body: (url, bodies)."""

@@ -12,8 +12,16 @@ class UnknownNameError(VisavoidError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class UnknownOptionError(VisavoidError, TypeError):
+    """A policy (or other factory) was given an option it does not take."""
+
+
 class DatasetError(VisavoidError):
     """A dataset file or folder is missing, corrupt, foreign or of the wrong version."""
+
+
+class EpisodeNotFoundError(DatasetError, IndexError):
+    """A dataset has no usable episode of that number (numbers can have gaps)."""
 
 
 class NotFittedError(VisavoidError, ValueError):
@@ -26,6 +34,10 @@ class RenderBackendError(VisavoidError, RuntimeError):
 
 class CheckpointError(VisavoidError, ValueError):
     """A model checkpoint is missing, corrupt, foreign, of the wrong version or inconsistent."""
+
+
+class ChecksumWarning(UserWarning):
+    """Data without checksums (recorded by an older visavoid) is read: damage would go unseen."""
 
 
 class ConvergenceWarning(UserWarning):

@@ -144,7 +144,7 @@ def test_robot_agent_command_serves_a_sim_robot_to_a_remote_client(tmp_path):
                 while (msg := client.recv(timeout_s=0.05)) is not None:
                     if msg.type == "frame":
                         cameras.add(msg.header["camera"])
-                    elif msg.header["executed"]["frame"] is not None:  # not a command ack
+                    elif msg.type == "telemetry" and msg.header["executed"]["frame"] is not None:
                         xs.append(msg.header["readings"]["truth_x_m"])
                         executed.append(msg.header["executed"]["v_m_s"])
         out, _ = proc.communicate(timeout=30)

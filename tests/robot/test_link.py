@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import time
 
 import numpy as np
@@ -17,6 +18,7 @@ from visavoid.robot.link import (
     ClientLink,
     LinkError,
     SequenceCheck,
+    _mac,
     decode,
     encode_command,
     encode_frame,
@@ -63,8 +65,17 @@ def test_frames_telemetry_and_commands_round_trip():
         ("manoeuvre", {"manoeuvre": "up"}),
         ("stop", {}),
     ):
-        cmd = decode(encode_command(kind, seq=4, session="ab12", token=TOKEN, **fields))
-        assert cmd.header["kind"] == kind and "mac" in cmd.header
+        parts = encode_command(kind, seq=4, session="ab12", token=TOKEN, **fields)
+        assert len(parts) == 3 and parts[1] == b"" and len(parts[2]) == 32  # header, -, mac
+        cmd = decode(parts, token=TOKEN)
+        assert cmd.header["kind"] == kind and cmd.signed and "mac" not in cmd.header
+    with pytest.raises(LinkError, match="not signed"):
+        decode(encode_command("stop", seq=0, session="ab"), token=TOKEN)
+    signed_frame = encode_frame(image, camera="c", frame=0, capture_t=0.0, seq=0, token=TOKEN)
+    assert decode(signed_frame, token=TOKEN).signed
+    assert not decode(signed_frame).signed  # no token here: nothing to check it with
+    with pytest.raises(LinkError, match="signature is wrong"):
+        decode(signed_frame, token="another-token-0000000")
     with pytest.raises(LinkError, match="distinct letters of W, A, S, D"):
         encode_command("keys", seq=0, session="ab", keys="WX")
     with pytest.raises(LinkError, match="out of range"):
@@ -114,27 +125,39 @@ def test_ten_thousand_frames_arrive_in_order_or_their_loss_is_counted():
     assert [m.header["frame"] for m in frames] == [m.seq for m in frames]
 
 
+def signed(raw: bytes, payload: bytes = b"", token: str = TOKEN) -> list[bytes]:
+    """`[raw, payload, mac]`: any bytes, signed as a holder of the token would sign them."""
+    return [raw, payload, _mac(token, raw, payload)]
+
+
 def _hostile(valid: list[bytes], stale: list[bytes], old_session: list[bytes]) -> list[list]:
-    """A thousand malformed or hostile command messages, cycling through kinds of harm."""
+    """A thousand malformed or hostile command messages, cycling through kinds of harm.
+    Most are signed with the token (a careless or broken client that holds it), so that
+    what comes after the signature check is tried too."""
 
     def header(**over):
         h = json.loads(valid[0])
         h.update(over)
-        return [json.dumps(h).encode()]
+        return signed(json.dumps(h).encode())
 
     cases = [
-        [valid[0][: len(valid[0]) // 2]],  # truncated
-        [b"\xff\xfe not json"],
-        [b"[1, 2, 3]"],
-        [b"{" + b" " * (MAX_HEADER_BYTES + 10) + b"}"],  # oversized header
-        [valid[0], b"payload", b"third"],
-        [valid[0], b"a payload on a command"],
+        signed(valid[0][: len(valid[0]) // 2]),  # truncated
+        signed(b"\xff\xfe not json"),
+        signed(b"[1, 2, 3]"),
+        signed(b"{" + b" " * (MAX_HEADER_BYTES + 10) + b"}"),  # oversized header
+        signed(b"[" * 2000 + b"]" * 2000),  # nested deeper than the JSON decoder recurses
+        [valid[0], b"", valid[2], b"fourth"],
+        signed(valid[0], b"a payload on a command"),
+        [valid[0], b"", valid[2][:16]],  # truncated signature
         header(v=99),
         header(type="launch"),
         header(seq=-1),
         header(seq="7"),
         header(seq=True),
-        [valid[0].replace(b'"stop"', b'"velocity", "v_m_s": NaN, "w_rad_s": 0')],
+        signed(valid[0].replace(b'"stop"', b'"velocity", "v_m_s": NaN, "w_rad_s": 0')),
+        signed(valid[0].replace(b'"seq":0', b'"seq":1e999')),
+        header(issued_t=10**17),
+        header(seq=10**40),
         header(kind="velocity", v_m_s=1e9, w_rad_s=0.0),
         header(kind="velocity", v_m_s="fast", w_rad_s=0.0),
         header(kind="self-destruct"),
@@ -142,8 +165,9 @@ def _hostile(valid: list[bytes], stale: list[bytes], old_session: list[bytes]) -
         header(kind="manoeuvre", manoeuvre="loop"),
         header(extra="field"),
         header(session="NOT-HEX"),
-        header(mac="0" * 64),  # wrong signature
-        [json.dumps({k: v for k, v in json.loads(valid[0]).items() if k != "mac"}).encode()],
+        [valid[0], b"", b"\0" * 32],  # wrong signature
+        [valid[0]],  # no signature
+        signed(valid[0], token="another-token-0000000"),
         valid,  # a replay of the accepted command
         stale,
         old_session,
@@ -153,7 +177,7 @@ def _hostile(valid: list[bytes], stale: list[bytes], old_session: list[bytes]) -
     while len(out) < 1000:
         out.extend(cases)
     out = out[:998]
-    out.append([valid[0], b"x" * (MAX_PAYLOAD_BYTES + 1)])  # oversized payload
+    out.append(signed(valid[0], b"x" * (MAX_PAYLOAD_BYTES + 1)))  # oversized payload
     out.append(header(type="frame"))
     return out
 
@@ -183,11 +207,20 @@ def test_the_agent_survives_a_thousand_hostile_messages_and_obeys_none(caplog):
                 obeyed = []
                 while (cmd := agent.recv_command(timeout_s=1.0)) is not None:
                     obeyed.append(cmd)
+                # over a second later (the last wait), one more: its line counts those not logged
+                time.sleep(0.2)
+                push.send_multipart([b"{}"])
+                assert agent.recv_command(timeout_s=0.5) is None
             assert obeyed == []
-            assert sum(agent.rejected.values()) == sent >= 960
-            assert len([r for r in caplog.records if "rejected a command" in r.message]) == sent
+            assert sum(agent.rejected.values()) == sent + 1 and sent >= 960
+            # every one counted, but logged at most once a second, with the count of the rest
+            lines = [r.message for r in caplog.records if "rejected a command" in r.message]
+            assert 2 <= len(lines) <= 4, lines
+            unlogged = [int(n) for n in re.findall(r"\((\d+) more rejected since", " ".join(lines))]
+            assert len(lines) + sum(unlogged) == sent + 1
             reasons = " ".join(agent.rejected)
-            for word in ("not UTF-8 JSON", "signature", "replayed", "stale", "Protocol version"):
+            for word in ("not UTF-8 JSON", "signature", "not signed", "replayed", "stale",
+                         "Protocol version", "nests", "integer of"):  # fmt: skip
                 assert word in reasons, word
             # and it still obeys the next good command
             push.send_multipart(
@@ -242,9 +275,11 @@ def test_curve_keys_let_only_the_known_client_in(tmp_path):
             assert cmd is not None and cmd.header["manoeuvre"] == "up"
             for _ in range(100):
                 agent.send_telemetry({"battery": 1.0})
-                if (msg := client.recv(timeout_s=0.05)) is not None:
+                msg = client.recv(timeout_s=0.05)
+                if msg is not None and msg.type == "telemetry":
                     break
             assert msg is not None and msg.type == "telemetry"
+            assert client.controlling and client.superseded_by is None  # the agent said so
     with pytest.raises(LinkError, match="not found"):
         AgentLink(address, server_key=tmp_path / "none.key_secret", client_keys=allowed)
 

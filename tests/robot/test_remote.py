@@ -31,10 +31,13 @@ def test_no_agent_is_a_clear_error():
 
 @pytest.mark.slow
 def test_remote_robot_observes_and_drives_the_sim_agent(tmp_path):
+    from visavoid.cli.robot_agent import ensure_token
+
     address = _free_address()
+    token, _, _ = ensure_token()  # the agent's default token (evaluate reads it by itself)
     proc = _agent(address, 8)
     try:
-        with RemoteRobot(address, PioneerConfig(), timeout_s=5.0) as robot:
+        with RemoteRobot(address, PioneerConfig(), token=token, timeout_s=5.0) as robot:
             obs = robot.observe()
             assert set(obs.images) == {"left", "right"}
             assert obs.images["left"].shape == (96, 128, 3) and obs.truth is not None
@@ -81,3 +84,52 @@ def test_evaluate_over_the_link_checks_every_policy_before_the_robot_moves(tmp_p
     )
     with pytest.raises(CheckpointError, match=r"missing\.json not found"):
         evaluate.run(cfg)
+
+
+class _TwoCameras:
+    """A stand-in robot with the Pioneer's two cameras (no simulator)."""
+
+    def capture(self):
+        return {name: np.zeros((96, 128, 3), np.uint8) for name in ("left", "right")}
+
+    def drive(self, command):
+        return command
+
+    def readings(self):
+        return {"gyro_z_rad_s": 0.0}
+
+    def close(self):
+        pass
+
+
+def test_remote_robot_is_told_when_another_client_takes_the_robot_over():
+    """Issue 27: the first client's commands were rejected and it was never told."""
+    import threading
+
+    from tests.robot.test_link import TOKEN
+
+    from visavoid.robot.agent import RobotAgent
+    from visavoid.robot.link import AgentLink, ClientLink
+
+    address = _free_address()
+    done = threading.Event()
+    with AgentLink(address, token=TOKEN) as link:
+        agent = RobotAgent(_TwoCameras(), link, rate_hz=20)
+        thread = threading.Thread(target=agent.run, kwargs={"stop": done.is_set}, daemon=True)
+        thread.start()
+        try:
+            with RemoteRobot(address, PioneerConfig(), token=TOKEN, timeout_s=5.0) as robot:
+                robot.observe()
+                for _ in range(3):
+                    assert robot.apply(Command(0.1, 0.0)) == Command(0.1, 0.0)
+                with ClientLink(address, token=TOKEN) as other:
+                    other.send_command("velocity", v_m_s=0.0, w_rad_s=0.3)  # takes over
+                    match = rf"another client took over the robot \(session {other.session}\)"
+                    with pytest.raises(RemoteRobotError, match=match):
+                        for _ in range(40):
+                            robot.apply(Command(0.1, 0.0))
+                            robot.observe()
+                    assert link.session == other.session  # the other client drives
+        finally:
+            done.set()
+            thread.join(5)

@@ -130,8 +130,10 @@ def test_robot_agent_hardware_backend_streams_a_camera_and_drives_the_serial_mot
     import numpy as np
     from tests.robot.test_link import _free_address
 
+    from visavoid.cli.robot_agent import ensure_token
     from visavoid.robot.link import ClientLink
 
+    token, _, _ = ensure_token()  # the agent's default token, as a client on this machine finds it
     clip = str(tmp_path / "camera.avi")
     out = cv2.VideoWriter(clip, cv2.VideoWriter_fourcc(*"MJPG"), 10, (64, 48))
     for i in range(200):
@@ -145,7 +147,7 @@ def test_robot_agent_hardware_backend_streams_a_camera_and_drives_the_serial_mot
            "--seconds", "3"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        with ClientLink(address) as client:
+        with ClientLink(address, token=token) as client:
             frames = 0
             started = time.monotonic()  # the agent needs a moment to open camera and line
             while client.recv(timeout_s=0.5) is None:

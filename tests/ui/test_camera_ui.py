@@ -13,7 +13,14 @@ import cv2
 import numpy as np
 import pytest
 from tests.robot.test_link import TOKEN
-from tests.ui.test_ui import CHROMIUM, _free_port, _wait, agent, needs_browser  # noqa: F401
+from tests.ui.test_ui import (  # noqa: F401
+    CHROMIUM,
+    UI_TOKEN,
+    _free_port,
+    _wait,
+    agent,
+    needs_browser,
+)
 
 from visavoid.robot.interfaces import Manoeuvre
 from visavoid.ui.overlays import FLOW_COLOUR, draw_overlay, flow_overlay, obstacle_overlay
@@ -29,8 +36,9 @@ def _serve(session, settings_path):
     from visavoid.ui.server import make_app
 
     port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(make_app(session, settings_path), host="127.0.0.1",
-                                           port=port, log_level="warning"))  # fmt: skip
+    app = make_app(session, settings_path, token=UI_TOKEN)
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
+                                           log_level="warning"))  # fmt: skip
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     assert _wait(lambda: server.started)
@@ -62,7 +70,7 @@ def test_drag_pans_the_mount_and_the_view_switches(agent, tmp_path):  # noqa: F8
         with _serve(session, settings_path) as port, sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
             page = browser.new_page()
-            page.goto(f"http://127.0.0.1:{port}/")
+            page.goto(f"http://127.0.0.1:{port}/?token={UI_TOKEN}")
             width = "document.getElementById('video').naturalWidth"
             page.wait_for_function(f"{width} === 320", timeout=15_000)
 

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+import urllib.error
 import urllib.request
 
 import pytest
@@ -21,6 +22,8 @@ from tests.robot.test_link import TOKEN, _free_address
 from visavoid.data import Dataset
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+UI_TOKEN = "ui-test-token-0123456789abcdef"  #: the page's secret in tests (`make_app(token=)`)
+AUTH = {"Authorization": f"Bearer {UI_TOKEN}"}
 needs_browser = pytest.mark.skipif(
     CHROMIUM is None, reason="Debian's chromium is not installed (./setup.sh installs it)"
 )
@@ -109,7 +112,7 @@ def test_the_page_drives_records_and_switches_the_autopilot(agent, tmp_path):
     port = _free_port()
     server = uvicorn.Server(
         uvicorn.Config(
-            make_app(session, tmp_path / "ui.json"),
+            make_app(session, tmp_path / "ui.json", token=UI_TOKEN),
             host="127.0.0.1",
             port=port,
             log_level="warning",
@@ -132,7 +135,7 @@ def test_the_page_drives_records_and_switches_the_autopilot(agent, tmp_path):
                 ],
             )
             page = browser.new_page()
-            page.goto(f"http://127.0.0.1:{port}/")
+            page.goto(f"http://127.0.0.1:{port}/?token={UI_TOKEN}")
             # video frames arrive: the <img> decodes the MJPEG stream, the HUD counts them
             page.wait_for_function(
                 "document.getElementById('video').naturalWidth > 0", timeout=15_000
@@ -199,20 +202,31 @@ def test_the_page_drives_records_and_switches_the_autopilot(agent, tmp_path):
         session.close()
 
 
-def _post(port, path, body=None):
+def _post(port, path, body=None, token=UI_TOKEN):
     req = urllib.request.Request(
         f"http://127.0.0.1:{port}{path}",
         method="POST",
         data=json.dumps(body or {}).encode(),
-        headers={"Content-Type": "application/json"},
+        headers={"Content-Type": "application/json", "Authorization": f"Bearer {token}"},
     )
     with urllib.request.urlopen(req, timeout=5) as r:
         return json.loads(r.read())
 
 
-def _get(port, path):
-    with urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=5) as r:
+def _get(port, path, token=UI_TOKEN):
+    req = urllib.request.Request(
+        f"http://127.0.0.1:{port}{path}", headers={"Authorization": f"Bearer {token}"}
+    )
+    with urllib.request.urlopen(req, timeout=5) as r:
         return json.loads(r.read())
+
+
+def _printed_token(lines: list) -> str | None:
+    """The token in the URL `visavoid ui` printed (its output is read into `lines`)."""
+    for line in lines:
+        if "?token=" in line:
+            return line.split("?token=", 1)[1].split()[0]
+    return None
 
 
 @pytest.mark.slow
@@ -239,26 +253,38 @@ def test_a_killed_ui_keeps_every_finished_episode(agent, tmp_path):
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
+        text=True,
     )
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
     try:
+        assert _wait(lambda: _printed_token(lines), 40), f"no URL printed: {lines}"
+        token = _printed_token(lines)
 
         def up():
             try:
-                return _get(port, "/api/status")["frames"] > 5
+                return _get(port, "/api/status", token)["frames"] > 5
             except OSError:
                 return False
 
         assert _wait(up, 40), "the UI did not come up"
+        with pytest.raises(urllib.error.HTTPError, match="401"):
+            _get(port, "/api/status", token="")  # the secret of this start is needed
+
+        def held(keys, seconds):  # the page re-sends held keys every 150 ms
+            t_end = time.monotonic() + seconds
+            while time.monotonic() < t_end:
+                _post(port, "/api/keys", {"keys": keys}, token)
+                time.sleep(0.15)
+
         for _ in range(2):  # two finished episodes
-            _post(port, "/api/record")
-            _post(port, "/api/keys", {"keys": "W"})
-            time.sleep(0.8)
-            _post(port, "/api/keys", {"keys": ""})
-            _post(port, "/api/record")
-        _post(port, "/api/record")  # a third, still being recorded when the UI dies
-        _post(port, "/api/keys", {"keys": "WD"})
-        time.sleep(0.8)
-        assert _get(port, "/api/status")["recording"]
+            _post(port, "/api/record", token=token)
+            held("W", 0.8)
+            _post(port, "/api/keys", {"keys": ""}, token)
+            _post(port, "/api/record", token=token)
+        _post(port, "/api/record", token=token)  # a third, still being recorded when the UI dies
+        held("WD", 0.8)
+        assert _get(port, "/api/status", token)["recording"]
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
@@ -296,7 +322,9 @@ def test_the_api_validates_what_the_page_sends(agent, tmp_path):
         UISettings(agent=address, out=str(tmp_path)), robot_config("fumebot"), token=TOKEN
     )
     try:
-        client = TestClient(make_app(session))
+        client = TestClient(
+            make_app(session, token=UI_TOKEN), base_url="http://127.0.0.1:8000", headers=AUTH
+        )
         assert client.post("/api/keys", json={"keys": "WX"}).status_code == 422
         assert client.post("/api/keys", json={"keys": "wd", "shift": True}).json() == {"keys": "DW"}
         r = client.post("/api/autopilot", json={"on": True, "policy": "vff"})

@@ -63,3 +63,93 @@ def _int(text: str) -> int:
         return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+#: the longest simulated time one trial or episode may run: beyond it a run has no end in
+#: sight and shows no progress (an hour of simulated driving is 36,000 control steps)
+MAX_SECONDS = 3600.0
+#: the most worker processes a command starts
+MAX_WORKERS = 64
+
+
+def check_seconds(flag: str, value: float, what: str, high: float = MAX_SECONDS) -> None:
+    """Raise ValueError unless `0 < value <= high` (seconds; `what` says per what).
+
+    >>> check_seconds("--seconds", float("inf"), "per trial")
+    Traceback (most recent call last):
+    ...
+    ValueError: --seconds must be above 0 s and at most 3600 s per trial. Got inf.
+    """
+    if not (isinstance(value, (int, float)) and 0 < value <= high):
+        per = f" {what}" if what else ""
+        raise ValueError(f"{flag} must be above 0 s and at most {high:g} s{per}. Got {value}.")
+
+
+def check_count(flag: str, value: int, low: int = 1, high: int | None = None, what: str = ""):
+    """Raise ValueError unless `value` is an int in `low..high` (`what`: a note on why).
+
+    >>> check_count("--workers", 1000, 1, 64, "worker processes")
+    Traceback (most recent call last):
+    ...
+    ValueError: --workers must be a whole number in 1..64 (worker processes). Got 1000.
+    """
+    ok = isinstance(value, int) and low <= value and (high is None or value <= high)
+    if not ok:
+        note = f" ({what})" if what else ""
+        if high is None:
+            raise ValueError(f"{flag} must be at least {low}{note}. Got {value}.")
+        raise ValueError(f"{flag} must be a whole number in {low}..{high}{note}. Got {value}.")
+
+
+def check_workers(value: int, flag: str = "--workers") -> None:
+    """Raise ValueError unless `1 <= value <= MAX_WORKERS`."""
+    check_count(flag, value, 1, MAX_WORKERS, "worker processes")
+
+
+def check_out_folder(path: Path, flag: str = "--out") -> None:
+    """Raise FileExistsError when `path` exists and is not a folder (checked before a long run
+    that would write into it only at its end)."""
+    if path.exists() and not path.is_dir():
+        raise FileExistsError(f"{flag} {path} is a file, not a folder; pass a folder.")
+    for parent in path.parents:
+        if parent.exists() and not parent.is_dir():
+            raise FileExistsError(f"{flag} {path}: {parent} is a file, not a folder.")
+
+
+def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> None:
+    """Make `root` ready for a new collection: absent is fine; a dataset folder with no
+    finished episode (what a collection that failed early leaves: meta.json, perhaps an
+    interrupted `.partial` episode) is emptied and reused, with a note; anything else is
+    refused, the message saying what the folder holds. `done` is the file a finished
+    collection writes (collect.json); `resume_hint` is how to go on with one that stopped.
+
+    Raises:
+        FileExistsError: `root` holds finished episodes or other files, or is a file.
+    """
+    from visavoid.data.dataset import EPISODE_RE
+
+    if not root.exists():
+        return
+    if not root.is_dir():
+        raise FileExistsError(f"{root} is a file, not a folder; pass another --out.")
+    if done.exists():
+        raise FileExistsError(
+            f"{root} already exists and holds a finished collection ({done.name}); pass "
+            f"another --out."
+        )
+    files = list(root.iterdir())
+    finished = [p for p in files if (m := EPISODE_RE.fullmatch(p.name)) and not m[2]]
+    ours = ("meta.json", "collect.run.json")
+    leftovers = [p for p in files if p.name in ours or EPISODE_RE.fullmatch(p.name)]
+    if finished:
+        raise FileExistsError(
+            f"{root} holds {len(finished)} finished episode(s) of a collection that did not "
+            f"finish (no {done.name}); they are kept: {resume_hint}pass another --out (or "
+            f"remove the folder) to collect anew."
+        )
+    if len(leftovers) != len(files):
+        raise FileExistsError(f"{root} already exists and holds other files; pass another --out.")
+    for p in leftovers:  # meta.json and interrupted episodes of a failed run, nothing else
+        p.unlink()
+    if files:
+        print(f"note: {root} holds no finished episode (a collection that failed); reusing it")

@@ -18,7 +18,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import check_out_folder, opt
 
 
 @dataclass
@@ -36,6 +36,7 @@ class Config:
 def run(cfg: Config) -> dict:
     """Write the figures; print and return the Table 1 counts (nnoa) or the table
     (courses)."""
+    check_out_folder(cfg.out)
     if cfg.model_kind == "courses":
         return run_courses(cfg)
     from visavoid.evaluation.nnoa_weights import save_analysis

@@ -18,7 +18,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import (
+    check_count,
+    check_seconds,
+    check_workers,
+    opt,
+    reuse_failed_collection,
+)
 
 TEST_WORLD_SEED = 1000  #: the test set's worlds start here, far from the training seeds
 
@@ -114,23 +120,26 @@ def run(cfg: Config) -> dict:
     """Collect the train and test sets; return (and write `OUT/collect.json`) their counts."""
     from tqdm import tqdm
 
-    for name, least in (("train_samples", 1), ("test_samples", 0), ("workers", 1)):
-        if getattr(cfg, name) < least:
-            raise ValueError(
-                f"--{name.replace('_', '-')} must be at least {least}. Got {getattr(cfg, name)}."
-            )
+    for name, least in (("train_samples", 1), ("test_samples", 0)):
+        check_count(f"--{name.replace('_', '-')}", getattr(cfg, name), least)
+    check_workers(cfg.workers)
+    check_seconds("--seconds", cfg.seconds, "per episode")
+    if not (isinstance(cfg.sample_hz, (int, float)) and 0 < cfg.sample_hz <= 100):
+        raise ValueError(f"--sample-hz must be above 0 and at most 100. Got {cfg.sample_hz}.")
     if cfg.driver is not None:
-        from visavoid.policies.nnoa import NNOAPolicy
+        from visavoid.policies import make_policy
         from visavoid.sim.robots import PioneerConfig
 
+        options = _driver_options(cfg)
+        if "model" in options:
+            raise ValueError("--driver-options: model is set by --driver; leave it out.")
         # a bad model or option fails here, not in every worker
-        NNOAPolicy(PioneerConfig(), cfg.driver, **_driver_options(cfg))
+        make_policy("nnoa", PioneerConfig(), model=cfg.driver, **options)
     if cfg.world == "lab":
         print("note: `lab` is the unseen environment of the paper's evaluation")
     parts = ("train", "test") if cfg.test_samples else ("train",)
-    for part in parts:
-        if (cfg.out / part).exists():
-            raise FileExistsError(f"{cfg.out / part} already exists; pass another --out.")
+    for part in parts:  # a folder that a failed run left without finished episodes is reused
+        reuse_failed_collection(cfg.out / part, cfg.out / "collect.json")
     t0 = time.perf_counter()
     summary = {}
     bar = tqdm(

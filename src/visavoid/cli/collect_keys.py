@@ -16,15 +16,27 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import (
+    check_count,
+    check_seconds,
+    check_workers,
+    opt,
+    reuse_failed_collection,
+)
 
 
 @dataclass
 class Config:
-    out: Path = opt(Path("visavoid-keys"), "dataset folder to write (must not exist)")
+    out: Path = opt(
+        Path("visavoid-keys"),
+        "dataset folder to write (must not exist, or hold no finished episode: what a "
+        "failed run leaves is reused)",
+    )
     courses: str = opt(
         "corridor-obstacles,cylinder-course:plain",
         "courses to drive, comma-separated, NAME or NAME:VARIANT (a bare name cycles its "
@@ -59,7 +71,63 @@ class Config:
     )
     workers: int = opt(2, "worker processes")
     compression: str = opt("lzf", "image compression in the episode files", choices=["lzf", "none"])
+    resume: bool = opt(
+        False,
+        "go on with a collection into --out that stopped before it finished (no "
+        "collect.json): its finished episodes are kept and not driven again; give the same "
+        "options as before",
+    )
     progress: bool = opt(True, "show a progress bar")
+
+
+#: written when a collection starts: the options that decide which episodes it drives
+RUN_FILE = "collect.run.json"
+
+
+def _plan_options(cfg: Config) -> dict[str, str]:
+    """The options a resumed run must share with the stopped one (the workers too when
+    --frames plans rounds of --workers episodes)."""
+    skip = {"progress", "resume"} | ({"workers"} if not cfg.frames else set())
+    return {k: str(v) for k, v in vars(cfg).items() if k not in skip}
+
+
+def _resumed_episodes(cfg: Config) -> dict[tuple, object]:
+    """The finished episodes of the stopped collection at `cfg.out`, by their spec's key.
+
+    Raises:
+        ValueError: nothing to resume there, it already finished, or other options.
+    """
+    from visavoid.data import Dataset
+
+    run_file = cfg.out / RUN_FILE
+    if (cfg.out / "collect.json").exists():
+        raise ValueError(f"--resume: {cfg.out} holds a finished collection; nothing to resume.")
+    if not run_file.is_file():
+        raise ValueError(
+            f"--resume: {cfg.out} holds no stopped collection to go on with (no {RUN_FILE}, "
+            f"which a collection writes when it starts); drop --resume or pass another --out."
+        )
+    before = json.loads(run_file.read_text())
+    now = _plan_options(cfg)
+    differ = sorted(k for k in now.keys() | before.keys() if now.get(k) != before.get(k))
+    if differ:
+        raise ValueError(
+            f"--resume: the collection at {cfg.out} ran with other options: "
+            + ", ".join(
+                f"--{k.replace('_', '-')} {before.get(k)} (now {now.get(k)})" for k in differ
+            )
+            + "; give the same options to go on with it."
+        )
+    return {_episode_key(info.attrs): info for info in Dataset(cfg.out).episodes}
+
+
+def _episode_key(attrs) -> tuple:
+    """What identifies a planned episode (a `KeyEpisodeSpec`, or a stored episode's attrs)."""
+    if not isinstance(attrs, dict):
+        spec = attrs
+        variant = str(spec.world_options.get("variant", ""))
+        return spec.world, variant, spec.world_seed, spec.start, spec.seed
+    return tuple(attrs.get(k) for k in ("world", "variant", "world_seed", "start", "seed"))
 
 
 def _driver_options(cfg: Config) -> dict:
@@ -82,6 +150,16 @@ def _driver_options(cfg: Config) -> dict:
         if key in options:
             raise ValueError(f"--driver-options: {key} is set by {flag}; leave it out.")
     return options
+
+
+def _stored(rec, done: dict, specs) -> Iterator[tuple]:
+    """(spec, frames) of the episodes a stopped run finished, read back for the summary."""
+    from visavoid.data import Dataset
+
+    ds = Dataset(rec.root)
+    for spec in specs:
+        with ds.episode(done[_episode_key(spec)].index) as ep:
+            yield spec, {"key": ep["extra/key"][:], "outcome": ep.attrs["outcome"]}
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -114,14 +192,22 @@ def run(cfg: Config) -> dict:
         raise ValueError("--courses names no course; e.g. --courses gate:standing")
     for name, value, least in (
         ("episodes", cfg.episodes, 1),
-        ("workers", cfg.workers, 1),
         ("frames", cfg.frames, 0),
         ("lag-frames", cfg.lag_frames, 0),
     ):
-        if value < least:
-            raise ValueError(f"--{name} must be at least {least}. Got {value}.")
-    if cfg.out.exists():
-        raise FileExistsError(f"{cfg.out} already exists; pass another --out.")
+        check_count(f"--{name}", value, least)
+    check_workers(cfg.workers)
+    check_seconds("--seconds", cfg.seconds, "per episode")
+    if not (isinstance(cfg.fps, (int, float)) and 0 < cfg.fps <= 1000):
+        raise ValueError(f"--fps must be above 0 and at most 1000. Got {cfg.fps}.")
+    if not (isinstance(cfg.slip_rate, (int, float)) and 0 <= cfg.slip_rate <= 1):
+        raise ValueError(f"--slip-rate must be in [0, 1] (slips per frame). Got {cfg.slip_rate}.")
+    # a folder that a failed run left without finished episodes is reused
+    done = _resumed_episodes(cfg) if cfg.resume else {}
+    if not cfg.resume:
+        reuse_failed_collection(
+            cfg.out, cfg.out / "collect.json", resume_hint="pass --resume to go on with it, or "
+        )
     raw = parse_size(cfg.raw_size)
     fields = dict(
         seconds=cfg.seconds,
@@ -151,6 +237,10 @@ def run(cfg: Config) -> dict:
         key_meta(config),
         compression=None if cfg.compression == "none" else cfg.compression,
     )
+    if not cfg.resume:
+        (cfg.out / RUN_FILE).write_text(json.dumps(_plan_options(cfg), indent=1) + "\n")
+    elif done:
+        print(f"resume: {len(done)} finished episode(s) at {cfg.out} are kept")
     t0 = time.perf_counter()
     summary = {"episodes": 0, "frames": 0, "outcomes": {}, "keys": [0, 0, 0], "switch_hz": []}
     target = cfg.frames or None
@@ -166,8 +256,15 @@ def run(cfg: Config) -> dict:
                 seed=cfg.seed + round_no,
                 **fields,
             )
-            for spec, frames in collect_key_episodes(specs, cfg.workers):
-                write_key_episode(rec, spec, frames)
+            # with --resume, the episodes the stopped run finished are read back, not driven
+            kept = [spec for spec in specs if _episode_key(spec) in done]
+            todo = [spec for spec in specs if _episode_key(spec) not in done]
+            stored = {id(spec) for spec in kept}
+            for spec, frames in chain(
+                _stored(rec, done, kept), collect_key_episodes(todo, cfg.workers)
+            ):
+                if id(spec) not in stored:
+                    write_key_episode(rec, spec, frames)
                 n = len(frames["key"])
                 summary["episodes"] += 1
                 summary["frames"] += n

@@ -36,7 +36,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import check_seconds, check_workers, opt
 from visavoid.sim.worlds import world_names
 
 #: trial worlds: the collection's world (in layouts it did not collect in) and the unseen one
@@ -150,10 +150,8 @@ def _check(cfg: Config) -> None:
             f"Got {cfg.cnn_episodes}."
         )
     for name in ("collect_seconds", "trial_seconds", "video_seconds", "cnn_seconds"):
-        if not getattr(cfg, name) > 0:
-            raise ValueError(
-                f"--{name.replace('_', '-')} must be above 0 s. Got {getattr(cfg, name)}."
-            )
+        check_seconds(f"--{name.replace('_', '-')}", getattr(cfg, name), "")
+    check_workers(cfg.workers)
     rounds = [f"keys-r{r}" for r in range(1, cfg.cnn_rounds + 1)]
     for part in ("dataset", "flow", "models", "eval", "analysis", "keys", *rounds, VIDEO_NAME,
                  "summary.json"):  # fmt: skip

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import check_count, check_out_folder, opt
 from visavoid.cli.view import world_options
 from visavoid.sim.worlds import world_names
 
@@ -56,9 +56,9 @@ def run(cfg: Config) -> DriveSummary:
     from visavoid.robot.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
-    for name in ("episodes", "steps"):
-        if getattr(cfg, name) < 1:
-            raise ValueError(f"--{name} must be at least 1. Got {getattr(cfg, name)}.")
+    check_count("--episodes", cfg.episodes, 1)
+    check_count("--steps", cfg.steps, 1, 36_000, "0.1 s each: at most an hour an episode")
+    check_out_folder(cfg.out)
     world = make_world(cfg.world, cfg.seed, **world_options(cfg.world, cfg.variant))
     summary = DriveSummary(out=cfg.out, world=world)
     with make_sim_robot(world, cfg.robot, seed=cfg.seed) as robot:

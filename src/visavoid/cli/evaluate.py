@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import check_out_folder, check_seconds, check_workers, opt
 from visavoid.evaluation.course_trials import COURSE_TESTS
 from visavoid.sim.worlds import world_names
 
@@ -134,8 +134,8 @@ def build_specs(cfg: Config) -> list:
                 options[label].setdefault("model", str(cfg.model))
             if "model" not in options[label]:
                 raise ValueError(f"{label} needs a trained model: pass --model PATH.")
-            # a missing or bad model, or a bad option, stops here, before any trial runs
-            make_policy(name, robot_config(robot), **options[label])
+        # a missing or bad model, or a bad option, stops here, before any trial runs
+        make_policy(name, robot_config(robot), **options[label])
     per_world = cfg.starts_per_world
     starts: dict[int, list] = {}
     specs = []
@@ -203,6 +203,9 @@ def run(cfg: Config) -> dict:
     from visavoid.evaluation.trials import run_trials, summarize
     from visavoid.sim.worlds import make_world
 
+    check_seconds("--seconds", cfg.seconds, "per trial")
+    check_workers(cfg.workers)
+    check_out_folder(cfg.out)
     courses = cfg.tests or any(n in ("cnn", "course-operator") for n in _entries(cfg).values())
     if courses and not (cfg.robot or "").startswith("tcp://"):
         return run_courses(cfg)
@@ -258,6 +261,8 @@ def run(cfg: Config) -> dict:
 def aerial_specs(cfg: Config) -> list:
     """The aerial trials: for every label the same hover starts of every class."""
     from visavoid.evaluation.aerial_trials import CLASS_WORLDS, aerial_specs
+    from visavoid.policies import make_policy
+    from visavoid.sim.robots import AerialConfig
 
     entries = _entries(cfg)
     if not entries:
@@ -282,6 +287,8 @@ def aerial_specs(cfg: Config) -> list:
         model = options.pop("model", None) or (None if cfg.model is None else str(cfg.model))
         if model is None:
             raise ValueError(f"{label} needs a trained region model: pass --model PATH.")
+        # a missing model or a bad option stops here, not in every trial
+        make_policy("mrf", AerialConfig(), model=model, **{"classes": classes, **options})
         specs += aerial_specs(
             classes,
             model,
@@ -327,6 +334,7 @@ def course_specs(cfg: Config) -> list:
                 options[label].setdefault("model", str(cfg.model))
             if "model" not in options[label]:
                 raise ValueError(f"{label} needs a trained model: pass --model PATH.")
+        if name != "course-operator":
             # a missing or bad model, or a bad option, stops here, before any trial runs
             make_policy(name, robot_config("fumebot"), **options[label])
     specs = []
@@ -450,6 +458,7 @@ def run_sequence(cfg: Config) -> dict:
         sequence_markdown,
         sequence_table,
     )
+    from visavoid.policies import make_policy
     from visavoid.policies.mrf import MRFPolicy
     from visavoid.sim.robots import AerialConfig
 
@@ -467,7 +476,7 @@ def run_sequence(cfg: Config) -> dict:
         model = options.pop("model", None) or (None if cfg.model is None else str(cfg.model))
         if model is None:
             raise ValueError(f"{label} needs a trained region model: pass --model PATH.")
-        MRFPolicy(AerialConfig(), model, **options)  # bad options fail before any flight
+        make_policy("mrf", AerialConfig(), model=model, **options)  # bad options fail here
         factories[label] = lambda m=model, o=options: MRFPolicy(AerialConfig(), m, **o)
     factories |= {"truth": TruthPolicy, "forward": ForwardPolicy}
     seeds = range(cfg.world_seed, cfg.world_seed + cfg.trials)

@@ -3,12 +3,22 @@ with the commands received; the motors stop when no valid command comes for 0.5 
 
 Backends: `sim` (a simulated pioneer or fumebot in a visavoid world, paced in real time, so
 the whole path runs on one machine) and `hardware` (an OpenCV or Picamera2 camera and the
-serial motor controller, eq. A1 with the wheel-speed limit). The token comes from
-`--token-file` or the `VISAVOID_LINK_TOKEN` environment variable (never from the command
-line, where other users could read it); CurveZMQ keys from `visavoid keys`.
+serial motor controller, eq. A1 with the wheel-speed limit).
+
+Authentication is on by default. The token comes from `--token-file` or the
+`VISAVOID_LINK_TOKEN` environment variable (never from the command line, where other users
+could read it); with neither, and no CurveZMQ keys (`visavoid keys`), the agent makes a
+random token on its first start and keeps it in `$XDG_CONFIG_HOME/visavoid/link-token`
+(`~/.config/visavoid/link-token`; readable by its owner only, reused, never overwritten),
+where clients of the same user on this machine (`visavoid ui`, `visavoid evaluate
+--robot`) find it by themselves. The token signs commands, frames and telemetry but does not
+encrypt them: anyone who reaches the ports can watch. CurveZMQ keys encrypt everything.
+`--insecure-no-auth` turns authentication off (127.0.0.1 only): any program on this machine
+may then drive the robot.
 
 Example:
     visavoid robot-agent --world office --robot pioneer
+    visavoid robot-agent --world office --insecure-no-auth
     VISAVOID_LINK_TOKEN=... visavoid robot-agent --address tcp://0.0.0.0:5555
     visavoid robot-agent --address tcp://0.0.0.0:5555 --server-key keys/server.key_secret \
         --client-keys keys/allowed
@@ -17,7 +27,9 @@ Example:
 from __future__ import annotations
 
 import logging
+import math
 import os
+import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +37,8 @@ from visavoid.cli._args import opt
 from visavoid.sim.worlds import world_names
 
 TOKEN_ENV = "VISAVOID_LINK_TOKEN"
+#: the largest watchdog timeout the agent takes, s (longer is no watchdog at all)
+MAX_WATCHDOG_S = 5.0
 
 
 @dataclass
@@ -54,23 +68,114 @@ class Config:
     notify_webhook: str = opt("", "on an alert POST it as JSON to this http(s) URL")
     watchdog_s: float = opt(0.5, "stop the motors when no valid command came for this long, s")
     encoding: str = opt("jpeg", "frame encoding", choices=["jpeg", "png"])
-    token_file: Path | None = opt(None, f"file holding the shared token (or set {TOKEN_ENV})")
+    token_file: Path | None = opt(
+        None,
+        f"file holding the shared token (or set {TOKEN_ENV}; neither: a token made on first "
+        "start, in $XDG_CONFIG_HOME/visavoid/link-token)",
+    )
     server_key: Path | None = opt(None, "CurveZMQ: the robot's secret key file")
     client_keys: Path | None = opt(None, "CurveZMQ: folder of the allowed clients' public keys")
     seconds: float = opt(0.0, "run this long, s; 0: until Ctrl-C")
+    insecure_no_auth: bool = opt(
+        False, "no authentication (127.0.0.1 only): any program on this machine may drive"
+    )
 
 
-def read_token(token_file) -> str | None:
-    """The link token from a file or the environment (None when neither gives one)."""
+def default_token_path() -> Path:
+    """Where the agent keeps the token it made: `$XDG_CONFIG_HOME/visavoid/link-token`,
+    or `~/.config/visavoid/link-token` when XDG_CONFIG_HOME is unset (or not absolute)."""
+    base = os.environ.get("XDG_CONFIG_HOME", "")
+    root = Path(base) if base and Path(base).is_absolute() else Path.home() / ".config"
+    return root / "visavoid" / "link-token"
+
+
+def _read_token_file(path: Path, what: str) -> str:
+    token = path.read_text().strip()
+    if not token:
+        raise ValueError(f"{what} {path} is empty; put the shared token in it.")
+    return token
+
+
+def ensure_token(path=None) -> tuple[str, Path, bool]:
+    """The token in `path` (default: `default_token_path()`), made when there is none yet.
+
+    A new token is 32 random hex digits, in a file readable by its owner only (mode 0600)
+    in a folder of mode 0700; an existing file is read, never overwritten.
+
+    Returns:
+        (token, path, whether it was made now).
+    """
+    path = Path(path) if path is not None else default_token_path()
+    if path.exists():
+        return _read_token_file(path, "The token file"), path, False
+    path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+    path.parent.chmod(0o700)
+    token = secrets.token_hex(16)
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:  # another agent made it just now: use that one
+        return _read_token_file(path, "The token file"), path, False
+    with os.fdopen(fd, "w") as f:
+        f.write(token + "\n")
+    return token, path, True
+
+
+def read_token(token_file=None) -> str | None:
+    """The link token for a client: from `token_file`, else the `VISAVOID_LINK_TOKEN`
+    environment variable, else the agent's default token file when it exists
+    (`default_token_path()`); None when none gives one."""
     if token_file is not None:
         path = Path(token_file)
         if not path.is_file():
             raise FileNotFoundError(f"--token-file {path} not found.")
-        token = path.read_text().strip()
-        if not token:
-            raise ValueError(f"--token-file {path} is empty; put the shared token in it.")
-        return token
-    return os.environ.get(TOKEN_ENV) or None
+        return _read_token_file(path, "--token-file")
+    if os.environ.get(TOKEN_ENV):
+        return os.environ[TOKEN_ENV].strip() or None
+    path = default_token_path()
+    return _read_token_file(path, "The token file") if path.is_file() else None
+
+
+def _authentication(cfg: Config) -> tuple[str | None, list[str]]:
+    """The agent's token (None: keys only, or none at all) and the lines that say how
+    clients authenticate."""
+    given = cfg.token_file is not None or bool(os.environ.get(TOKEN_ENV))
+    if cfg.insecure_no_auth:
+        if given or cfg.server_key is not None:
+            raise ValueError(
+                "--insecure-no-auth turns authentication off, but a token (--token-file or "
+                f"{TOKEN_ENV}) or --server-key was given too: drop one of them."
+            )
+        return None, [
+            "WARNING: authentication is off (--insecure-no-auth): any program on this "
+            "machine may drive the robot and watch its cameras."
+        ]
+    lines = []
+    if given:
+        token = read_token(cfg.token_file)
+        where = f"--token-file {cfg.token_file}" if cfg.token_file else f"${TOKEN_ENV}"
+        lines.append(f"token from {where}: clients pass the same token (--token-file or "
+                     f"{TOKEN_ENV}).")  # fmt: skip
+    elif cfg.server_key is not None:
+        token = None
+    else:
+        token, path, made = ensure_token()
+        if path.stat().st_mode & 0o077:
+            lines.append(f"WARNING: {path} is readable by other users: chmod 600 {path}")
+        lines.append(
+            f"token {'made and stored' if made else 'read from'} {path} (mode 0600). Clients "
+            "of this user on this machine find it there; elsewhere copy it and pass "
+            f"--token-file FILE or set {TOKEN_ENV}."
+        )
+    if token is not None:
+        lines.append(
+            "the token signs commands, frames and telemetry but does not encrypt them: "
+            "anyone who reaches the ports can watch the video and telemetry; CurveZMQ keys "
+            "(`visavoid keys`, --server-key) encrypt them."
+        )
+    if cfg.server_key is not None:
+        lines.append("CurveZMQ: video, telemetry and commands are encrypted; only the "
+                     f"clients whose keys are in {cfg.client_keys} get in.")  # fmt: skip
+    return token, lines
 
 
 def parse_sources(text: str) -> list:
@@ -145,10 +250,18 @@ def run(cfg: Config) -> dict:
     from visavoid.sim.robots import robot_config
     from visavoid.sim.worlds import make_world
 
-    if cfg.seconds < 0 or cfg.rate_hz < 0 or not cfg.watchdog_s > 0:
-        raise ValueError("--seconds and --rate-hz must be >= 0 and --watchdog-s above 0.")
+    for name in ("seconds", "rate_hz"):
+        value = getattr(cfg, name)
+        if not (math.isfinite(value) and value >= 0):
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"{flag} must be a finite number >= 0; got {value}.")
+    if not (math.isfinite(cfg.watchdog_s) and 0 < cfg.watchdog_s <= MAX_WATCHDOG_S):
+        raise ValueError(
+            f"--watchdog-s must be in (0, {MAX_WATCHDOG_S:g}] s (the motors stop when no "
+            f"command came for this long); got {cfg.watchdog_s}."
+        )
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    token = read_token(cfg.token_file)
+    token, auth_lines = _authentication(cfg)
     monitor = _monitor(cfg)
     config = robot_config(cfg.robot)
     rate = cfg.rate_hz or 1.0 / config.control_period_s
@@ -163,11 +276,15 @@ def run(cfg: Config) -> dict:
         ) as link:
             agent = RobotAgent(backend, link, rate_hz=rate, watchdog_s=cfg.watchdog_s,
                                encoding=cfg.encoding, monitor=monitor)  # fmt: skip
-            auth = "token" if token else ("CurveZMQ" if cfg.server_key else "none (loopback)")
+            auth = " and ".join(
+                [n for n, on in (("token", token), ("CurveZMQ", cfg.server_key)) if on]
+            ) or "none (loopback)"  # fmt: skip
             where = (f"in {cfg.world} (seed {cfg.world_seed})" if cfg.backend == "sim"
                      else f"camera {cfg.camera}, motors {cfg.serial or 'none'}")  # fmt: skip
             print(f"robot-agent: {cfg.robot} {where} on {cfg.address}, {rate:g} Hz, "
                   f"authentication {auth}", flush=True)  # fmt: skip
+            for line in auth_lines:
+                print(f"robot-agent: {line}", flush=True)
             agent.run(seconds=cfg.seconds or None)
             counts = {
                 "frames": agent.frame,

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import check_out_folder, opt
 
 
 @dataclass
@@ -152,12 +152,19 @@ class Config:
         "up to --epochs, with the same settings and data; the result is that of an unbroken "
         "run",
     )
+    overwrite: bool = opt(
+        False,
+        "replace a model already at --out (without it an existing OUT.json or OUT.npz is "
+        "refused); the old model stays until the new one is complete",
+    )
 
 
 def run(cfg: Config) -> dict:
     """Train, test and save; return the report (also written to `OUT.report.json`)."""
     if cfg.out is None:
         cfg.out = Path("visavoid-models") / cfg.model
+    cnn = cfg.model == "cnn"
+    check_new_model(cfg.out, overwrite=cfg.overwrite, resume=cfg.resume and cnn, cnn=cnn)
     if cfg.model == "mrf":
         from visavoid.cli import train_mrf
 
@@ -262,6 +269,34 @@ def run(cfg: Config) -> dict:
         f"{report['test_within_5']:.3f} -> {json_path}"
     )
     return report
+
+
+def check_new_model(out: Path, *, overwrite: bool, resume: bool = False, cnn: bool = False) -> None:
+    """Refuse to train into `out` when a model (or, with `cnn`, an unfinished cnn run) is
+    already there, unless `overwrite` (or `resume`, which goes on with the run at `out`).
+
+    Raises:
+        FileExistsError: naming the file and the flag that allows it.
+    """
+    from visavoid.models._checkpoint import checkpoint_paths
+
+    json_path, npz_path = checkpoint_paths(out)
+    base = json_path.with_name(json_path.name[: -len(".json")])  # what cnn.py names them
+    state = base.with_name(base.name + ".train.pt")
+    partial = base.with_name(base.name + ".partial.json")
+    check_out_folder(out.parent, f"--out {out}: the folder")
+    if resume or overwrite:
+        return
+    for path in (json_path, npz_path):
+        if path.exists():
+            raise FileExistsError(
+                f"{path} already exists; pass --overwrite to replace the model, or another --out."
+            )
+    if cnn and (state.exists() or partial.exists()):
+        raise FileExistsError(
+            f"{state} holds an unfinished cnn run; pass --resume to go on with it, "
+            f"--overwrite to start anew, or another --out."
+        )
 
 
 def _plot_mse(path: Path, history: list[dict]) -> None:

@@ -27,7 +27,8 @@ def run(cfg) -> dict:
         load_key_samples,
         undersample,
     )
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.models._checkpoint import checkpoint_paths
+    from visavoid.models.cnn import CNNPilot, partial_model_path
 
     data = cfg.data if cfg.data is not None else Path("visavoid-keys")
     try:
@@ -111,9 +112,10 @@ def run(cfg) -> dict:
     if cfg.resume:
         _check_same_data(cfg.out, model.meta_)
     t0 = time.perf_counter()
+    partial = partial_model_path(cfg.out)
 
     def checkpoint(m, record):  # a long run keeps every finished epoch, and can go on
-        m.save(cfg.out)
+        m.save(partial)  # OUT itself keeps the previous model until the run is complete
         m.save_training_state(cfg.out)
 
     model.fit(
@@ -127,6 +129,8 @@ def run(cfg) -> dict:
     )
     seconds = time.perf_counter() - t0
     json_path, _ = model.save(cfg.out)
+    for path in checkpoint_paths(partial):
+        path.unlink(missing_ok=True)
     test_keys = test.key if test_idx is None else test.key[test_idx]
     predicted = model.scores(test, test_idx).argmax(1)
     report = {
@@ -203,8 +207,12 @@ def run(cfg) -> dict:
 def _check_same_data(out, meta: dict) -> None:
     """A resumed run must train on what the saved run trained on."""
     from visavoid.models._checkpoint import checkpoint_paths, read_json
+    from visavoid.models.cnn import partial_model_path
 
     json_path, _ = checkpoint_paths(out)
+    partial, _ = checkpoint_paths(partial_model_path(out))
+    if partial.exists():  # an interrupted run: its last epoch is there, not at OUT
+        json_path = partial
     saved = read_json(json_path, "CNNPilot").get("meta") or {}
     keys = ("dataset", "extra", "split", "test_frames", "train_episodes", "test_episodes")
     differ = [k for k in keys if saved.get(k) != meta.get(k)]

@@ -12,17 +12,27 @@ Each episode file holds one HDF5 dataset per feature (`t_s`, `images/<camera>`, 
 with the same number of rows (frames), and the attrs `format="visavoid-episode"`,
 `format_version`, `n_frames`, `complete` (and `error` when the recording raised), plus the
 attrs given to `Recorder.episode` (`world`, `seed`, ...).
+
+Damage is found, not read back: every dataset of an episode carries HDF5's fletcher32
+checksum (checked chunk by chunk as frames are read), the file's own metadata is checksummed
+(HDF5 1.10 object headers), and the attr `checksum` holds the SHA-256 of the other attrs.
+Any read that fails raises `DatasetError` naming the file. Episodes recorded before these
+checksums still read, with a `ChecksumWarning`: damage to them can go unnoticed, so
+re-record them when it matters.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import datetime
+import hashlib
 import json
 import math
 import os
 import re
+import warnings
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +42,7 @@ import numpy as np
 
 import visavoid
 from visavoid._validation import did_you_mean
-from visavoid.errors import DatasetError
+from visavoid.errors import ChecksumWarning, DatasetError, EpisodeNotFoundError
 from visavoid.robot.interfaces import Observation
 
 DATASET_FORMAT = "visavoid-dataset"
@@ -43,6 +53,10 @@ EXTRA_PREFIX = "extra/"  # features under this prefix are free-form: any dtype a
 BLOCK_FRAMES = 128  # frames per write (Recorder) and per read (Dataset.iter_frames)
 _HINT = "delete or move it, or re-record it with `visavoid drive`"
 _INTERRUPTED = "interrupted recording (the recorder was killed before closing it); delete it"
+CHECKSUM_ATTR = "checksum"  # "sha256:<hex>" of the other attrs (`attrs_checksum`)
+# what h5py and HDF5 raise when a damaged file is read (a KeyError for a lost object, a
+# RuntimeError or SystemError from deep in the library, a ValueError for garbled metadata)
+_READ_ERRORS = (OSError, RuntimeError, SystemError, KeyError, ValueError, TypeError, IndexError)
 
 
 def episode_name(index: int) -> str:
@@ -281,6 +295,40 @@ def _python(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else value
 
 
+def attrs_checksum(attrs: dict[str, Any]) -> str:
+    """`"sha256:<hex>"` of an episode's attrs (all but `checksum`), as stored in `checksum`.
+
+    >>> attrs_checksum({"world": "office", "n_frames": 3})[:7]
+    'sha256:'
+    >>> attrs_checksum({"b": 1, "a": 2.5}) == attrs_checksum({"a": 2.5, "b": 1})
+    True
+    """
+    items = sorted(
+        (k, type(v).__name__, repr(v))
+        for k, v in ((k, _python(v)) for k, v in attrs.items())
+        if k != CHECKSUM_ATTR
+    )
+    return "sha256:" + hashlib.sha256(json.dumps(items).encode()).hexdigest()
+
+
+def _damaged(path: Path, error: BaseException) -> DatasetError:
+    return DatasetError(
+        f"{path}: damaged episode file, reading it failed ({type(error).__name__}: {error}); "
+        f"{_HINT}."
+    )
+
+
+@contextmanager
+def _reading(path: Path) -> Iterator[None]:
+    """Turn whatever h5py raises while reading `path` into a DatasetError naming it."""
+    try:
+        yield
+    except DatasetError:
+        raise
+    except _READ_ERRORS as e:
+        raise _damaged(path, e) from e
+
+
 @dataclass(frozen=True)
 class EpisodeInfo:
     """One episode file of a dataset, as listed (its frames are not loaded).
@@ -289,7 +337,10 @@ class EpisodeInfo:
         index: episode number, from the file name `episode_<index>.h5`.
         path: the episode file.
         n_frames: number of frames.
-        attrs: the file's attrs: `world`, `seed`, ..., `complete`, `error` (if any).
+        attrs: the file's attrs: `world`, `seed`, ..., `complete`, `error` (if any),
+            `checksum`.
+        checked: True when the file carries checksums (recorded by this version), so
+            damage to it is found; False for older episodes.
 
     >>> EpisodeInfo(3, Path("episode_000003.h5"), 20, {"complete": True}).n_frames
     20
@@ -299,18 +350,21 @@ class EpisodeInfo:
     path: Path
     n_frames: int
     attrs: dict[str, Any]
+    checked: bool = True
 
 
 def _inspect(path: Path, index: int, meta: DatasetMeta) -> EpisodeInfo:
-    """Open an episode file and check it against `meta`; raise DatasetError if it disagrees."""
+    """Open an episode file and check it against `meta`; raise DatasetError if it disagrees
+    or is damaged (its attrs checksum fails, or HDF5 finds its metadata corrupt)."""
     try:
         f = h5py.File(path, "r")
-    except OSError as e:
+    except _READ_ERRORS as e:
         raise DatasetError(
             f"{path}: not a readable HDF5 file (truncated or corrupt: {e}); {_HINT}."
         ) from e
-    with f:
-        attrs = {k: _python(v) for k, v in f.attrs.items()}
+    with _reading(path), f:
+        raw_attrs = dict(f.attrs.items())
+        attrs = {k: _python(v) for k, v in raw_attrs.items()}
         if attrs.get("format") != EPISODE_FORMAT:
             raise DatasetError(
                 f"{path}: not a visavoid episode (attr format is {attrs.get('format')!r}, "
@@ -320,6 +374,13 @@ def _inspect(path: Path, index: int, meta: DatasetMeta) -> EpisodeInfo:
         n = attrs.get("n_frames")
         if not isinstance(n, int) or n < 0:
             raise DatasetError(f"{path}: invalid n_frames attr {n!r}; {_HINT}.")
+        checksum = attrs.get(CHECKSUM_ATTR)
+        if isinstance(checksum, bytes):
+            checksum = checksum.decode("ascii", "replace")
+        if checksum is not None and checksum != attrs_checksum(raw_attrs):
+            raise DatasetError(
+                f"{path}: damaged episode file: its attrs do not match their checksum; {_HINT}."
+            )
         stored: dict[str, h5py.Dataset] = {}
         f.visititems(lambda k, v: stored.update({k: v}) if isinstance(v, h5py.Dataset) else None)
         if stored.keys() != meta.features.keys():
@@ -339,13 +400,52 @@ def _inspect(path: Path, index: int, meta: DatasetMeta) -> EpisodeInfo:
                     f"{path}: {name} has shape {ds.shape} but the file's n_frames is {n} "
                     f"(inconsistent lengths); {_HINT}."
                 )
-    return EpisodeInfo(index, path, n, attrs)
+            if checksum is not None and not ds.fletcher32:
+                raise DatasetError(
+                    f"{path}: damaged episode file: {name} lost its fletcher32 checksum, "
+                    f"which every dataset of a checksummed episode has; {_HINT}."
+                )
+    if checksum is not None:
+        attrs[CHECKSUM_ATTR] = checksum
+    return EpisodeInfo(index, path, n, attrs, checked=checksum is not None)
+
+
+class _Field:
+    """One field of an open episode: an h5py dataset whose reads raise DatasetError (naming
+    the file) when the file is damaged. Slice it to read: `ep["pose"][:]`, `ep["t_s"][3]`."""
+
+    def __init__(self, ds: h5py.Dataset, path: Path) -> None:
+        self._ds = ds
+        self._path = path
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self._ds.shape
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self._ds.dtype
+
+    def __len__(self) -> int:
+        return len(self._ds)
+
+    def __getitem__(self, key: Any) -> Any:
+        with _reading(self._path):
+            return self._ds[key]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        out = self[()]
+        return out if dtype is None else out.astype(dtype)
+
+    def __repr__(self) -> str:
+        return f"<field {self._ds.name!r} of {self._path}: shape {self.shape}, {self.dtype}>"
 
 
 class EpisodeReader:
-    """One open episode file; fields are read lazily as h5py datasets.
+    """One open episode file; fields are read lazily, a slice at a time.
 
-    Use it as a context manager (`with dataset.episode(i) as ep`) or call `close`.
+    Use it as a context manager (`with dataset.episode(n) as ep`, `n` the episode's number)
+    or call `close`; iterating a `Dataset` yields them open, one at a time.
 
     Attributes:
         info: the episode's `EpisodeInfo`.
@@ -367,7 +467,8 @@ class EpisodeReader:
     def __init__(self, info: EpisodeInfo, fields: Iterable[str]) -> None:
         self.info = info
         self._fields = tuple(fields)
-        self._file = h5py.File(info.path, "r")
+        with _reading(info.path):
+            self._file = h5py.File(info.path, "r")
 
     @property
     def n_frames(self) -> int:
@@ -384,22 +485,35 @@ class EpisodeReader:
         """Names of the stored fields, as in `DatasetMeta.features`."""
         return self._fields
 
-    def __getitem__(self, name: str) -> h5py.Dataset:
-        """The lazily read (n_frames, *shape) dataset of field `name`; slice it to read."""
+    @property
+    def index(self) -> int:
+        """The episode's number (`episode_<index>.h5`)."""
+        return self.info.index
+
+    def __getitem__(self, name: str) -> _Field:
+        """The lazily read (n_frames, *shape) array of field `name`; slice it to read.
+
+        Raises:
+            UnknownNameError: no such field.
+            DatasetError: the file is damaged (also when a slice of it is read).
+        """
         if name not in self._fields:
             raise did_you_mean("Field", name, self._fields)
-        return self._file[name]
+        with _reading(self.info.path):
+            return _Field(self._file[name], self.info.path)
 
     def frame(self, i: int) -> dict[str, np.ndarray]:
         """All fields of frame `i` (negative counts from the end).
 
         Raises:
             IndexError: `i` is out of range.
+            DatasetError: the file is damaged.
         """
         if not -self.n_frames <= i < self.n_frames:
             raise IndexError(f"Frame {i} is out of range for {self.n_frames} frames.")
         i %= self.n_frames
-        return {k: self._file[k][i] for k in self._fields}
+        with _reading(self.info.path):
+            return {k: self._file[k][i] for k in self._fields}
 
     def close(self) -> None:
         """Close the file."""
@@ -420,15 +534,24 @@ class Dataset:
         include_incomplete: also list episodes whose recording raised (attr complete=False);
             by default they go to `dropped`.
 
+    Episodes are known by their numbers, which can have gaps (an interrupted or failed
+    recording leaves one): iterate the dataset (`for ep in ds`, open readers one at a time)
+    or `ds.episode_ids`, never `range(len(ds))`.
+
     Attributes:
         meta: the dataset's `DatasetMeta`.
-        episodes: the usable episodes, by index.
+        episodes: the usable episodes, in the order of their numbers.
         dropped: (path, reason) for each file left out: `.partial` files (interrupted
             recordings) and, unless `include_incomplete`, episodes whose recording raised.
 
     Raises:
         DatasetError: the folder, meta.json or an episode file is missing, foreign, of a
-            newer version or corrupt; the message starts with the file's path.
+            newer version, corrupt or damaged (a checksum fails); the message starts with
+            the file's path. Reading frames later raises it too for damaged data.
+
+    Warns:
+        ChecksumWarning: some episodes carry no checksums (recorded by an older visavoid),
+            so damage to them would go unnoticed.
 
     >>> import tempfile
     >>> from visavoid.data import Recorder
@@ -441,8 +564,10 @@ class Dataset:
     ...         with rec.episode(seed=seed) as ep:
     ...             ep.add(obs, executed=Command(0.2, 0.0))
     >>> ds = Dataset(tmp.name)
-    >>> len(ds), ds.split(val_fraction=0.3, test_fraction=0.3, seed=0)
-    (3, {'train': [1], 'val': [2], 'test': [0]})
+    >>> len(ds), ds.episode_ids, [ep.n_frames for ep in ds]
+    (3, [0, 1, 2], [1, 1, 1])
+    >>> ds.split(val_fraction=0.3, test_fraction=0.3, seed=0)
+    {'train': [1], 'val': [2], 'test': [0]}
     >>> [batch["images/front"].shape for batch in ds.iter_frames(batch_size=2)]
     [(2, 4, 6, 3), (1, 4, 6, 3)]
     >>> tmp.cleanup()
@@ -470,25 +595,60 @@ class Dataset:
                 )
                 self.dropped.append((path, reason))
         self._by_index = {e.index: e for e in self.episodes}
+        unchecked = [e.path.name for e in self.episodes if not e.checked]
+        if unchecked:
+            warnings.warn(
+                f"{self.root}: {len(unchecked)} episode(s) ({', '.join(unchecked[:3])}"
+                f"{', ...' if len(unchecked) > 3 else ''}) were recorded without checksums "
+                f"by an older visavoid; they read as before, but damaged bytes in them can "
+                f"go unnoticed: re-record them to have them checked.",
+                ChecksumWarning,
+                stacklevel=2,
+            )
 
     def __len__(self) -> int:
         return len(self.episodes)
+
+    @property
+    def episode_ids(self) -> list[int]:
+        """The usable episodes' numbers, ascending; gaps where an episode was dropped."""
+        return [e.index for e in self.episodes]
+
+    def __iter__(self) -> Iterator[EpisodeReader]:
+        """Each usable episode, opened in turn and closed when the loop moves on.
+
+        Raises:
+            DatasetError: an episode file can no longer be opened.
+        """
+        for info in self.episodes:
+            with EpisodeReader(info, self.meta.features) as ep:
+                yield ep
 
     def __repr__(self) -> str:
         return f"Dataset({str(self.root)!r}, episodes={len(self)}, dropped={len(self.dropped)})"
 
     def _info(self, index: int) -> EpisodeInfo:
         if index not in self._by_index:
-            raise IndexError(
-                f"Episode {index} is not in {self.root}; it has episodes {sorted(self._by_index)}."
+            why = {
+                int(m[1]): reason
+                for path, reason in self.dropped
+                if (m := EPISODE_RE.fullmatch(path.name))
+            }
+            dropped = f" (dropped: {why[index]})" if index in why else ""
+            raise EpisodeNotFoundError(
+                f"Episode {index} is not in {self.root}{dropped}; it has episodes "
+                f"{_ranges(self.episode_ids)}. Episode numbers can have gaps: iterate the "
+                f"dataset or `ds.episode_ids`, not range(len(ds))."
             )
         return self._by_index[index]
 
     def episode(self, index: int) -> EpisodeReader:
-        """Open episode `index` (its number, as in `EpisodeInfo.index`) for reading.
+        """Open episode number `index` (as in `episode_ids`, `EpisodeInfo.index`) for reading.
 
         Raises:
-            IndexError: no usable episode has that index.
+            EpisodeNotFoundError: (an IndexError) no usable episode has that number; the
+                message says why when it was dropped.
+            DatasetError: the file can no longer be opened.
         """
         return EpisodeReader(self._info(index), self.meta.features)
 
@@ -552,7 +712,8 @@ class Dataset:
 
         Raises:
             UnknownNameError: a field is not in `meta.features`.
-            IndexError: an episode index is not in the dataset.
+            EpisodeNotFoundError: (an IndexError) an episode number is not in the dataset.
+            DatasetError: an episode file is damaged (raised when its frames are read).
             ValueError: `batch_size` is not a positive int.
         """
         infos = [self._info(i) for i in (self._by_index if episodes is None else episodes)]
@@ -567,15 +728,38 @@ class Dataset:
         return _batches(_read_blocks(infos, names, max(BLOCK_FRAMES, batch_size)), batch_size)
 
 
+def _ranges(ids: list[int]) -> str:
+    """Episode numbers for a message: up to 8 as they are, more with runs shortened.
+
+    >>> _ranges([0, 1, 2, 5])
+    '[0, 1, 2, 5]'
+    >>> _ranges([0, 1, 2, 3, 4, 7, 9, 10, 11])
+    '[0..4, 7, 9, 10, 11]'
+    """
+    if len(ids) <= 8:
+        return str(ids)
+    runs: list[list[int]] = []
+    for i in ids:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    parts = [f"{r[0]}..{r[-1]}" if len(r) > 3 else ", ".join(map(str, r)) for r in runs]
+    return "[" + ", ".join(parts) + "]"
+
+
 def _read_blocks(
     infos: list[EpisodeInfo], names: list[str], block: int
 ) -> Iterator[dict[str, np.ndarray]]:
     """Yield {field: (<=block, *shape) array, "episode": ..., "frame": ...} slices in order."""
     for info in infos:
-        with h5py.File(info.path, "r") as f:
+        with _reading(info.path):
+            f = h5py.File(info.path, "r")
+        with f:
             for start in range(0, info.n_frames, block):
                 stop = min(start + block, info.n_frames)
-                out = {k: f[k][start:stop] for k in names}
+                with _reading(info.path):
+                    out = {k: f[k][start:stop] for k in names}
                 out["episode"] = np.full(stop - start, info.index, np.int64)
                 out["frame"] = np.arange(start, stop, dtype=np.int64)
                 yield out

@@ -4,6 +4,10 @@ An episode is written to `episode_XXXXXX.h5.partial` in blocks of `BLOCK_FRAMES`
 renamed to `episode_XXXXXX.h5` only once it is flushed and closed. An exception inside the
 episode's `with` block still saves every frame (attrs `complete=False`, `error`); a killed
 process leaves the `.partial` file behind and never touches finished episodes.
+
+Every dataset is written with HDF5's fletcher32 checksum, the file in the HDF5 1.10 format
+(checksummed metadata; HDF5 1.10 or newer reads it), and the attr `checksum` holds the
+SHA-256 of the other attrs, so that `Dataset` finds flipped bytes instead of reading them.
 """
 
 from __future__ import annotations
@@ -17,18 +21,20 @@ import numpy as np
 
 from visavoid.data.dataset import (
     BLOCK_FRAMES,
+    CHECKSUM_ATTR,
     EPISODE_FORMAT,
     EPISODE_RE,
     EXTRA_PREFIX,
     FORMAT_VERSION,
     DatasetMeta,
+    attrs_checksum,
     episode_name,
     read_meta,
 )
 from visavoid.errors import DatasetError
 from visavoid.robot.interfaces import Command, Manoeuvre, Observation
 
-_RESERVED_ATTRS = ("format", "format_version", "n_frames", "complete", "error")
+_RESERVED_ATTRS = ("format", "format_version", "n_frames", "complete", "error", CHECKSUM_ATTR)
 # meta.json fields an appending Recorder must agree with (robot_config may differ)
 _MATCHED_META = (
     "robot",
@@ -99,7 +105,8 @@ class EpisodeWriter:
         self.index = index
         self.path = root / episode_name(index)
         self._partial = root / (self.path.name + ".partial")
-        self._file: h5py.File | None = h5py.File(self._partial, "x")
+        # the 1.10 format checksums the file's metadata (object headers, chunk indices)
+        self._file: h5py.File | None = h5py.File(self._partial, "x", libver=("v110", "latest"))
         self._file.attrs.update(attrs)
         self._file.attrs.update(
             format=EPISODE_FORMAT, format_version=FORMAT_VERSION, n_frames=0, complete=False
@@ -118,6 +125,7 @@ class EpisodeWriter:
                 maxshape=(None, *shape),
                 chunks=(rows, *shape),
                 compression=packed,
+                fletcher32=True,  # a checksum per chunk, checked on every read
             )
             self._buf[name] = np.empty((BLOCK_FRAMES, *shape), dtype)
         self._no_expert = np.full(len(meta.action_names), np.nan, np.float32)
@@ -203,6 +211,9 @@ class EpisodeWriter:
             self._file.attrs.update(n_frames=self._written, complete=error is None)
             if error is not None:
                 self._file.attrs["error"] = repr(error)
+            # fixed-length bytes, so it lives in the (checksummed) object header
+            checksum = attrs_checksum(dict(self._file.attrs.items()))
+            self._file.attrs[CHECKSUM_ATTR] = np.bytes_(checksum)
         finally:
             self._file.close()
             self._file = None
@@ -242,7 +253,8 @@ class Recorder:
             (lossless; HDF5 filters, read back transparently).
 
     Raises:
-        DatasetError: `root` holds a different dataset, or files but no meta.json.
+        DatasetError: `root` holds a different dataset, or files but no meta.json, or is a
+            file.
 
     >>> import tempfile
     >>> from visavoid.data import Dataset, DatasetMeta
@@ -276,6 +288,11 @@ class Recorder:
         self.durable = durable
         self.compression = compression
         meta_path = self.root / "meta.json"
+        if self.root.exists() and not self.root.is_dir():
+            raise DatasetError(
+                f"{self.root} is a file, not a dataset folder; record into a new or empty "
+                f"folder (nothing was written)."
+            )
         if meta_path.exists():
             stored = read_meta(self.root)
             for name in _MATCHED_META:

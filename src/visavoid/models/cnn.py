@@ -56,7 +56,12 @@ from visavoid.data.key_samples import (
     undersample,
 )
 from visavoid.experts.key_operator import KEYS
-from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
+from visavoid.models._checkpoint import (
+    checkpoint_paths,
+    read_json,
+    read_npz,
+    write_checkpoint,
+)
 
 ARCHS = ("fumebot", "small")
 MEMORY = ("none", "concat", "stack", "recurrent")
@@ -263,6 +268,14 @@ def build_network(
         raise ValueError(f"CNN arch must be one of {ARCHS}. Got {arch!r}.")
     blocks = (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels, out)
     return RayBranchNet(blocks, ray_outputs, columns=ray_columns) if ray_outputs else blocks
+
+
+def partial_model_path(path) -> Path:
+    """`PATH.partial`: where a run at `PATH` saves its model after every epoch (as
+    `PATH.partial.json` / `.npz`), so that `PATH` keeps the previous model until the run ends.
+    """
+    json_path, _ = checkpoint_paths(path)
+    return json_path.with_name(json_path.name[: -len(".json")] + ".partial")
 
 
 def training_state_path(path) -> Path:
@@ -1088,18 +1101,9 @@ class CNNPilot:
 
     def save(self, path) -> tuple[Path, Path]:
         """Write `PATH.json` (parameters, history, meta) and `PATH.npz` (weights)."""
-        import json
-
         self._check_fitted()
         json_path, npz_path = checkpoint_paths(path)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        import os
-
         state = {k: v.detach().cpu().numpy() for k, v in self.net_.state_dict().items()}
-        tmp = npz_path.with_name(npz_path.name + ".tmp")
-        with open(tmp, "wb") as f:  # a run killed while saving keeps the previous weights
-            np.savez(f, **{k.replace(".", "/"): v for k, v in state.items()})
-        os.replace(tmp, npz_path)
         doc = {
             "format": _FORMAT,
             "format_version": 1,
@@ -1109,9 +1113,10 @@ class CNNPilot:
             "class_counts": self.class_counts_,
             "meta": self.meta_,
         }
-        tmp = json_path.with_name(json_path.name + ".tmp")
-        tmp.write_text(json.dumps(doc, indent=1) + "\n")
-        os.replace(tmp, json_path)
+        # a run killed while saving keeps the previous model (both files) as it was
+        write_checkpoint(
+            json_path, npz_path, doc, {k.replace(".", "/"): v for k, v in state.items()}
+        )
         return json_path, npz_path
 
     @classmethod

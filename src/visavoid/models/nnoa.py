@@ -34,7 +34,6 @@ microseconds, cheap enough for every control step. Only `fit` imports torch.
 from __future__ import annotations
 
 import inspect
-import json
 import math
 import warnings
 from collections.abc import Callable, Mapping
@@ -46,7 +45,12 @@ import numpy as np
 import visavoid
 from visavoid._validation import check_range
 from visavoid.errors import CheckpointError, ConvergenceWarning, NotFittedError
-from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
+from visavoid.models._checkpoint import (
+    checkpoint_paths,
+    read_json,
+    read_npz,
+    write_checkpoint,
+)
 
 FORMAT = "visavoid.nnoa"
 FORMAT_VERSION = 1  # the version this code writes and the only one it reads
@@ -356,8 +360,6 @@ class NNOA:
         """
         self._check_fitted()
         json_path, npz_path = checkpoint_paths(path)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(npz_path, **{name: getattr(self, name + "_") for name in _ARRAYS})
         meta = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
@@ -367,7 +369,8 @@ class NNOA:
             "best_epoch": self.best_epoch_,
             "history": self.history_,
         }
-        json_path.write_text(json.dumps(meta, indent=1) + "\n")
+        arrays = {name: getattr(self, name + "_") for name in _ARRAYS}
+        write_checkpoint(json_path, npz_path, meta, arrays)
         return json_path, npz_path
 
     @classmethod

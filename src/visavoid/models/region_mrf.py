@@ -50,7 +50,6 @@ raising `CheckpointError` that names the file and the fix.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import warnings
 from dataclasses import dataclass
@@ -63,7 +62,12 @@ from threadpoolctl import threadpool_limits
 import visavoid
 from visavoid._validation import check_range
 from visavoid.errors import CheckpointError, NotFittedError
-from visavoid.models._checkpoint import checkpoint_paths, read_json, read_npz
+from visavoid.models._checkpoint import (
+    checkpoint_paths,
+    read_json,
+    read_npz,
+    write_checkpoint,
+)
 from visavoid.models.belief_propagation import association_potential, loopy_bp
 from visavoid.models.spiking import SpikingConfig, run_spiking
 from visavoid.perception.filter_bank import FilterBank, FilterBankConfig
@@ -983,15 +987,13 @@ class RegionMRF:
         """
         self._check_fitted()
         json_path, npz_path = checkpoint_paths(path)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
         local = self.local_
-        np.savez(
-            npz_path,
-            mean=local.mean_,
-            scale=local.scale_,
-            coef=local.coef_,
-            intercept=local.intercept_,
-        )
+        arrays = {
+            "mean": local.mean_,
+            "scale": local.scale_,
+            "coef": local.coef_,
+            "intercept": local.intercept_,
+        }
         meta = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
@@ -1001,7 +1003,7 @@ class RegionMRF:
             "n_features_in": self.n_features_in_,
             "C": [[None if math.isnan(c) else c for c in row] for row in local.C_.tolist()],
         }
-        json_path.write_text(json.dumps(meta, indent=1) + "\n")
+        write_checkpoint(json_path, npz_path, meta, arrays)
         return json_path, npz_path
 
     @classmethod

@@ -13,10 +13,14 @@ True
 
 from __future__ import annotations
 
+import difflib
+import inspect
+import re
 from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 from visavoid._validation import did_you_mean
+from visavoid.errors import UnknownOptionError
 from visavoid.robot.interfaces import Command, Manoeuvre, Observation
 
 
@@ -33,16 +37,27 @@ class Policy(Protocol):
 
 _FACTORIES: dict[str, Callable[..., Policy]] = {}
 _LEARNED: set[str] = set()
+_OPTIONS_OF: dict[str, Callable[[], Callable]] = {}
+_NOT_OPTIONS = ("self", "robot_config", "angles_rad", "args", "kwargs")
 
 
-def register_policy(name: str, factory: Callable[..., Policy], *, learned: bool = False) -> None:
+def register_policy(
+    name: str,
+    factory: Callable[..., Policy],
+    *,
+    learned: bool = False,
+    options_of: Callable[[], Callable] | None = None,
+) -> None:
     """Register `factory(robot_config, **options) -> Policy` under `name`; a `learned` policy
-    takes a `model=PATH` option."""
+    takes a `model=PATH` option. `options_of()` returns the callable whose keyword
+    parameters are the options (for the error that lists them), imported only then."""
     if name in _FACTORIES:
         raise ValueError(f"Policy {name!r} is registered twice.")
     _FACTORIES[name] = factory
     if learned:
         _LEARNED.add(name)
+    if options_of is not None:
+        _OPTIONS_OF[name] = options_of
 
 
 def is_learned(name: str) -> bool:
@@ -54,11 +69,54 @@ def policy_names() -> list[str]:
     return list(_FACTORIES)
 
 
+def policy_options(name: str) -> list[str]:
+    """The options policy `name` takes (keyword names), [] where it does not say.
+
+    >>> policy_options("constant")
+    ['v_m_s', 'w_rad_s']
+    """
+    if name not in _OPTIONS_OF:
+        return []
+    params = inspect.signature(_OPTIONS_OF[name]()).parameters.values()
+    kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return [p.name for p in params if p.kind in kinds and p.name not in _NOT_OPTIONS]
+
+
 def make_policy(name: str, robot_config, **options) -> Policy:
-    """Build policy `name` for a robot."""
+    """Build policy `name` for a robot.
+
+    Raises:
+        UnknownNameError: no policy of that name (with the closest one).
+        UnknownOptionError: an option the policy does not take (with the valid ones).
+
+    >>> from visavoid.sim.robots import PioneerConfig
+    >>> make_policy("constant", PioneerConfig(), v_ms=0.1)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    visavoid.errors.UnknownOptionError: The constant policy has no option `v_ms`. Did you ...
+    """
     if name not in _FACTORIES:
         raise did_you_mean("Policy", name, _FACTORIES)
-    return _FACTORIES[name](robot_config, **options)
+    try:
+        return _FACTORIES[name](robot_config, **options)
+    except TypeError as e:
+        bad = re.search(r"(?:unexpected keyword argument|no field\(s\)) \[?'(\w+)'", str(e))
+        if bad is None or bad[1] not in options or isinstance(e, UnknownOptionError):
+            raise
+        raise unknown_option(name, bad[1]) from None
+
+
+def unknown_option(name: str, option: str) -> UnknownOptionError:
+    """The error for `option`, which policy `name` does not take: the closest and all valid.
+
+    >>> str(unknown_option("constant", "v"))
+    'The constant policy has no option `v`. Options: v_m_s, w_rad_s.'
+    """
+    valid = policy_options(name)
+    close = difflib.get_close_matches(option, valid, n=1)
+    hint = f" Did you mean: `{close[0]}`?" if close else ""
+    listed = f" Options: {', '.join(valid)}." if valid else " It takes no options."
+    return UnknownOptionError(f"The {name} policy has no option `{option}`.{hint}{listed}")
 
 
 def _scripted(robot_config, **options):
@@ -124,10 +182,29 @@ def _cnn(robot_config, **options):
     return CNNPolicy(robot_config, **options)
 
 
-register_policy("scripted", _scripted)
-register_policy("vff", _vff)
-register_policy("vff-nofailsafe", lambda robot_config, **o: _vff(robot_config, failsafe=False, **o))
-register_policy("nnoa", _nnoa, learned=True)
-register_policy("mrf", _mrf, learned=True)
-register_policy("cnn", _cnn, learned=True)
-register_policy("constant", lambda robot_config, **options: ConstantPolicy(**options))
+def _of(module: str, attr: str) -> Callable[[], Callable]:
+    def target():
+        import importlib
+
+        return getattr(importlib.import_module(module), attr)
+
+    return target
+
+
+register_policy(
+    "scripted", _scripted, options_of=_of("visavoid.experts.scripted", "ScriptedDriver")
+)
+register_policy("vff", _vff, options_of=_of("visavoid.experts.vff", "VFFConfig"))
+register_policy(
+    "vff-nofailsafe",
+    lambda robot_config, **o: _vff(robot_config, failsafe=False, **o),
+    options_of=_of("visavoid.experts.vff", "VFFConfig"),
+)
+register_policy("nnoa", _nnoa, learned=True, options_of=_of("visavoid.policies.nnoa", "NNOAPolicy"))
+register_policy("mrf", _mrf, learned=True, options_of=_of("visavoid.policies.mrf", "MRFPolicy"))
+register_policy("cnn", _cnn, learned=True, options_of=_of("visavoid.policies.cnn", "CNNPolicy"))
+register_policy(
+    "constant",
+    lambda robot_config, **options: ConstantPolicy(**options),
+    options_of=lambda: ConstantPolicy,
+)

@@ -72,7 +72,7 @@ def command_of(msg: Message, config=None) -> Command:
         return Command(float(h["v_m_s"]), float(h["w_rad_s"]))
     if h["kind"] == "keys":
         return keys_command(h["keys"], config)
-    if h["kind"] == "stop":
+    if h["kind"] in ("stop", "release"):  # a release ends the client's session, stopped
         return STOP
     raise ValueError(f"A ground robot cannot fly manoeuvre {h.get('manoeuvre')!r}.")
 

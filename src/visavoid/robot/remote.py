@@ -6,17 +6,22 @@ of the robot config with the same frame index, and that cycle's telemetry (gyro,
 from a simulated agent also the true pose and collision). `apply(command)` sends the command
 and returns what the motors executed in the next cycle. There is no laser over the link:
 laser policies (vff, scripted) need the robot itself.
+
+One client drives a robot at a time. When another authenticated client takes the robot over,
+the agent says so (a `session` notice on the link) and the next `observe` or `apply` raises
+`RemoteRobotError`; `close` releases the robot, so the next client may drive at once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
 
 from visavoid.errors import VisavoidError
 from visavoid.robot.interfaces import Command, Observation, Odometry, Truth
-from visavoid.robot.link import ClientLink
+from visavoid.robot.link import ClientLink, LinkError
 
 
 class RemoteRobotError(VisavoidError, RuntimeError):
@@ -53,6 +58,7 @@ class RemoteRobot:
         self._telemetry: dict[int, dict] = {}
         self._latest: int | None = None
         self._t0: float | None = None
+        self._drove = False  # whether the agent named this robot's session as the driver
 
     # -- receiving -------------------------------------------------------------------
     def _pump(self, timeout_s: float) -> None:
@@ -61,11 +67,17 @@ class RemoteRobot:
         while msg is not None:
             h = msg.header
             if msg.type == "frame" and h["camera"] in self.cameras:
-                self._frames.setdefault(h["frame"], {})[h["camera"]] = msg.image()
+                with contextlib.suppress(LinkError):  # an image that does not decode: lost
+                    self._frames.setdefault(h["frame"], {})[h["camera"]] = msg.image()
             elif msg.type == "telemetry" and isinstance(h.get("executed"), dict):
-                frame = h["executed"].get("frame")
-                if isinstance(frame, int):
+                ex = h["executed"]
+                frame = ex.get("frame")
+                if isinstance(frame, int) and all(
+                    isinstance(ex.get(k), (int, float)) for k in ("v_m_s", "w_rad_s")
+                ):
                     self._telemetry[frame] = h
+            elif msg.type == "session":
+                self._drove |= self.link.controlling
             msg = self.link.recv(0.0)
         complete = [k for k, v in self._frames.items()
                     if len(v) == len(self.cameras) and k in self._telemetry]  # fmt: skip
@@ -75,10 +87,19 @@ class RemoteRobot:
             for k in [k for k in store if k < (self._latest or 0) - 5]:
                 del store[k]
 
+    def _check_control(self) -> None:
+        other = self.link.superseded_by
+        if self._drove and other is not None:
+            raise RemoteRobotError(
+                f"The robot agent says another client took over the robot (session {other}); "
+                "this RemoteRobot no longer drives it. Make a new one to drive again."
+            )
+
     def _wait(self, after: int | None) -> int:
         deadline = time.monotonic() + self.timeout_s
         while True:
             self._pump(0.02)
+            self._check_control()
             if self._latest is not None and (after is None or self._latest > after):
                 return self._latest
             if time.monotonic() > deadline:
@@ -89,7 +110,13 @@ class RemoteRobot:
                 )
 
     def observe(self) -> Observation:
-        """The newest complete cycle (waits for the first one)."""
+        """The newest complete cycle (waits for the first one).
+
+        Raises:
+            RemoteRobotError: no cycle came in time, or another client took the robot over.
+        """
+        self._pump(0.0)
+        self._check_control()
         k = self._wait(None) if self._latest is None else self._latest
         return self._observation(k)
 
@@ -119,6 +146,8 @@ class RemoteRobot:
         """Send `command`; return what the motors executed in the next complete cycle."""
         if not isinstance(command, Command):
             raise TypeError(f"A remote ground robot takes a Command; got {type(command).__name__}.")
+        self._pump(0.0)
+        self._check_control()
         before = self._latest
         self.link.send_command("velocity", v_m_s=command.v_m_s, w_rad_s=command.w_rad_s)
         k = self._wait(before)

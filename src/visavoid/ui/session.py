@@ -15,11 +15,22 @@ thermal camera in the inferno palette; or both blended. Dragging the mouse over 
 camera's pan/tilt mount ("camera" commands). The capture settings (frame size, grey, frames
 per second) go to the robot at the start, on every change and every 2 s (an agent that
 restarted gets them again), with the mount's target.
+
+Held keys expire: the page re-sends them every ~150 ms while a key is down, and when
+nothing has come for `KEYS_HOLD_S` the session clears them and stops the robot (a crashed
+tab or a dropped network never leaves it driving). The receiving thread survives any bad
+message and recreates the link when its socket fails; `status()["link"]` says how it is.
+
+Settings are typed (`settings_schema`, pydantic) and checked before they are used or saved;
+`FILE_ONLY` settings (commands run on alerts, the host names served) come only from the
+settings file or the command line, and recordings go only under the data folder the session
+started with (`UISession.data_root`).
 """
 
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 import logging
 import math
@@ -33,6 +44,11 @@ import numpy as np
 from visavoid.experts.key_operator import KEYS
 
 log = logging.getLogger(__name__)
+
+KEYS_HOLD_S = 0.5  #: held keys expire when the page has not re-sent them for this long, s
+WARN_EVERY_S = 5.0  #: a repeated receive problem is logged at most this often, s
+#: settings only the settings file (or a command-line flag) may set, never the web API
+FILE_ONLY = ("notify_command", "notify_webhook", "allowed_hosts")
 
 SHIFT_FACTOR = 1.2  #: Shift drives this much faster (within the robot's speed limit)
 _KEYS_OF_MOTION = {"WA": "W+A", "W": "W", "WD": "W+D"}
@@ -61,6 +77,19 @@ class UISettings:
         notify_command: a command (argv list, no shell) run for each new alert, the alert
             as JSON on its standard input; [] for none.
         notify_webhook: an http(s) URL each new alert is POSTed to as JSON; "" for none.
+        allowed_hosts: host names the page answers to besides 127.0.0.1, localhost and
+            [::1] (e.g. "robot-laptop.local"); [] for loopback only.
+
+    `notify_command`, `notify_webhook` and `allowed_hosts` (`FILE_ONLY`) are set in the
+    settings file only (allowed hosts also with `visavoid ui --allowed-host`); the web API
+    shows them but refuses to change them.
+
+    >>> UISettings(rate_hz=10).check()
+    >>> try:
+    ...     UISettings(rate_hz="10").check()
+    ... except ValueError as e:
+    ...     print(e)
+    Setting 'rate_hz': Input should be a valid number; got '10'.
     """
 
     agent: str = "tcp://127.0.0.1:5555"
@@ -78,9 +107,12 @@ class UISettings:
     drag_deg_per_px: float = 0.1
     notify_command: list = field(default_factory=list)
     notify_webhook: str = ""
+    allowed_hosts: list = field(default_factory=list)
 
     def check(self) -> None:
-        """Raise ValueError naming a bad field and how to fix it."""
+        """Raise ValueError naming a bad field and how to fix it (`SettingsTypeError`, a
+        ValueError, when a field has the wrong type)."""
+        check_types(asdict(self))
         if not self.agent.startswith("tcp://"):
             raise ValueError(f"agent must be tcp://HOST:PORT. Got {self.agent!r}.")
         if not 1 <= float(self.rate_hz) <= 100:
@@ -116,6 +148,15 @@ class UISettings:
             raise ValueError(
                 f"notify_webhook must be an http:// or https:// URL. Got {self.notify_webhook!r}."
             )
+        if not self.out:
+            raise ValueError("out must name a folder for the recordings. Got ''.")
+        bad = [h for h in self.allowed_hosts
+               if not h or h.count(":") == 1 or any(c in h for c in "/@ []")]  # fmt: skip
+        if bad:
+            raise ValueError(
+                "allowed_hosts must be host names or addresses without a port (e.g. "
+                f"robot-laptop.local, 192.168.1.20, fe80::1). Got {bad!r}."
+            )
 
     @property
     def size(self) -> tuple[int, int]:
@@ -131,17 +172,43 @@ class UISettings:
         tmp.replace(path)
 
     @classmethod
+    def from_dict(cls, raw: dict) -> UISettings:
+        """Settings from a dict of (some of) the fields, typed and checked.
+
+        Raises:
+            SettingsTypeError: a field has the wrong type (a ValueError naming the field).
+            ValueError: the dict is not a dict of known fields, or a value is out of range.
+        """
+        if not isinstance(raw, dict):
+            raise ValueError(f"Expected a JSON object of settings; got {type(raw).__name__}.")
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(raw) - known)
+        if unknown:
+            raise ValueError(f"Unknown settings {unknown}; known: {sorted(known)}.")
+        check_types(raw, partial=True)
+        settings = cls(**raw)
+        settings.check()
+        return settings
+
+    @classmethod
     def load(cls, path) -> UISettings:
         """The settings in `path`, or the defaults when it does not exist.
 
         Raises:
-            ValueError: the file is not a JSON object of known, valid fields.
+            ValueError: the file cannot be read, or is not a JSON object of known, valid
+                fields (one line, naming the file and the field).
         """
         path = Path(path)
+        if path.is_dir():
+            raise ValueError(
+                f"{path} is a folder; the settings are a file (e.g. {path / 'ui.json'})."
+            )
         if not path.exists():
             return cls()
         try:
             raw = json.loads(path.read_text())
+        except OSError as e:
+            raise ValueError(f"{path}: cannot read the settings ({e.strerror}).") from None
         except ValueError as e:
             raise ValueError(f"{path}: not valid JSON ({e}); fix or delete it.") from None
         if not isinstance(raw, dict):
@@ -150,9 +217,65 @@ class UISettings:
         unknown = sorted(set(raw) - known)
         if unknown:
             raise ValueError(f"{path}: unknown settings {unknown}; known: {sorted(known)}.")
-        settings = cls(**raw)
-        settings.check()
-        return settings
+        try:
+            return cls.from_dict(raw)
+        except ValueError as e:
+            raise type(e)(f"{path}: {e}") from None
+
+
+class SettingsTypeError(ValueError):
+    """A setting of the wrong type (the message names the field)."""
+
+
+@functools.cache
+def settings_schema():
+    """The pydantic model of `UISettings`: each field's type, strictly (no "50" for 50)."""
+    from pydantic import BaseModel, ConfigDict
+
+    class Settings(BaseModel):
+        model_config = ConfigDict(strict=True, extra="forbid")
+
+        agent: str
+        token_file: str
+        rate_hz: float
+        out: str
+        policy: str
+        model: str
+        thresholds: dict[str, float]
+        view: str
+        grayscale: bool
+        frame_size: str
+        fps: float
+        overlay: bool
+        drag_deg_per_px: float
+        notify_command: list[str]
+        notify_webhook: str
+        allowed_hosts: list[str]
+
+    return Settings
+
+
+def check_types(raw: dict, *, partial: bool = False) -> None:
+    """Raise `SettingsTypeError` naming the first field of `raw` whose type is wrong.
+
+    Args:
+        raw: field name -> value (as parsed from JSON).
+        partial: `raw` may hold only some of the fields.
+    """
+    from pydantic import ValidationError
+
+    schema = settings_schema()
+    if partial:
+        defaults = asdict(UISettings())
+        raw = defaults | {k: v for k, v in raw.items() if k in defaults}
+    try:
+        schema.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        name = ".".join(str(part) for part in err["loc"])
+        value = err.get("input")
+        shown = repr(value) if len(repr(value)) <= 80 else repr(value)[:77] + "..."
+        raise SettingsTypeError(f"Setting {name!r}: {err['msg']}; got {shown}.") from None
 
 
 def motion_key(keys: str) -> str | None:
@@ -176,16 +299,33 @@ class UISession:
         robot_config: the robot (FumeBot by default): the motions of the keys, and the
             cameras the autopilot reads.
         token: the link token (overrides `settings.token_file`).
+        data_root: the one folder recordings may go under (default: `settings.out` now);
+            a later `out` outside it (`..`, another absolute path, a symlink out of it) is
+            refused.
+
+    >>> from visavoid.robot.link import free_address
+    >>> session = UISession(UISettings(agent=free_address()))
+    >>> session.status()["link"]
+    'no frames yet'
+    >>> session.close()
     """
 
-    def __init__(self, settings: UISettings, robot_config=None, *, token: str | None = None):
-        from visavoid.robot.link import ClientLink
+    def __init__(
+        self,
+        settings: UISettings,
+        robot_config=None,
+        *,
+        token: str | None = None,
+        data_root=None,
+    ):
         from visavoid.sim.robots.fumebot import FumeBotConfig
 
         settings.check()
         self.settings = settings
         self.config = robot_config or FumeBotConfig()
-        self.link = ClientLink(settings.agent, token=token)
+        self.data_root = Path(settings.out if data_root is None else data_root).resolve()
+        self._token = token
+        self.link = self._make_link()
         self._send_lock = threading.Lock()
         self._lock = threading.Lock()
         self._rec_lock = threading.Lock()  # recorder and video writer: page vs. receiver
@@ -199,6 +339,14 @@ class UISession:
         self._frame_times: list[float] = []
         self.keys = ""
         self.shift = self.ctrl = False
+        self._keys_lock = threading.Lock()
+        self._keys_heard = -math.inf  # when the page last sent the held keys (monotonic)
+        self.keys_expired = 0  # held keys cleared because the page went quiet
+        self._started_t = time.time()
+        self.bad_messages = 0  # messages from the agent dropped by the receiver
+        self.link_failures = 0  # times the link's socket failed and was made anew
+        self._link_problem: str | None = None
+        self._warned: dict[str, tuple[float, int]] = {}  # what -> (last logged, suppressed)
         self.autopilot = False
         self.policy = None
         self.policy_info: dict = {}
@@ -236,45 +384,119 @@ class UISession:
             t.start()
 
     # ---- from the robot ---------------------------------------------------------------
+    def _make_link(self):
+        from visavoid.robot.link import ClientLink
+
+        return ClientLink(self.settings.agent, token=self._token)
+
+    def _warn(self, what: str, message: str) -> None:
+        """Log `message` at most every `WARN_EVERY_S` for each kind of problem `what`."""
+        now = time.monotonic()
+        last, suppressed = self._warned.get(what, (-math.inf, 0))
+        if now - last < WARN_EVERY_S:
+            self._warned[what] = (last, suppressed + 1)
+            return
+        more = f" ({suppressed} more like it not logged)" if suppressed else ""
+        log.warning("%s%s", message, more)
+        self._warned[what] = (now, 0)
+
     def _receive(self) -> None:
+        """Frames and telemetry from the agent until `close()`: a bad message is counted and
+        dropped, a failed socket is made anew; nothing but `close()` ends this thread."""
+        import zmq
+
+        failures = 0
         while not self._stop.is_set():
             try:
                 msg = self.link.recv(0.1)
-            except Exception as exc:  # the context is closing
-                if not self._stop.is_set():
-                    log.warning("link receive failed: %s", exc)
-                return
+            except zmq.ZMQError as exc:
+                if self._stop.is_set():  # the context is closing
+                    return
+                failures += 1
+                self._relink(exc, failures)
+                continue
+            except Exception as exc:  # a message the link failed to decode
+                self._dropped(exc)
+                continue
+            failures = 0
+            self._link_problem = None
             if msg is None:
                 continue
-            h = msg.header
-            now = time.time()
-            if msg.type == "frame" and "scale_c" in h:
+            try:
+                self._on_message(msg)
+            except Exception as exc:  # a bad message never stops the receiver
+                self._dropped(exc)
+
+    def _dropped(self, exc: Exception) -> None:
+        self.bad_messages += 1
+        self._warn("bad message", f"dropped a bad message from the agent: {exc!r}"[:300])
+
+    def _relink(self, exc: Exception, failures: int) -> None:
+        """The link's socket failed: wait a little (longer each time), then make it anew."""
+        self.link_failures += 1
+        self._link_problem = f"reconnecting after a link error ({exc})"
+        self._warn("link", f"link receive failed ({exc}); making the link anew")
+        self._stop.wait(min(2.0, 0.1 * 2 ** min(failures, 5)))
+        if self._stop.is_set():
+            return
+        with self._send_lock:
+            old = self.link
+            try:
+                self.link = self._make_link()
+            except Exception as err:
+                self._link_problem = f"cannot make the link ({err})"
+                self._warn("link", self._link_problem)
+                return
+        try:
+            old.close()
+        except Exception as err:
+            log.debug("closing the failed link: %s", err)
+
+    def _on_message(self, msg) -> None:
+        h = msg.header
+        now = time.time()
+        if msg.type == "frame" and "scale_c" in h:
+            try:
+                self._on_thermal(msg)
+            except Exception as exc:  # a bad thermal frame is dropped, counted as such
+                self._warn("thermal", f"thermal frame dropped: {exc}")
+        elif msg.type == "frame":
+            with self._lock:
+                self.jpeg[h["camera"]] = msg.payload
+                self.capture_t[h["camera"]] = float(h["capture_t"])
+                self.image_seq[h["camera"]] = self.image_seq.get(h["camera"], 0) + 1
+                self.frames_received += 1
+                self.latency_ms = 1000 * (now - float(h["capture_t"]))
+                self._frame_times = [t for t in self._frame_times if now - t < 2.0] + [now]
+            if h["camera"] == self.config.cameras[-1].name:  # the cycle's last camera
                 try:
-                    self._on_thermal(msg)
-                except Exception as exc:  # a bad frame never stops the receiver
-                    log.warning("thermal frame dropped: %s", exc)
-            elif msg.type == "frame":
-                with self._lock:
-                    self.jpeg[h["camera"]] = msg.payload
-                    self.capture_t[h["camera"]] = float(h["capture_t"])
-                    self.image_seq[h["camera"]] = self.image_seq.get(h["camera"], 0) + 1
-                    self.frames_received += 1
-                    self.latency_ms = 1000 * (now - float(h["capture_t"]))
-                    self._frame_times = [t for t in self._frame_times if now - t < 2.0] + [now]
-                if h["camera"] == self.config.cameras[-1].name:  # the cycle's last camera
-                    try:
-                        self._on_frame(msg, now)
-                    except Exception as exc:
-                        self.error = f"frame {h['frame']} dropped: {exc}"
-                        log.warning(self.error)
-            elif msg.type == "telemetry":
-                executed = h.get("executed") or {}
-                if "frame" in executed and executed["frame"] is None:
-                    self.command_ack = h  # a command obeyed between cycles
-                    continue
-                with self._lock:
-                    self.telemetry = h
-                self._check_alerts(h.get("readings") or {})
+                    self._on_frame(msg, now)
+                except Exception as exc:
+                    self.error = f"frame {h['frame']} dropped: {exc}"
+                    self._warn("frame", self.error)
+        elif msg.type == "telemetry":
+            executed = h.get("executed") or {}
+            if "frame" in executed and executed["frame"] is None:
+                self.command_ack = h  # a command obeyed between cycles
+                return
+            with self._lock:
+                self.telemetry = h
+            self._check_alerts(h.get("readings") or {})
+
+    def link_state(self) -> str:
+        """How the link is, for the page: "ok", "no frames for N s", "no frames yet",
+        "another client took over the robot (...)" or a reconnection under way."""
+        superseded = getattr(self.link, "superseded_by", None)
+        if superseded:
+            return f"another client took over the robot (session {superseded})"
+        if self._link_problem:
+            return self._link_problem
+        with self._lock:
+            last = self._frame_times[-1] if self._frame_times else None
+        if last is None:
+            return "no frames yet"
+        age = time.time() - last
+        return "ok" if age < 1.0 else f"no frames for {age:.0f} s"
 
     def _check_alerts(self, readings: dict) -> None:
         crossed = {
@@ -453,10 +675,32 @@ class UISession:
         self._last_settings_sent = time.monotonic()
 
     def apply_settings(self, settings: UISettings) -> None:
-        """Take new settings (checked) and send the capture settings at once."""
+        """Take new settings (checked) and send the capture settings at once.
+
+        Raises:
+            ValueError: a setting is bad, or `out` is not inside `data_root`.
+        """
         settings.check()
+        self.check_out(settings.out)
         self.settings = settings
         self.send_settings()
+
+    def check_out(self, out) -> Path:
+        """`out` resolved (symlinks followed), when it is inside `data_root`.
+
+        Raises:
+            ValueError: `out` has a `..`, or resolves outside `data_root`.
+        """
+        path = Path(out)
+        if ".." in path.parts:
+            raise ValueError(f"out must not contain '..'. Got {str(out)!r}.")
+        resolved = path.resolve()
+        if not resolved.is_relative_to(self.data_root):
+            raise ValueError(
+                f"out must be a folder inside the data folder {self.data_root} (set it with "
+                f"`visavoid ui --out`). Got {str(out)!r}, which is {resolved}."
+            )
+        return resolved
 
     # ---- driving ----------------------------------------------------------------------
     def command(self):
@@ -483,22 +727,48 @@ class UISession:
         self.last_command = cmd
 
     def set_keys(self, keys: str, shift: bool = False, ctrl: bool = False) -> None:
-        """Held keys from the page (any of WASD); sent at once unless on autopilot."""
+        """Held keys from the page (any of WASD); sent at once unless on autopilot.
+
+        The page sends them again every ~150 ms while any is held: keys not heard of for
+        `KEYS_HOLD_S` are cleared and the robot stopped.
+        """
         keys = "".join(sorted(set(str(keys).upper()) & set("WASD")))
-        self.keys, self.shift, self.ctrl = keys, bool(shift), bool(ctrl)
+        with self._keys_lock:
+            self._keys_heard = time.monotonic()
+            self.keys, self.shift, self.ctrl = keys, bool(shift), bool(ctrl)
         if not self.autopilot:
             self._send(self.command())
+
+    def _held(self) -> bool:
+        return bool(self.keys or self.shift or self.ctrl)
+
+    def _expire_keys(self) -> bool:
+        """Clear the held keys when the page has not sent them for `KEYS_HOLD_S`."""
+        with self._keys_lock:
+            quiet_s = time.monotonic() - self._keys_heard
+            if not self._held() or quiet_s < KEYS_HOLD_S:
+                return False
+            self.keys, self.shift, self.ctrl = "", False, False
+            self.keys_expired += 1
+        self._warn("keys", f"held keys cleared: the page sent nothing for {quiet_s:.2f} s")
+        return True
 
     def _control(self) -> None:
         period = 1.0 / float(self.settings.rate_hz)
         t_next = time.monotonic()
         while not self._stop.is_set():
-            if not self.autopilot or self.ctrl:
-                self._send(self.command())
-            if time.monotonic() - self._last_settings_sent > 2.0:
-                self.send_settings()
-            t_next += period
-            self._stop.wait(max(0.0, t_next - time.monotonic()))
+            if self._expire_keys() and not self.autopilot:
+                self._send(self.command())  # the stop, at once
+            if time.monotonic() >= t_next:
+                if not self.autopilot or self.ctrl:
+                    self._send(self.command())
+                if time.monotonic() - self._last_settings_sent > 2.0:
+                    self.send_settings()
+                t_next = max(t_next + period, time.monotonic() - period)
+            wake = t_next
+            if self._held():  # wake when the held keys would expire, not a cycle later
+                wake = min(wake, self._keys_heard + KEYS_HOLD_S)
+            self._stop.wait(max(0.0, wake - time.monotonic()))
 
     def set_autopilot(self, on: bool, policy: str | None = None, model: str | None = None):
         """Switch the autopilot on (building `policy` with `model`) or off.
@@ -563,6 +833,7 @@ class UISession:
             self._episode = None
             self.recording = False
             return False
+        self.check_out(self.settings.out)  # a symlink swapped in since is refused too
         self._want_episode = True
         self.recording = True
         return True
@@ -614,7 +885,7 @@ class UISession:
             raise ValueError("No video has arrived yet; connect to the robot first.")
         frame = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")[:-3]
-        folder = Path(self.settings.out) / "videos"
+        folder = self.check_out(self.settings.out) / "videos"
         folder.mkdir(parents=True, exist_ok=True)
         self.video_path = folder / f"{camera}-{stamp}.avi"
         self._video = cv2.VideoWriter(
@@ -659,6 +930,9 @@ class UISession:
             "thermal": self.thermal_stats(),
             "thermal_frames": self.thermal_frames,
             "link_lost": self.link.sequence.lost if hasattr(self.link.sequence, "lost") else 0,
+            "link": self.link_state(),
+            "bad_messages": self.bad_messages,
+            "keys_expired": self.keys_expired,
         }
 
     def close(self) -> None:
