@@ -5,7 +5,7 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
-from visavoid.errors import UnknownNameError
+from visavoid.errors import ConfigError, UnknownNameError
 
 
 def check_range(
@@ -18,14 +18,15 @@ def check_range(
     low_open: bool = False,
     kind: type | tuple[type, ...] = (int, float),
 ) -> None:
-    """Raise ValueError unless `low <= value <= high` (or `low < value` with `low_open`).
+    """Raise ConfigError (a ValueError) unless `low <= value <= high` (or `low < value` with
+    `low_open`).
 
     >>> check_range("PioneerConfig", "speed_max_m_s", 0.5, 0.0, low_open=True)
     >>> check_range("PioneerConfig", "speed_max_m_s", 0.0, 0.0, low_open=True)
     ... # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: The 'speed_max_m_s' parameter of PioneerConfig must be ... (0.0, inf). Got 0.0 ...
+    visavoid.errors.ConfigError: The 'speed_max_m_s' parameter of ... (0.0, inf). Got 0.0 ...
     """
     ok = isinstance(value, kind) and not isinstance(value, bool)
     if ok and low is not None:
@@ -38,7 +39,7 @@ def check_range(
         hi = "inf" if high is None else repr(high)
         bracket = "(" if low_open or low is None else "["
         closing = ")" if high is None else "]"
-        raise ValueError(
+        raise ConfigError(
             f"The {name!r} parameter of {owner} must be {what} in the range "
             f"{bracket}{lo}, {hi}{closing}. Got {value!r} instead."
         )

@@ -1,4 +1,10 @@
-"""Error classes of visavoid; each says what went wrong and how to fix it."""
+"""Error classes of visavoid; each says what went wrong and how to fix it.
+
+A `VisavoidError` is a user error: a bad option, a missing or foreign input, an output that
+would overwrite something. The command line prints it as one line (exit status 2); any other
+exception is a bug and keeps its traceback. Each class also subclasses the builtin it
+replaces, so `except ValueError` (or `FileExistsError`, `KeyError`) still catches it.
+"""
 
 
 class VisavoidError(Exception):
@@ -10,6 +16,18 @@ class UnknownNameError(VisavoidError, KeyError):
 
     def __str__(self) -> str:  # KeyError would otherwise repr() the message
         return str(self.args[0]) if self.args else ""
+
+
+class ConfigError(VisavoidError, ValueError):
+    """An option, argument or config field has a value it does not accept (alone or together)."""
+
+
+class InputNotFoundError(VisavoidError, FileNotFoundError):
+    """A file or folder the user named as input (a model, a token file, a data set) is missing."""
+
+
+class OutputExistsError(VisavoidError, FileExistsError):
+    """An output path exists (or a file stands where a folder must go); nothing is overwritten."""
 
 
 class UnknownOptionError(VisavoidError, TypeError):

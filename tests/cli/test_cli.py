@@ -9,6 +9,7 @@ import pytest
 
 from visavoid.cli import drive, main, view, worlds
 from visavoid.data import Dataset
+from visavoid.errors import ConfigError, InputNotFoundError, OutputExistsError, UnknownNameError
 from visavoid.sim.worlds import registry
 
 
@@ -80,6 +81,51 @@ def test_main_reports_errors_without_a_traceback(capsys, tmp_path):
     with pytest.raises(SystemExit):
         main(["view", "coridor"])
     assert "invalid choice: 'coridor'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "bug", [ValueError("internal"), KeyError("internal"), FileNotFoundError("internal")]
+)
+def test_an_internal_error_keeps_its_traceback(monkeypatch, capsys, bug):
+    """A bug (a builtin error, even one that a user error would subclass) is not passed off
+    as a user's mistake: it propagates out of `main` with its traceback."""
+
+    def broken(cfg):
+        raise bug
+
+    monkeypatch.setattr(worlds, "run", broken)
+    with pytest.raises(type(bug), match="internal"):
+        main(["worlds"])
+    assert "error:" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "error",
+    [
+        ConfigError("--thing must be at least 1. Got 0."),
+        UnknownNameError("World `coridor` doesn't exist."),
+        OutputExistsError("out already exists; pass another --out."),
+        InputNotFoundError("--model m.json not found."),
+    ],
+    ids=lambda e: type(e).__name__,
+)
+def test_a_user_error_is_one_line_and_exit_status_2(monkeypatch, capsys, error):
+    def refuse(cfg):
+        raise error
+
+    monkeypatch.setattr(worlds, "run", refuse)
+    assert main(["worlds"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"visavoid worlds: error: {error.args[0]}\n"  # one line, no traceback
+
+
+def test_an_os_error_on_a_user_path_is_one_line(monkeypatch, capsys, tmp_path):
+    missing = tmp_path / "nowhere.json"
+    monkeypatch.setattr(worlds, "run", lambda cfg: missing.read_text())
+    assert main(["worlds"]) == 2
+    assert capsys.readouterr().err == (
+        f"visavoid worlds: error: No such file or directory: {missing}\n"
+    )
 
 
 def test_evaluate_runs_every_policy_from_the_same_starts(tmp_path, capsys):

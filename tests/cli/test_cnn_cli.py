@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 import pytest
+from tests.cli.helpers import CNN_EPISODE_FRAMES as EPISODE
+from tests.cli.helpers import key_test_samples
 
 from visavoid.cli import collect_keys, evaluate, main, train
 
@@ -18,22 +20,12 @@ def _train_cnn(data, out, **options):
 
 
 @pytest.mark.slow
-def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
-    data = tmp_path / "keys"
-    summary = collect_keys.run(
-        collect_keys.Config(
-            out=data,
-            courses="gate:standing",
-            episodes=3,
-            seconds=6.0,
-            raw_size="64x48",
-            workers=1,
-            progress=False,
-        )
-    )
-    assert summary["episodes"] == 3 and summary["frames"] == 3 * 120
+def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
+    """From the demo's key-driving data (the operator's drives, made once a session)."""
+    data = tiny_demo[0] / "keys"
+    summary = json.loads((data / "collect.json").read_text())
+    assert summary["episodes"] == 3 and summary["frames"] == 3 * EPISODE
     assert sum(summary["keys"]) == summary["frames"]
-    assert (data / "collect.json").is_file()
     with pytest.raises(FileExistsError):
         collect_keys.run(collect_keys.Config(out=data, episodes=1, progress=False))
 
@@ -41,15 +33,20 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
     report = train.run(
         train.Config(model="cnn", data=data, out=model, epochs=2, test_fraction=0.34)
     )
-    assert report["test_frames"] == 120 and report["train_frames"] == 240
+    assert report["test_frames"] == EPISODE and report["train_frames"] == 2 * EPISODE
     after = report["class_counts"]["after"]
     assert after[0] == after[1] == after[2]  # undersampled to the smallest class
     assert len(report["history"]) == 2
-    assert 0 <= report["test_accuracy"] <= 1 and "test_accuracy_int8" in report
+    # the report's accuracy is that of the saved network on the episodes it held out
+    net, test = key_test_samples(model, data)
+    assert report["test_accuracy"] == pytest.approx(net.accuracy(test), abs=1e-4)
+    confusion = np.array(report["confusion"])
+    assert report["test_accuracy"] == pytest.approx(np.trace(confusion) / confusion.sum(), 1e-3)
+    assert "test_accuracy_int8" in report
     assert abs(report["test_accuracy_int8"] - report["test_accuracy"]) <= 0.05
     if "test_accuracy_onnx_int8" in report:  # the onnx extra is installed
         assert abs(report["test_accuracy_onnx_int8"] - report["test_accuracy"]) <= 0.05
-    assert np.sum(report["confusion"]) == 120
+    assert np.sum(report["confusion"]) == EPISODE
     share, near = report["test_share_near_switches"], report["test_accuracy_near_switches"]
     away = report["test_accuracy_away_from_switches"]
     assert 0 < share < 1  # the operator switched keys in the test drives
@@ -117,40 +114,32 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         average=0.99,
     )
     assert all("test_accuracy_raw" in h for h in side["history"])
-    assert side["test_frames"] == 120
-    for head in ("side", "rays"):  # each head's held-out error beside its best constant's
-        assert 0 <= side[f"test_{head}_mae"] <= 1 and 0 <= side[f"test_{head}_mae_constant"] <= 1
-    from visavoid.models.cnn import CNNPilot
-
-    back = CNNPilot.load(tmp_path / "models" / "side")
+    assert side["test_frames"] == EPISODE
+    # each head's held-out error beside its best constant's (the median's), recomputed from
+    # the saved network and the held-out episodes' targets
+    back, test = key_test_samples(tmp_path / "models" / "side", data, side=True, rays=True)
+    idx = np.arange(len(test))
+    for head, estimate, target in (
+        ("side", back.side(test, idx), test.side),
+        ("rays", back.rays(test, idx), test.rays),
+    ):
+        mae = np.abs(estimate - target).mean()
+        constant = np.abs(target - np.median(target, axis=0)).mean()
+        assert side[f"test_{head}_mae"] == pytest.approx(mae, abs=1e-4), head
+        assert side[f"test_{head}_mae_constant"] == pytest.approx(constant, abs=1e-4), head
     assert back.side_weight == 2.0 and back.ray_weight == 1.0 and back.mirror
     assert back.average == 0.99 and back.ray_quantile == 0.3 and back.ray_columns
 
-    # DAgger: the network drives, the operator labels; the next model trains on both
-    dagger = tmp_path / "keys-dagger"
-    collect_keys.run(
-        collect_keys.Config(
-            out=dagger,
-            courses="gate:standing",
-            episodes=1,
-            seconds=4.0,
-            raw_size="64x48",
-            workers=1,
-            driver=model,
-            progress=False,
-        )
-    )
+    # DAgger: the network drives, the operator labels; the next model trains on both. The
+    # round is driven by the ray-memory pilot with its options, which are checked before
+    # any driving and recorded with the episodes
     from visavoid.data import Dataset
 
-    with Dataset(dagger).episode(0) as ep:
-        assert ep.attrs["driver"] == str(model)
-        driven, labels = ep["extra/driven"][:], ep["extra/key"][:]
-    assert (driven != labels).any()  # the network's keys are executed, the operator's stored
-    # a ray-memory pilot drives a round too; its options are checked before any driving
+    dagger = tmp_path / "keys-dagger"
     ray_driver = dict(
         courses="gate:standing",
         episodes=1,
-        seconds=2.0,
+        seconds=4.0,
         raw_size="64x48",
         workers=1,
         driver=tmp_path / "models" / "side",
@@ -164,17 +153,18 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
         )
     collect_keys.run(
         collect_keys.Config(
-            out=tmp_path / "r1",
-            driver_options='{"side_guard": 0.5, "ray_memory_s": 3}',
-            **ray_driver,
+            out=dagger, driver_options='{"side_guard": 0.5, "ray_memory_s": 3}', **ray_driver
         )
     )
-    with Dataset(tmp_path / "r1").episode(0) as ep:
+    with Dataset(dagger).episode(0) as ep:
+        assert ep.attrs["driver"] == str(tmp_path / "models" / "side")
         assert json.loads(ep.attrs["driver_options"]) == {
             "side_guard": 0.5,
             "ray_memory_s": 3,
             "threshold": 0.0,
         }
+        driven, labels = ep["extra/driven"][:], ep["extra/key"][:]
+    assert (driven != labels).any()  # the network's keys are executed, the operator's stored
     both = train.run(
         train.Config(
             model="cnn",
@@ -185,8 +175,8 @@ def test_collect_train_and_evaluate_a_cnn(tmp_path, capsys):
             test_fraction=0.34,
         )
     )
-    assert both["train_frames"] == 240 + len(labels)
-    assert both["test_frames"] == 120  # the test set stays the operator's own episodes
+    assert both["train_frames"] == 2 * EPISODE + len(labels)
+    assert both["test_frames"] == EPISODE  # the test set stays the operator's own episodes
 
     out = tmp_path / "eval"
     table = evaluate.run(

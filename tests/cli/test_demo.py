@@ -7,40 +7,16 @@ from pathlib import Path
 
 import cv2
 import pytest
+from tests.cli.helpers import TINY, nnoa_within_5
 
 from visavoid.cli import demo, main
 from visavoid.data import Dataset
-
-TINY = {
-    "steps": 120,
-    "train_samples": 400,
-    "test_samples": 120,
-    "collect_seconds": 20.0,
-    "max_epochs": 30,
-    "trials": 1,
-    "trial_seconds": 3.0,
-    "video_seconds": 3.0,
-    "mrf_images": 16,
-    "aerial_trials": 1,
-    "cnn_episodes": 3,
-    "cnn_epochs": 1,
-    "cnn_seconds": 6.0,
-    "cnn_trials": 1,
-    "cnn_rounds": 1,
-    "progress": False,
-}
 
 
 def _image(path):
     img = cv2.imread(str(path))
     assert img is not None, f"{path} is not a readable image"
     return img
-
-
-@pytest.fixture(scope="module")
-def tiny_demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo")
-    return out, demo.run(demo.Config(out=out, **TINY))
 
 
 @pytest.mark.slow
@@ -70,7 +46,10 @@ def test_demo_writes_every_stage_and_the_summary_holds_its_numbers(tiny_demo):
     for m in s["models"].values():
         report = json.loads(Path(m["model"] + ".report.json").read_text())
         assert {k: m[k] for k in report} == report
-        assert 0 <= m["test_within_5"] <= 1 and m["epochs"] <= TINY["max_epochs"]
+        # the summary's figures are those of the saved network on the saved test set
+        within_5, epochs = nnoa_within_5(m["model"], out / "flow")
+        assert m["test_within_5"] == pytest.approx(within_5, abs=1e-4)
+        assert m["epochs"] == epochs <= TINY["max_epochs"]
         for ext in (".json", ".npz", ".flow.json"):
             assert Path(m["model"] + ext).exists()
         for figure in m["figures"]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from tests.cli.helpers import TINY, nnoa_within_5
 
 from visavoid.cli import collect, evaluate, train
 from visavoid.data import Dataset
@@ -13,30 +14,24 @@ from visavoid.sim.robots import PioneerConfig
 
 
 @pytest.mark.slow
-def test_collect_train_evaluate(tmp_path):
-    data = tmp_path / "flow"
-    summary = collect.run(
-        collect.Config(
-            out=data,
-            train_samples=120,
-            test_samples=40,
-            seconds=8.0,
-            backend="dis",
-            workers=2,
-            progress=False,
-        )
-    )
-    assert summary["train"]["usable_mirrored"] >= 120
-    assert summary["test"]["usable_mirrored"] >= 40
+def test_collect_train_evaluate(tiny_demo, tmp_path):
+    """From the demo's collection and network (the same `collect` and `train` runs, made
+    once a session): aggregation, training on both sets, and trials."""
+    out, s = tiny_demo
+    data, model, summary = out / "flow", out / "models" / "nnoa", s["flow"]
     saved = json.loads((data / "collect.json").read_text())
-    assert saved["train"]["episodes"] == summary["train"]["episodes"]
+    for part in ("train", "test"):
+        assert summary[part]["usable_mirrored"] >= TINY[f"{part}_samples"]
+        assert saved[part]["episodes"] == summary[part]["episodes"]
     with pytest.raises(FileExistsError, match="already exists"):
         collect.run(collect.Config(out=data, train_samples=10, test_samples=10))
 
-    model = tmp_path / "models" / "nnoa"
-    report = train.run(train.Config(data=data, out=model, max_epochs=30, patience=10))
+    report = json.loads(model.with_name("nnoa.report.json").read_text())
     assert report["train_samples"] == summary["train"]["usable_mirrored"]
-    assert 0.0 <= report["test_within_5"] <= 1.0 and report["epochs"] <= 30
+    # the report's figures are those of the saved network on the saved test set
+    within_5, epochs = nnoa_within_5(model, data)
+    assert report["test_within_5"] == pytest.approx(within_5, abs=1e-4)
+    assert report["epochs"] == epochs <= TINY["max_epochs"]
     for suffix in (".json", ".npz", ".flow.json", ".errors.png", ".mse.png", ".report.json"):
         assert model.with_name("nnoa" + suffix).exists(), suffix
 

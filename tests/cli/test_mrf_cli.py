@@ -6,28 +6,32 @@ import json
 
 import numpy as np
 import pytest
+from tests.cli.helpers import MRF_ARGS, recall_of
 
 from visavoid.cli import main
 from visavoid.models.region_mrf import RegionMRF
 
 
 @pytest.mark.slow
-def test_train_mrf_then_evaluate_the_aerial_trials(tmp_path, capsys):
-    out = tmp_path / "models" / "mrf"
-    args = ["train", "mrf", "--images", "16", "--bands", "1", "--classes", "pole,fence"]
-    assert main([*args, "--max-samples", "1500", "--out", str(out)]) == 0
-    report = json.loads((tmp_path / "models" / "mrf.report.json").read_text())
+def test_train_mrf_then_evaluate_the_aerial_trials(mrf_pole_fence, tmp_path, capsys):
+    out, report, printed = mrf_pole_fence
     assert report["train_images"] + report["test_images"] == 16
     assert set(report["table"]) == {"local only", "full MRF (bp)"}
-    for row in report["table"].values():
-        for key in ("pole", "fence", "average", "any"):
-            assert 0.0 <= row[key]["recall"] <= 1.0
+    local, full = report["table"]["local only"], report["table"]["full MRF (bp)"]
+    for key in ("pole", "fence", "any"):
+        # both rows score the same held-out pixels, and each recall is of its own counts
+        assert local[key]["tp"] + local[key]["fn"] == full[key]["tp"] + full[key]["fn"] > 0
+        for row in (local, full):
+            assert row[key]["recall"] == pytest.approx(recall_of(row[key])), key
+    for row in (local, full):  # both classes show in the test images: their mean
+        mean = (row["pole"]["recall"] + row["fence"]["recall"]) / 2
+        assert row["average"]["recall"] == pytest.approx(mean)
     assert report["max_nonzero"] <= 20
     curve = report["cell_pr"]["full MRF (bp)"]
     assert np.all(np.diff(curve["recall"]) <= 1e-12)  # recall never rises with the threshold
     model = RegionMRF.load(out)
     assert model.classes_ == ("pole", "fence")
-    assert "full MRF (bp)" in capsys.readouterr().out
+    assert "full MRF (bp)" in printed
 
     ev = tmp_path / "eval"
     assert main([
@@ -47,8 +51,7 @@ def test_train_mrf_then_evaluate_the_aerial_trials(tmp_path, capsys):
 
 def test_a_prior_for_obstacles_is_reported_beside_the_local_labels_at_it(tmp_path):
     out = tmp_path / "mrf"
-    args = ["train", "mrf", "--images", "16", "--bands", "1", "--classes", "pole,fence"]
-    assert main([*args, "--max-samples", "1500", "--prior-log-odds", "1.5", "--out", str(out)]) == 0
+    assert main([*MRF_ARGS, "--prior-log-odds", "1.5", "--out", str(out)]) == 0
     report = json.loads((tmp_path / "mrf.report.json").read_text())
     table = report["table"]
     assert set(table) == {"local only", "local only, prior 1.5", "full MRF (bp), prior 1.5"}
@@ -79,10 +82,8 @@ def test_train_and_evaluate_name_their_bad_inputs(tmp_path, capsys):
     assert "nowhere" in capsys.readouterr().err
 
 
-def test_the_sequence_course_flies_fence_then_pole(tmp_path, capsys):
-    out = tmp_path / "mrf"
-    args = ["train", "mrf", "--images", "16", "--bands", "1", "--classes", "pole,fence"]
-    assert main([*args, "--max-samples", "1500", "--out", str(out)]) == 0
+def test_the_sequence_course_flies_fence_then_pole(mrf_pole_fence, tmp_path, capsys):
+    out = mrf_pole_fence[0]
     ev = tmp_path / "seq"
     assert main([
         "evaluate", "--policy", "mrf", "--model", str(out), "--sequence", "--trials", "2",

@@ -71,7 +71,6 @@ def test_a_trial_flies_every_manoeuvre_and_scores_the_choice(model):
     assert result.blocked and result.flight_safe["up"]
     assert result.motion_ok == result.flight_safe[result.chosen]
     assert result.success == result.motion_ok  # no execution noise: the exact flight
-    assert 0.0 <= result.found <= 1.0 and 0.0 <= result.false_share <= 1.0
     assert result.classification_ok == (result.found >= 0.5 and result.false_share < 0.1)
     assert set(result.scores) == set(MANOEUVRES)
     again = run_aerial_trial(spec)

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from visavoid.cli import analyze, main
+from visavoid.errors import InputNotFoundError
 from visavoid.evaluation.course_results import combine_course_runs, parse_runs
 from visavoid.evaluation.course_trials import summarize_courses
 
@@ -87,7 +88,7 @@ def test_a_trial_counted_twice_or_an_unnamed_policy_is_refused(runs):
         combine_course_runs(parse_runs(f"k={first}@other"))
     with pytest.raises(ValueError, match="LABEL=PATH"):
         parse_runs(f"{first}")
-    with pytest.raises(FileNotFoundError, match="no such file"):
+    with pytest.raises(InputNotFoundError, match="no such file"):
         combine_course_runs(parse_runs(f"k={first}/missing"))
 
 
@@ -119,3 +120,10 @@ def test_analyze_courses_writes_the_pooled_table_and_plot(runs, tmp_path):
     assert "| all | 33% done, 2 hit (2 unseen" in (out / "courses.md").read_text()
     assert (out / "pilots.png").stat().st_size > 10_000
     assert main(["analyze", "courses", "--out", str(tmp_path / "x")]) == 2  # no --runs
+
+
+@pytest.mark.parametrize("runs", ["x=/nowhere", "garbage"], ids=["missing", "malformed"])
+def test_analyze_courses_bad_runs_is_one_line_not_a_traceback(runs, capsys):
+    assert main(["analyze", "courses", "--runs", runs]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("visavoid analyze: error:")

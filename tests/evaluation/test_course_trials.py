@@ -13,7 +13,6 @@ from visavoid.evaluation.course_trials import (
     COURSE_TESTS,
     CourseTrialResult,
     CourseTrialSpec,
-    _hit_points,
     course_test,
     in_view,
     out_of_view_s,
@@ -27,6 +26,7 @@ from visavoid.evaluation.course_trials import (
 from visavoid.sim.robots.fumebot import FumeBotConfig
 from visavoid.sim.worlds import make_world
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass
+from visavoid.tasks.course import _hit_points
 
 
 def test_every_paper_test_is_there_and_names_are_checked():

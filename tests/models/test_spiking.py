@@ -217,9 +217,19 @@ def test_invalid_config_raises_naming_the_value_and_the_fix(kwargs, match):
         SpikingConfig(**kwargs)
 
 
-def test_config_at_the_paper_range_limits_is_valid():
-    SpikingConfig(threshold=200, self_weight=199, neighbour_weight=20, leak=10)
-    SpikingConfig(threshold=200, self_weight=160, neighbour_weight=40, leak=20)
+@pytest.mark.parametrize(
+    ("field", "low", "high"),
+    [("self_weight", 160, 199), ("neighbour_weight", 20, 40), ("leak", 10, 20)],
+)
+def test_config_takes_the_paper_ranges_up_to_their_limits_and_not_beyond(field, low, high):
+    """The ranges scale with the threshold (alpha = 200 here): both ends are taken and
+    kept, one past either end is refused, naming the range."""
+    base = dict(threshold=200, self_weight=180, neighbour_weight=30, leak=15)
+    for value in (low, high):
+        assert getattr(SpikingConfig(**{**base, field: value}), field) == value
+    for value in (low - 1, high + 1):
+        with pytest.raises(ValueError, match=rf"'{field}' .* \[{low}, {high}\]\. Got {value} "):
+            SpikingConfig(**{**base, field: value})
 
 
 def test_input_errors_say_how_to_fix_them():

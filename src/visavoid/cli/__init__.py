@@ -1,6 +1,13 @@
 """The `visavoid` command line: one module per command, each a thin layer over the library.
 
 Every command module holds a `Config` dataclass and `run(cfg)`, which tests call directly.
+
+Errors: a `VisavoidError` (a bad option, a missing or foreign input, an output that exists)
+is printed as one line, ``visavoid COMMAND: error: MESSAGE``, and the exit status is 2. So
+is an error the operating system raised on a path (`FileNotFoundError`, `FileExistsError`,
+`NotADirectoryError`, `IsADirectoryError`, `PermissionError` carrying the path in
+`filename`): a command's paths are the user's, and the line names the path. Every other
+exception is a bug, not a user mistake, and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -30,6 +37,17 @@ COMMANDS = {
 }
 
 
+#: errors the operating system raises on a path that a user names; printed as one line when
+#: they carry the path (`filename`)
+OS_PATH_ERRORS = (
+    FileExistsError,
+    FileNotFoundError,
+    NotADirectoryError,
+    IsADirectoryError,
+    PermissionError,
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="visavoid",
@@ -52,7 +70,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the `visavoid` console script; returns the exit status."""
+    """Entry point of the `visavoid` console script; returns the exit status.
+
+    A user error (a `VisavoidError`, or an `OS_PATH_ERRORS` error naming its path) prints one
+    line and returns 2; any other exception propagates with its traceback.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -62,11 +84,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = config_from_args(mod.Config, args)
         mod.run(cfg)
-    except (VisavoidError, ValueError, KeyError, FileExistsError, FileNotFoundError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"visavoid {args.command}: error: {message}", file=sys.stderr)
-        return 2
+    except VisavoidError as exc:
+        return _user_error(args.command, str(exc))
+    except OS_PATH_ERRORS as exc:
+        if exc.filename is None:  # raised by hand, not by the OS: a VisavoidError is due
+            raise
+        return _user_error(args.command, f"{exc.strerror}: {exc.filename}")
     return 0
+
+
+def _user_error(command: str, message: str) -> int:
+    print(f"visavoid {command}: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -8,6 +8,8 @@ import types
 import typing
 from pathlib import Path
 
+from visavoid.errors import ConfigError, OutputExistsError
+
 
 def opt(default, help: str, *, positional: bool = False, choices=None, short: str | None = None):
     """A config field with its command-line help (and optionally positional or choices)."""
@@ -73,47 +75,49 @@ MAX_WORKERS = 64
 
 
 def check_seconds(flag: str, value: float, what: str, high: float = MAX_SECONDS) -> None:
-    """Raise ValueError unless `0 < value <= high` (seconds; `what` says per what).
+    """Raise ConfigError (a ValueError) unless `0 < value <= high` (seconds; `what` says per
+    what).
 
     >>> check_seconds("--seconds", float("inf"), "per trial")
     Traceback (most recent call last):
     ...
-    ValueError: --seconds must be above 0 s and at most 3600 s per trial. Got inf.
+    visavoid.errors.ConfigError: --seconds must be above 0 s and at most 3600 s per trial. Got inf.
     """
     if not (isinstance(value, (int, float)) and 0 < value <= high):
         per = f" {what}" if what else ""
-        raise ValueError(f"{flag} must be above 0 s and at most {high:g} s{per}. Got {value}.")
+        raise ConfigError(f"{flag} must be above 0 s and at most {high:g} s{per}. Got {value}.")
 
 
 def check_count(flag: str, value: int, low: int = 1, high: int | None = None, what: str = ""):
-    """Raise ValueError unless `value` is an int in `low..high` (`what`: a note on why).
+    """Raise ConfigError (a ValueError) unless `value` is an int in `low..high` (`what`: a
+    note on why).
 
-    >>> check_count("--workers", 1000, 1, 64, "worker processes")
+    >>> check_count("--workers", 1000, 1, 64, "worker processes")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: --workers must be a whole number in 1..64 (worker processes). Got 1000.
+    visavoid.errors.ConfigError: --workers must be a whole number in 1..64 (worker ... Got 1000.
     """
     ok = isinstance(value, int) and low <= value and (high is None or value <= high)
     if not ok:
         note = f" ({what})" if what else ""
         if high is None:
-            raise ValueError(f"{flag} must be at least {low}{note}. Got {value}.")
-        raise ValueError(f"{flag} must be a whole number in {low}..{high}{note}. Got {value}.")
+            raise ConfigError(f"{flag} must be at least {low}{note}. Got {value}.")
+        raise ConfigError(f"{flag} must be a whole number in {low}..{high}{note}. Got {value}.")
 
 
 def check_workers(value: int, flag: str = "--workers") -> None:
-    """Raise ValueError unless `1 <= value <= MAX_WORKERS`."""
+    """Raise ConfigError (a ValueError) unless `1 <= value <= MAX_WORKERS`."""
     check_count(flag, value, 1, MAX_WORKERS, "worker processes")
 
 
 def check_out_folder(path: Path, flag: str = "--out") -> None:
-    """Raise FileExistsError when `path` exists and is not a folder (checked before a long run
-    that would write into it only at its end)."""
+    """Raise OutputExistsError (a FileExistsError) when `path` exists and is not a folder
+    (checked before a long run that would write into it only at its end)."""
     if path.exists() and not path.is_dir():
-        raise FileExistsError(f"{flag} {path} is a file, not a folder; pass a folder.")
+        raise OutputExistsError(f"{flag} {path} is a file, not a folder; pass a folder.")
     for parent in path.parents:
         if parent.exists() and not parent.is_dir():
-            raise FileExistsError(f"{flag} {path}: {parent} is a file, not a folder.")
+            raise OutputExistsError(f"{flag} {path}: {parent} is a file, not a folder.")
 
 
 def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> None:
@@ -124,16 +128,17 @@ def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> No
     collection writes (collect.json); `resume_hint` is how to go on with one that stopped.
 
     Raises:
-        FileExistsError: `root` holds finished episodes or other files, or is a file.
+        OutputExistsError: (a FileExistsError) `root` holds finished episodes or other
+            files, or is a file.
     """
     from visavoid.data.dataset import EPISODE_RE
 
     if not root.exists():
         return
     if not root.is_dir():
-        raise FileExistsError(f"{root} is a file, not a folder; pass another --out.")
+        raise OutputExistsError(f"{root} is a file, not a folder; pass another --out.")
     if done.exists():
-        raise FileExistsError(
+        raise OutputExistsError(
             f"{root} already exists and holds a finished collection ({done.name}); pass "
             f"another --out."
         )
@@ -142,13 +147,13 @@ def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> No
     ours = ("meta.json", "collect.run.json")
     leftovers = [p for p in files if p.name in ours or EPISODE_RE.fullmatch(p.name)]
     if finished:
-        raise FileExistsError(
+        raise OutputExistsError(
             f"{root} holds {len(finished)} finished episode(s) of a collection that did not "
             f"finish (no {done.name}); they are kept: {resume_hint}pass another --out (or "
             f"remove the folder) to collect anew."
         )
     if len(leftovers) != len(files):
-        raise FileExistsError(f"{root} already exists and holds other files; pass another --out.")
+        raise OutputExistsError(f"{root} already exists and holds other files; pass another --out.")
     for p in leftovers:  # meta.json and interrupted episodes of a failed run, nothing else
         p.unlink()
     if files:

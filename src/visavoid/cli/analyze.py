@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from visavoid.cli._args import check_out_folder, opt
+from visavoid.errors import ConfigError
 
 
 @dataclass
@@ -60,7 +61,7 @@ def run_courses(cfg: Config) -> dict:
     from visavoid.evaluation.course_trials import save_course_summary, summarize_courses
 
     if not cfg.runs.strip():
-        raise ValueError(
+        raise ConfigError(
             "analyze courses needs --runs LABEL=PATH[@POLICY],..., e.g. --runs "
             "keys=/tmp/ev1@keys,path=/tmp/ev2"
         )

@@ -25,6 +25,7 @@ from visavoid.cli._args import (
     opt,
     reuse_failed_collection,
 )
+from visavoid.errors import ConfigError
 
 TEST_WORLD_SEED = 1000  #: the test set's worlds start here, far from the training seeds
 
@@ -110,9 +111,9 @@ def _driver_options(cfg: Config) -> dict:
     try:
         options = json.loads(cfg.driver_options) if cfg.driver_options.strip() else {}
     except ValueError as exc:
-        raise ValueError(f"--driver-options is not valid JSON ({exc}).") from exc
+        raise ConfigError(f"--driver-options is not valid JSON ({exc}).") from exc
     if not isinstance(options, dict):
-        raise ValueError("--driver-options must be a JSON object, e.g. '{\"recovery_votes\": 3}'.")
+        raise ConfigError("--driver-options must be a JSON object, e.g. '{\"recovery_votes\": 3}'.")
     return options
 
 
@@ -125,14 +126,14 @@ def run(cfg: Config) -> dict:
     check_workers(cfg.workers)
     check_seconds("--seconds", cfg.seconds, "per episode")
     if not (isinstance(cfg.sample_hz, (int, float)) and 0 < cfg.sample_hz <= 100):
-        raise ValueError(f"--sample-hz must be above 0 and at most 100. Got {cfg.sample_hz}.")
+        raise ConfigError(f"--sample-hz must be above 0 and at most 100. Got {cfg.sample_hz}.")
     if cfg.driver is not None:
         from visavoid.policies import make_policy
         from visavoid.sim.robots import PioneerConfig
 
         options = _driver_options(cfg)
         if "model" in options:
-            raise ValueError("--driver-options: model is set by --driver; leave it out.")
+            raise ConfigError("--driver-options: model is set by --driver; leave it out.")
         # a bad model or option fails here, not in every worker
         make_policy("nnoa", PioneerConfig(), model=cfg.driver, **options)
     if cfg.world == "lab":

@@ -28,6 +28,7 @@ from visavoid.cli._args import (
     opt,
     reuse_failed_collection,
 )
+from visavoid.errors import ConfigError
 
 
 @dataclass
@@ -101,9 +102,9 @@ def _resumed_episodes(cfg: Config) -> dict[tuple, object]:
 
     run_file = cfg.out / RUN_FILE
     if (cfg.out / "collect.json").exists():
-        raise ValueError(f"--resume: {cfg.out} holds a finished collection; nothing to resume.")
+        raise ConfigError(f"--resume: {cfg.out} holds a finished collection; nothing to resume.")
     if not run_file.is_file():
-        raise ValueError(
+        raise ConfigError(
             f"--resume: {cfg.out} holds no stopped collection to go on with (no {RUN_FILE}, "
             f"which a collection writes when it starts); drop --resume or pass another --out."
         )
@@ -111,7 +112,7 @@ def _resumed_episodes(cfg: Config) -> dict[tuple, object]:
     now = _plan_options(cfg)
     differ = sorted(k for k in now.keys() | before.keys() if now.get(k) != before.get(k))
     if differ:
-        raise ValueError(
+        raise ConfigError(
             f"--resume: the collection at {cfg.out} ran with other options: "
             + ", ".join(
                 f"--{k.replace('_', '-')} {before.get(k)} (now {now.get(k)})" for k in differ
@@ -137,18 +138,18 @@ def _driver_options(cfg: Config) -> dict:
     if not cfg.driver_options.strip():
         return {}
     if cfg.driver is None:
-        raise ValueError("--driver-options sets the driver's options: it needs --driver.")
+        raise ConfigError("--driver-options sets the driver's options: it needs --driver.")
     try:
         options = json.loads(cfg.driver_options)
     except json.JSONDecodeError as e:
-        raise ValueError(
+        raise ConfigError(
             f"--driver-options must be a JSON object, e.g. '{{\"side_guard\": 0.5}}' ({e})."
         ) from None
     if not isinstance(options, dict):
-        raise ValueError(f"--driver-options must be a JSON object. Got {cfg.driver_options!r}.")
+        raise ConfigError(f"--driver-options must be a JSON object. Got {cfg.driver_options!r}.")
     for key, flag in (("model", "--driver"), ("threshold", "--driver-threshold")):
         if key in options:
-            raise ValueError(f"--driver-options: {key} is set by {flag}; leave it out.")
+            raise ConfigError(f"--driver-options: {key} is set by {flag}; leave it out.")
     return options
 
 
@@ -167,7 +168,7 @@ def parse_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise ValueError(
+        raise ConfigError(
             f"A frame size must be WIDTHxHEIGHT, e.g. 160x120. Got {text!r}."
         ) from None
     return w, h
@@ -189,7 +190,7 @@ def run(cfg: Config) -> dict:
 
     courses = [c.strip() for c in cfg.courses.split(",") if c.strip()]
     if not courses:
-        raise ValueError("--courses names no course; e.g. --courses gate:standing")
+        raise ConfigError("--courses names no course; e.g. --courses gate:standing")
     for name, value, least in (
         ("episodes", cfg.episodes, 1),
         ("frames", cfg.frames, 0),
@@ -199,9 +200,9 @@ def run(cfg: Config) -> dict:
     check_workers(cfg.workers)
     check_seconds("--seconds", cfg.seconds, "per episode")
     if not (isinstance(cfg.fps, (int, float)) and 0 < cfg.fps <= 1000):
-        raise ValueError(f"--fps must be above 0 and at most 1000. Got {cfg.fps}.")
+        raise ConfigError(f"--fps must be above 0 and at most 1000. Got {cfg.fps}.")
     if not (isinstance(cfg.slip_rate, (int, float)) and 0 <= cfg.slip_rate <= 1):
-        raise ValueError(f"--slip-rate must be in [0, 1] (slips per frame). Got {cfg.slip_rate}.")
+        raise ConfigError(f"--slip-rate must be in [0, 1] (slips per frame). Got {cfg.slip_rate}.")
     # a folder that a failed run left without finished episodes is reused
     done = _resumed_episodes(cfg) if cfg.resume else {}
     if not cfg.resume:
@@ -227,7 +228,7 @@ def run(cfg: Config) -> dict:
         try:
             CNNPolicy(config, str(cfg.driver), **fields["driver_options"])
         except TypeError as e:  # an option the policy does not have
-            raise ValueError(
+            raise ConfigError(
                 f"--driver-options: {e}; the README lists the cnn policy's options "
                 f"(side_guard, ray_memory_s, ...)."
             ) from None

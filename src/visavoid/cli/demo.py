@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from visavoid.cli._args import check_seconds, check_workers, opt
+from visavoid.errors import ConfigError, OutputExistsError
 from visavoid.sim.worlds import world_names
 
 #: trial worlds: the collection's world (in layouts it did not collect in) and the unseen one
@@ -137,15 +138,15 @@ def _check(cfg: Config) -> None:
     for name in ("steps", "train_samples", "test_samples", "max_epochs", "trials", "workers",
                  "aerial_trials", "cnn_epochs", "cnn_trials"):  # fmt: skip
         if getattr(cfg, name) < 1:
-            raise ValueError(
+            raise ConfigError(
                 f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
             )
     if cfg.mrf_images < 10:
-        raise ValueError(f"--mrf-images must be at least 10. Got {cfg.mrf_images}.")
+        raise ConfigError(f"--mrf-images must be at least 10. Got {cfg.mrf_images}.")
     if cfg.cnn_rounds < 0:
-        raise ValueError(f"--cnn-rounds must be at least 0. Got {cfg.cnn_rounds}.")
+        raise ConfigError(f"--cnn-rounds must be at least 0. Got {cfg.cnn_rounds}.")
     if cfg.cnn_episodes < 2:
-        raise ValueError(
+        raise ConfigError(
             "--cnn-episodes must be at least 2 (whole drives are held out). "
             f"Got {cfg.cnn_episodes}."
         )
@@ -156,7 +157,7 @@ def _check(cfg: Config) -> None:
     for part in ("dataset", "flow", "models", "eval", "analysis", "keys", *rounds, VIDEO_NAME,
                  "summary.json"):  # fmt: skip
         if (cfg.out / part).exists():
-            raise FileExistsError(
+            raise OutputExistsError(
                 f"{cfg.out / part} already exists; pass another --out or remove it."
             )
 

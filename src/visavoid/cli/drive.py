@@ -54,7 +54,9 @@ def run(cfg: Config) -> DriveSummary:
     from visavoid.data import DatasetMeta, Recorder
     from visavoid.policies import make_policy
     from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.runtime import Progress, rollout
     from visavoid.sim.worlds import make_world
+    from visavoid.tasks import DriveTask
 
     check_count("--episodes", cfg.episodes, 1)
     check_count("--steps", cfg.steps, 1, 36_000, "0.1 s each: at most an hour an episode")
@@ -85,7 +87,6 @@ def run(cfg: Config) -> DriveSummary:
                 ep_seed = cfg.seed * 1000 + e
                 obs = robot.reset(seed=ep_seed)
                 policy.reset(ep_seed)
-                path = [obs.truth.pose[:2].copy()]
                 with rec.episode(
                     world=cfg.world,
                     world_seed=cfg.seed,
@@ -93,21 +94,15 @@ def run(cfg: Config) -> DriveSummary:
                     driver=cfg.driver,
                     start=str(robot.start_pose),
                 ) as ep:
-                    for _ in range(cfg.steps):
-                        expert = policy.act(obs)
-                        executed = robot.apply(expert)
-                        ep.add(obs, executed=executed, expert=expert)
-                        obs = robot.observe()
-                        path.append(obs.truth.pose[:2].copy())
-                        bar.update(1)
-                        if obs.truth.collision:
-                            summary.collisions += 1
-                            if cfg.stop_on_collision:
-                                break
+                    task = DriveTask(cfg.steps, stop_on_collision=cfg.stop_on_collision)
+                    hooks = [_Record(ep), Progress(bar)]
+                    drive = rollout(robot, policy, task, hooks=hooks)
+                    summary.collisions += drive["collisions"]
+                    obs = hooks[0].last
                     summary.frames += ep.n_frames
                     summary.episodes.append(ep.index)
                 summary.last_observation = obs
-                p = np.array(path)
+                p = np.ascontiguousarray(drive["path"][:, :2])
                 summary.paths.append(p)
                 summary.distance_m += float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
         bar.close()
@@ -116,6 +111,18 @@ def run(cfg: Config) -> DriveSummary:
         f"{summary.distance_m:.1f} m driven, {summary.collisions} collision(s) -> {cfg.out}"
     )
     return summary
+
+
+class _Record:
+    """The rollout hook of `run`: each step's observation with the executed and the expert
+    command into the recorder's episode `ep`; `last` is the latest observation."""
+
+    def __init__(self, ep):
+        self.ep, self.last = ep, None
+
+    def on_step(self, step) -> None:
+        self.ep.add(step.observation, executed=step.executed, expert=step.action)
+        self.last = step.next_observation
 
 
 __all__ = ["Config", "DriveSummary", "run"]

@@ -25,13 +25,11 @@ and flies it; `--trials` per class:
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from visavoid.cli._args import check_out_folder, check_seconds, check_workers, opt
+from visavoid.errors import ConfigError
 from visavoid.evaluation.course_trials import COURSE_TESTS
 from visavoid.sim.worlds import world_names
 
@@ -104,26 +102,26 @@ def build_specs(cfg: Config) -> list:
 
     robot = cfg.robot or "pioneer"
     if robot == "aerial":
-        raise ValueError(
+        raise ConfigError(
             "The aerial robot flies the mrf policy only (`--policy mrf`); ground policies "
             "drive pioneer or fumebot."
         )
     entries = [p.strip() for p in cfg.policies.split(",") if p.strip()]
     if not entries:
-        raise ValueError("--policies is empty; name at least one policy.")
+        raise ConfigError("--policies is empty; name at least one policy.")
     policy_of = {}
     for entry in entries:
         label, _, name = entry.rpartition("=")
         label, name = (label or name).strip(), name.strip()
         if label in policy_of:
-            raise ValueError(f"--policies names {label!r} twice; give one a label=name entry.")
+            raise ConfigError(f"--policies names {label!r} twice; give one a label=name entry.")
         if name not in policy_names():
             make_policy(name, robot_config(robot))  # raises the did-you-mean error
         policy_of[label] = name
     per_label = _label_options(cfg, policy_of)
     for name in ("trials", "starts_per_world", "workers"):
         if getattr(cfg, name) < 1:
-            raise ValueError(
+            raise ConfigError(
                 f"--{name.replace('_', '-')} must be at least 1. Got {getattr(cfg, name)}."
             )
     options = {}
@@ -133,7 +131,7 @@ def build_specs(cfg: Config) -> list:
             if cfg.model is not None:
                 options[label].setdefault("model", str(cfg.model))
             if "model" not in options[label]:
-                raise ValueError(f"{label} needs a trained model: pass --model PATH.")
+                raise ConfigError(f"{label} needs a trained model: pass --model PATH.")
         # a missing or bad model, or a bad option, stops here, before any trial runs
         make_policy(name, robot_config(robot), **options[label])
     per_world = cfg.starts_per_world
@@ -174,14 +172,14 @@ def _label_options(cfg: Config, labels) -> dict[str, dict]:
     try:
         per_label = json.loads(cfg.options) if cfg.options.strip() else {}
     except ValueError as exc:
-        raise ValueError(f"--options is not valid JSON ({exc}).") from exc
+        raise ConfigError(f"--options is not valid JSON ({exc}).") from exc
     if not isinstance(per_label, dict) or not all(isinstance(v, dict) for v in per_label.values()):
-        raise ValueError(
+        raise ConfigError(
             '--options must be a JSON object of objects, e.g. \'{"nnoa": {"recovery_votes": 3}}\'.'
         )
     unknown = set(per_label) - set(labels)
     if unknown:
-        raise ValueError(
+        raise ConfigError(
             f"--options names {sorted(unknown)}, which --policies does not; labels: "
             f"{sorted(labels)}."
         )
@@ -215,12 +213,12 @@ def run(cfg: Config) -> dict:
     if cfg.robot.startswith("tcp://"):
         return run_remote(cfg)
     if cfg.robot not in ("pioneer", "fumebot", "aerial"):
-        raise ValueError(
+        raise ConfigError(
             f"--robot {cfg.robot!r}: choose pioneer, fumebot or aerial, or give a robot "
             "agent's address tcp://HOST:PORT."
         )
     if cfg.sequence and not (cfg.robot == "aerial" or aerial):
-        raise ValueError("--sequence flies the aerial robot: use it with --policy mrf.")
+        raise ConfigError("--sequence flies the aerial robot: use it with --policy mrf.")
     if cfg.robot == "aerial" or aerial:
         return run_sequence(cfg) if cfg.sequence else run_aerial(cfg)
     specs = build_specs(cfg)
@@ -266,10 +264,10 @@ def aerial_specs(cfg: Config) -> list:
 
     entries = _entries(cfg)
     if not entries:
-        raise ValueError("--policies is empty; name at least one policy.")
+        raise ConfigError("--policies is empty; name at least one policy.")
     others = sorted({name for name in entries.values() if name != "mrf"})
     if others or cfg.robot != "aerial":
-        raise ValueError(
+        raise ConfigError(
             f"The aerial robot flies the mrf policy only, and mrf flies the aerial robot; got "
             f"policies {others or sorted(set(entries.values()))} with --robot {cfg.robot}. "
             "Run ground policies and mrf in separate evaluations."
@@ -277,16 +275,18 @@ def aerial_specs(cfg: Config) -> list:
     classes = [c.strip() for c in cfg.classes.split(",") if c.strip()]
     bad = [c for c in classes if c not in CLASS_WORLDS]
     if bad or not classes:
-        raise ValueError(f"--classes takes classes of {sorted(CLASS_WORLDS)}; got {cfg.classes!r}.")
+        raise ConfigError(
+            f"--classes takes classes of {sorted(CLASS_WORLDS)}; got {cfg.classes!r}."
+        )
     per_label = _label_options(cfg, entries)
     if cfg.trials < 1 or cfg.workers < 1:
-        raise ValueError("--trials and --workers must be at least 1.")
+        raise ConfigError("--trials and --workers must be at least 1.")
     specs = []
     for label in entries:
         options = dict(per_label.get(label, {}))
         model = options.pop("model", None) or (None if cfg.model is None else str(cfg.model))
         if model is None:
-            raise ValueError(f"{label} needs a trained region model: pass --model PATH.")
+            raise ConfigError(f"{label} needs a trained region model: pass --model PATH.")
         # a missing model or a bad option stops here, not in every trial
         make_policy("mrf", AerialConfig(), model=model, **{"classes": classes, **options})
         specs += aerial_specs(
@@ -313,16 +313,16 @@ def course_specs(cfg: Config) -> list:
 
     entries = _entries(cfg)
     if not entries:
-        raise ValueError("--policies is empty; name at least one policy.")
+        raise ConfigError("--policies is empty; name at least one policy.")
     if cfg.robot not in (None, "fumebot"):
-        raise ValueError(f"The course tests drive the fumebot robot, not --robot {cfg.robot}.")
+        raise ConfigError(f"The course tests drive the fumebot robot, not --robot {cfg.robot}.")
     names = [t.strip() for t in (cfg.tests or "all").split(",") if t.strip()]
     tests = [t.name for t in COURSE_TESTS] if names == ["all"] else names
     for t in tests:
         course_test(t)  # raises the did-you-mean error
     for name in ("trials", "workers"):
         if getattr(cfg, name) < 1:
-            raise ValueError(f"--{name} must be at least 1. Got {getattr(cfg, name)}.")
+            raise ConfigError(f"--{name} must be at least 1. Got {getattr(cfg, name)}.")
     per_label = _label_options(cfg, entries)
     options = {}
     for label, name in entries.items():
@@ -333,7 +333,7 @@ def course_specs(cfg: Config) -> list:
             if cfg.model is not None:
                 options[label].setdefault("model", str(cfg.model))
             if "model" not in options[label]:
-                raise ValueError(f"{label} needs a trained model: pass --model PATH.")
+                raise ConfigError(f"{label} needs a trained model: pass --model PATH.")
         if name != "course-operator":
             # a missing or bad model, or a bad option, stops here, before any trial runs
             make_policy(name, robot_config("fumebot"), **options[label])
@@ -464,18 +464,18 @@ def run_sequence(cfg: Config) -> dict:
 
     entries = _entries(cfg)
     if set(entries.values()) != {"mrf"}:
-        raise ValueError(
+        raise ConfigError(
             f"--sequence flies the mrf policy only; got {sorted(set(entries.values()))}."
         )
     if cfg.trials < 1:
-        raise ValueError("--trials (course seeds) must be at least 1.")
+        raise ConfigError("--trials (course seeds) must be at least 1.")
     per_label = _label_options(cfg, entries)
     factories = {}
     for label in entries:
         options = {"classes": list(SEQUENCE_CLASSES)} | dict(per_label.get(label, {}))
         model = options.pop("model", None) or (None if cfg.model is None else str(cfg.model))
         if model is None:
-            raise ValueError(f"{label} needs a trained region model: pass --model PATH.")
+            raise ConfigError(f"{label} needs a trained region model: pass --model PATH.")
         make_policy("mrf", AerialConfig(), model=model, **options)  # bad options fail here
         factories[label] = lambda m=model, o=options: MRFPolicy(AerialConfig(), m, **o)
     factories |= {"truth": TruthPolicy, "forward": ForwardPolicy}
@@ -502,11 +502,13 @@ def run_remote(cfg: Config) -> dict:
     from visavoid.cli.robot_agent import read_token
     from visavoid.policies import is_learned, make_policy
     from visavoid.robot.remote import RemoteRobot
+    from visavoid.runtime import rollout
     from visavoid.sim.robots import robot_config
+    from visavoid.tasks import TimedDrive
 
     entries = _entries(cfg)
     if not entries:
-        raise ValueError("--policies is empty; name at least one policy.")
+        raise ConfigError("--policies is empty; name at least one policy.")
     per_label = _label_options(cfg, entries)
     config = robot_config(cfg.remote_robot)
     token = read_token(None)
@@ -520,29 +522,17 @@ def run_remote(cfg: Config) -> dict:
     for label, name in entries.items():
         policy = policies[label]
         policy.reset(cfg.seed)
+        n = max(1, round(cfg.seconds / config.control_period_s))
+        task = TimedDrive(n, period_s=config.control_period_s)
         with RemoteRobot(cfg.robot, config, token=token) as robot:
-            obs = robot.observe()
-            n = max(1, round(cfg.seconds / config.control_period_s))
-            poses, distance, collided, step_ms = [], 0.0, False, []
-            for _ in range(n):
-                t0 = time.perf_counter()
-                executed = robot.apply(policy.act(obs))
-                obs = robot.observe()
-                step_ms.append(1e3 * (time.perf_counter() - t0))
-                if obs.truth is not None:
-                    poses.append(obs.truth.pose.tolist())
-                    collided |= obs.truth.collision
-                else:
-                    distance += abs(executed.v_m_s) * config.control_period_s
-            if len(poses) > 1:
-                p = np.array(poses)
-                distance = float(np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1).sum())
+            drive = rollout(robot, policy, task)
+        poses, distance, collided = drive["path"], drive["distance_m"], drive["collided"]
         rows[label] = {
             "policy": name,
             "steps": n,
             "distance_m": round(distance, 3),
-            "collided": collided if poses else None,
-            "median_step_ms": round(float(np.median(step_ms)), 2),
+            "collided": collided,
+            "median_step_ms": round(drive["median_step_ms"], 2),
             "path": poses,
         }
         hit = "unknown" if not poses else collided

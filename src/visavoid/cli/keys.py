@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from visavoid.cli._args import opt
+from visavoid.errors import OutputExistsError
 
 
 @dataclass
@@ -31,7 +32,7 @@ def run(cfg: Config) -> dict[str, Path]:
     existing = [p for p in ("server.key", "server.key_secret", "client.key", "client.key_secret")
                 if (out / p).exists()]  # fmt: skip
     if existing and not cfg.force:
-        raise FileExistsError(
+        raise OutputExistsError(
             f"{out} already holds {existing}; pass --force to replace them (clients holding "
             "the old keys will then be refused) or another --out."
         )

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from visavoid.cli._args import opt
+from visavoid.errors import ConfigError, InputNotFoundError
 from visavoid.sim.worlds import world_names
 
 TOKEN_ENV = "VISAVOID_LINK_TOKEN"
@@ -92,7 +93,7 @@ def default_token_path() -> Path:
 def _read_token_file(path: Path, what: str) -> str:
     token = path.read_text().strip()
     if not token:
-        raise ValueError(f"{what} {path} is empty; put the shared token in it.")
+        raise ConfigError(f"{what} {path} is empty; put the shared token in it.")
     return token
 
 
@@ -127,7 +128,7 @@ def read_token(token_file=None) -> str | None:
     if token_file is not None:
         path = Path(token_file)
         if not path.is_file():
-            raise FileNotFoundError(f"--token-file {path} not found.")
+            raise InputNotFoundError(f"--token-file {path} not found.")
         return _read_token_file(path, "--token-file")
     if os.environ.get(TOKEN_ENV):
         return os.environ[TOKEN_ENV].strip() or None
@@ -141,7 +142,7 @@ def _authentication(cfg: Config) -> tuple[str | None, list[str]]:
     given = cfg.token_file is not None or bool(os.environ.get(TOKEN_ENV))
     if cfg.insecure_no_auth:
         if given or cfg.server_key is not None:
-            raise ValueError(
+            raise ConfigError(
                 "--insecure-no-auth turns authentication off, but a token (--token-file or "
                 f"{TOKEN_ENV}) or --server-key was given too: drop one of them."
             )
@@ -194,7 +195,7 @@ def parse_sources(text: str) -> list:
         except ValueError:
             values = []
         if len(values) not in (3, 4):
-            raise ValueError(
+            raise ConfigError(
                 f"--sources item {item!r} must be SENSOR:X,Y,PEAK[,RADIUS], e.g. "
                 "temperature_c:2,1,30."
             )
@@ -219,7 +220,7 @@ def parse_alerts(text: str) -> list:
         except ValueError:
             op = None
         if op is None:
-            raise ValueError(
+            raise ConfigError(
                 f"--alerts item {item!r} must be SENSOR>VALUE or SENSOR<VALUE, e.g. eco2_ppm>1500."
             )
         rules.append(AlertRule(sensor.strip(), above=level) if op == ">" else
@@ -239,7 +240,7 @@ def _monitor(cfg: Config):
     if cfg.notify_webhook:
         notifiers.append(WebhookNotifier(cfg.notify_webhook))
     if notifiers and not rules:
-        raise ValueError("--notify-command and --notify-webhook need --alerts rules to act on.")
+        raise ConfigError("--notify-command and --notify-webhook need --alerts rules to act on.")
     return AlertMonitor(rules, notifiers) if rules else None
 
 
@@ -254,9 +255,9 @@ def run(cfg: Config) -> dict:
         value = getattr(cfg, name)
         if not (math.isfinite(value) and value >= 0):
             flag = "--" + name.replace("_", "-")
-            raise ValueError(f"{flag} must be a finite number >= 0; got {value}.")
+            raise ConfigError(f"{flag} must be a finite number >= 0; got {value}.")
     if not (math.isfinite(cfg.watchdog_s) and 0 < cfg.watchdog_s <= MAX_WATCHDOG_S):
-        raise ValueError(
+        raise ConfigError(
             f"--watchdog-s must be in (0, {MAX_WATCHDOG_S:g}] s (the motors stop when no "
             f"command came for this long); got {cfg.watchdog_s}."
         )

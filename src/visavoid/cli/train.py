@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from visavoid.cli._args import check_out_folder, opt
+from visavoid.errors import ConfigError, OutputExistsError
 
 
 @dataclass
@@ -180,9 +181,9 @@ def run(cfg: Config) -> dict:
     from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance
 
     if not 0 < cfg.extra_weight <= 10:
-        raise ValueError(f"--extra-weight must be in (0, 10]. Got {cfg.extra_weight}.")
+        raise ConfigError(f"--extra-weight must be in (0, 10]. Got {cfg.extra_weight}.")
     if not 0 <= cfg.recovery_share < 1:
-        raise ValueError(f"--recovery-share must be in [0, 1). Got {cfg.recovery_share}.")
+        raise ConfigError(f"--recovery-share must be in [0, 1). Got {cfg.recovery_share}.")
     roots = [cfg.data] + [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
     sets = [load_flow_samples(root / "train", recovery=cfg.recovery) for root in roots]
     train = concat_samples(sets)
@@ -289,11 +290,11 @@ def check_new_model(out: Path, *, overwrite: bool, resume: bool = False, cnn: bo
         return
     for path in (json_path, npz_path):
         if path.exists():
-            raise FileExistsError(
+            raise OutputExistsError(
                 f"{path} already exists; pass --overwrite to replace the model, or another --out."
             )
     if cnn and (state.exists() or partial.exists()):
-        raise FileExistsError(
+        raise OutputExistsError(
             f"{state} holds an unfinished cnn run; pass --resume to go on with it, "
             f"--overwrite to start anew, or another --out."
         )

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from visavoid.errors import ConfigError
 from visavoid.experts.key_operator import KEYS
 
 
@@ -34,7 +35,7 @@ def run(cfg) -> dict:
     try:
         offsets = tuple(int(v) for v in cfg.stack_offsets.split(",") if v.strip())
     except ValueError:
-        raise ValueError(
+        raise ConfigError(
             f"--stack-offsets takes frame counts, comma-separated (e.g. 0,5,10). "
             f"Got {cfg.stack_offsets!r}."
         ) from None
@@ -74,7 +75,7 @@ def run(cfg) -> dict:
             train = concat_samples([train] + [load_key_samples(p, **heads) for p in extra])
     else:
         if cfg.extra.strip():
-            raise ValueError("--extra works with --split episodes only.")
+            raise ConfigError("--extra works with --split episodes only.")
         # the paper's protocol: balance the whole set, shuffle, hold out `test_frames`
         train = test = load_key_samples(data, side=cfg.side_weight > 0, rays=cfg.ray_weight > 0)
         order = (
@@ -83,7 +84,7 @@ def run(cfg) -> dict:
             else (np.random.default_rng(cfg.seed).permutation(len(train)))
         )
         if not 0 < cfg.test_frames < len(order):
-            raise ValueError(
+            raise ConfigError(
                 f"--test-frames must be in 1..{len(order) - 1} for this dataset. "
                 f"Got {cfg.test_frames}."
             )
@@ -217,7 +218,7 @@ def _check_same_data(out, meta: dict) -> None:
     keys = ("dataset", "extra", "split", "test_frames", "train_episodes", "test_episodes")
     differ = [k for k in keys if saved.get(k) != meta.get(k)]
     if differ:
-        raise ValueError(
+        raise ConfigError(
             f"--resume: the run at {json_path} trained on other data ({', '.join(differ)} "
             f"differ: saved {[saved.get(k) for k in differ]}); give the same --data, --extra, "
             f"--split, --test-fraction and --seed, or start a new run without --resume."

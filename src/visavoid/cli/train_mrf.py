@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from visavoid.errors import ConfigError, InputNotFoundError
+
 TABLE_CLASSES = ("tree", "building", "fence", "pole")
 
 
@@ -73,13 +75,13 @@ def run(cfg) -> dict:
 
     classes = tuple(c.strip() for c in cfg.classes.split(",") if c.strip())
     if not classes:
-        raise ValueError("--classes is empty; name obstacle classes, e.g. tree,fence,pole.")
+        raise ConfigError("--classes is empty; name obstacle classes, e.g. tree,fence,pole.")
     if cfg.cardinality < 0:
-        raise ValueError(f"--cardinality must be 0 (full) or at least 2. Got {cfg.cardinality}.")
+        raise ConfigError(f"--cardinality must be 0 (full) or at least 2. Got {cfg.cardinality}.")
     t0 = time.perf_counter()
     if cfg.labelled is not None:
         if not Path(cfg.labelled).is_dir():
-            raise FileNotFoundError(
+            raise InputNotFoundError(
                 f"--labelled {cfg.labelled} is not a folder: give a labelled image folder in "
                 "the CamVid layout (train/, trainannot/, val/, valannot/)."
             )
@@ -88,12 +90,12 @@ def run(cfg) -> dict:
         source = str(cfg.labelled)
     else:
         if cfg.images < 10:
-            raise ValueError(
+            raise ConfigError(
                 f"--images must be at least 10 (8 to fit, 2 to test). Got {cfg.images}."
             )
         worlds = ("trees", "poles", "fences", "buildings")
         if cfg.image_height < 24 or cfg.image_height % 3:
-            raise ValueError(
+            raise ConfigError(
                 f"--image-height must be a multiple of 3 and at least 24 (the width is 4/3 of "
                 f"it). Got {cfg.image_height}."
             )
@@ -109,7 +111,7 @@ def run(cfg) -> dict:
     print(f"mrf: {len(train)} training and {len(test)} test images from {source} "
           f"({t_data:.1f} s)", flush=True)  # fmt: skip
     if cfg.cell_px < 2:
-        raise ValueError(f"--cell-px must be at least 2. Got {cfg.cell_px}.")
+        raise ConfigError(f"--cell-px must be at least 2. Got {cfg.cell_px}.")
     model = RegionMRF(
         classes,
         filter_bank=FilterBankConfig(cell_px=(cfg.cell_px, cfg.cell_px))

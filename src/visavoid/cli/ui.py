@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from visavoid.cli._args import opt
+from visavoid.errors import ConfigError
 
 
 @dataclass
@@ -70,7 +71,7 @@ def run(cfg: Config) -> dict:
     from visavoid.ui.server import make_app
 
     if not 1 <= cfg.port <= 65535:
-        raise ValueError(f"--port must be in 1..65535. Got {cfg.port}.")
+        raise ConfigError(f"--port must be in 1..65535. Got {cfg.port}.")
     settings = UISettings.load(cfg.settings)
     if cfg.agent is not None:
         settings.agent = cfg.agent

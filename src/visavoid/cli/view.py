@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from visavoid.cli._args import opt
+from visavoid.errors import ConfigError
 from visavoid.sim.robots import robot_names
 from visavoid.sim.worlds import world_names
 
@@ -37,7 +38,7 @@ def world_options(world: str, variant: str | None) -> dict:
     from visavoid.sim.worlds import registry
 
     if "variant" not in registry()[world].options:
-        raise ValueError(f"World {world!r} has no variants; leave out --variant.")
+        raise ConfigError(f"World {world!r} has no variants; leave out --variant.")
     return {"variant": variant}
 
 
@@ -48,7 +49,7 @@ def run(cfg: Config) -> Path:
     from visavoid.sim.worlds import make_world
 
     if cfg.out.suffix.lower() != ".png":
-        raise ValueError(f"--out must name a .png file. Got {str(cfg.out)!r}.")
+        raise ConfigError(f"--out must name a .png file. Got {str(cfg.out)!r}.")
     world = make_world(
         cfg.world, cfg.seed, randomize=cfg.randomize, **world_options(cfg.world, cfg.variant)
     )

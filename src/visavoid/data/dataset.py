@@ -42,7 +42,7 @@ import numpy as np
 
 import visavoid
 from visavoid._validation import did_you_mean
-from visavoid.errors import ChecksumWarning, DatasetError, EpisodeNotFoundError
+from visavoid.errors import ChecksumWarning, ConfigError, DatasetError, EpisodeNotFoundError
 from visavoid.robot.interfaces import Observation
 
 DATASET_FORMAT = "visavoid-dataset"
@@ -670,9 +670,9 @@ class Dataset:
         """
         for name, f in (("val_fraction", val_fraction), ("test_fraction", test_fraction)):
             if not isinstance(f, (int, float)) or not 0 <= f < 1:
-                raise ValueError(f"{name} must be in [0, 1). Got {f!r} instead.")
+                raise ConfigError(f"{name} must be in [0, 1). Got {f!r} instead.")
         if val_fraction + test_fraction >= 1:
-            raise ValueError(
+            raise ConfigError(
                 f"Got {val_fraction} for val_fraction and {test_fraction} for test_fraction; "
                 f"their sum must be below 1 to leave episodes for training."
             )
@@ -724,7 +724,7 @@ class Dataset:
         if batch_size is None:
             return _frames(_read_blocks(infos, names, BLOCK_FRAMES), names)
         if not isinstance(batch_size, int) or batch_size < 1:
-            raise ValueError(f"batch_size must be a positive int or None. Got {batch_size!r}.")
+            raise ConfigError(f"batch_size must be a positive int or None. Got {batch_size!r}.")
         return _batches(_read_blocks(infos, names, max(BLOCK_FRAMES, batch_size)), batch_size)
 
 

@@ -107,75 +107,107 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
     from visavoid.experts.vff import VFFNavigator
     from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
     from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.runtime import Labeller, rollout
     from visavoid.sim.worlds import make_world
+    from visavoid.tasks import DriveTask
 
     own = robot is None
     if own:
         robot = make_sim_robot(make_world(spec.world, spec.world_seed), "pioneer", seed=spec.seed)
     try:
-        obs = robot.reset(seed=spec.seed, start=spec.start)
         cfg = robot.config
         vff = VFFNavigator.for_robot(cfg, wall_follow_gain=spec.strength, wall_side=spec.side)
         pipe = FlowPipeline(cfg.cameras, spec.flow or FlowConfig())
-        driver = None
-        if spec.driver is not None:
+        hooks: list = []
+        policy = vff  # the expert drives ...
+        if spec.driver is not None:  # ... or the network drives and the expert labels
             from visavoid.policies.nnoa import NNOAPolicy
 
             options = {"speed_m_s": vff.config.speed_m_s, **spec.driver_options}
-            driver = NNOAPolicy(cfg, spec.driver, **options)
-            driver.reset(spec.seed)
-        period = cfg.control_period_s
-        n_steps = round(spec.seconds / period)
-        rows: dict[str, list] = {
-            k: []
-            for k in (
-                "features",
-                "heading_deg_s",
-                "mode",
-                "turn_side",
-                "speed_m_s",
-                "rotation_deg_s",
-                "unmatched",
-                "t_s",
-                "pose",
+            policy = NNOAPolicy(cfg, spec.driver, **options)
+            policy.reset(spec.seed)
+            hooks.append(Labeller(vff.label))
+        sampler = _FlowSampler(spec, vff, pipe, cfg.control_period_s, hooks[0] if hooks else None)
+        n_steps = round(spec.seconds / cfg.control_period_s)
+        reset = {"seed": spec.seed, "start": spec.start}
+        if n_steps < 1:
+            robot.reset(**reset)
+        else:
+            task = DriveTask(n_steps, reset=reset)
+            rollout(robot, policy, task, hooks=[*hooks, sampler])
+        return sampler.arrays()
+    finally:
+        if own:
+            robot.close()
+
+
+class _FlowSampler:
+    """The rollout hook of `collect_episode`: every `1 / sample_hz` s, and when the
+    fail-safe fires, the flow from the previous observation to this one with the expert's
+    label for this one.
+
+    The label of a step's observation is the action (the expert drives) or the
+    `labeller`'s (another driver). The last observation of an episode that ran out of
+    time is never acted on; `on_end` asks the expert for its label.
+    """
+
+    def __init__(self, spec: EpisodeSpec, vff, pipe, period: float, labeller=None):
+        self.spec, self.vff, self.pipe, self.period = spec, vff, pipe, period
+        self.labeller = labeller
+        self.rows: dict[str, list] = {k: [] for k in _ROWS}
+        self.collided = False
+        self.next_sample = 1
+
+    def on_step(self, step) -> None:
+        if self.labeller is None:
+            label, mode, side = step.action, step.info["mode"], step.info["turn_side"]
+        else:
+            label, mode, side = (
+                self.labeller.last,
+                self.vff.info["mode"],
+                self.vff.info["turn_side"],
             )
-        }
-        expert = vff.act if driver is None else vff.label
-        label = expert(obs)
-        command = label if driver is None else driver.act(obs)
-        mode = vff.info["mode"]
-        collided = False
-        next_sample = 1
-        before = robot.observe()  # the frame at the start of the next flow interval
-        for step in range(1, n_steps + 1):
-            periodic = math.floor(step * period * spec.sample_hz + 1e-9) >= next_sample
-            executed = robot.apply(command)
-            obs = robot.observe()
-            if obs.truth.collision:
-                collided = True
-                break
-            label, was = expert(obs), mode
-            command = label if driver is None else driver.act(obs)
-            mode = vff.info["mode"]
-            # the moment the fail-safe fires is a sample too: the recovery variant learns it,
-            # and a 3 Hz clock alone would catch only about a third of these moments
-            onset = mode == "failsafe" and was == "drive"
-            if periodic or onset:
-                next_sample += periodic
-                yaw_rate = (float(before.gyro_rad_s[2]) + float(obs.gyro_rad_s[2])) / 2
-                pipe.reset()
-                pipe.step(before.images, 0.0, period)
-                flow = pipe.step(obs.images, yaw_rate, period)
-                rows["features"].append(flow.features())
-                rows["heading_deg_s"].append(math.degrees(label.w_rad_s))
-                rows["mode"].append(MODE_FAILSAFE if mode == "failsafe" else MODE_DRIVE)
-                rows["turn_side"].append(_SIDES[vff.info["turn_side"]])
-                rows["speed_m_s"].append(executed.v_m_s)
-                rows["rotation_deg_s"].append(math.degrees(yaw_rate))
-                rows["unmatched"].append(flow.unmatched)
-                rows["t_s"].append(obs.t_s)
-                rows["pose"].append(obs.truth.pose)
-            before = obs
+        if step.index > 0:
+            self._sample(step.index, step.observation, label, mode, side)
+        self.before, self.executed, self.mode = step.observation, step.executed, mode
+
+    def on_end(self, last, error) -> None:
+        if error is not None or last is None:
+            return
+        obs = last.next_observation
+        if obs.truth.collision:
+            self.collided = True
+            return
+        label = self.vff.act(obs) if self.labeller is None else self.vff.label(obs)
+        self._sample(last.index + 1, obs, label, self.vff.info["mode"], self.vff.info["turn_side"])
+
+    def _sample(self, k: int, obs, label, mode: str, side) -> None:
+        """The sample of the observation `obs` after `k` steps, if one is due."""
+        spec, period, rows = self.spec, self.period, self.rows
+        periodic = math.floor(k * period * spec.sample_hz + 1e-9) >= self.next_sample
+        # the moment the fail-safe fires is a sample too: the recovery variant learns it,
+        # and a 3 Hz clock alone would catch only about a third of these moments
+        onset = mode == "failsafe" and self.mode == "drive"
+        if not (periodic or onset):
+            return
+        self.next_sample += periodic
+        before = self.before
+        yaw_rate = (float(before.gyro_rad_s[2]) + float(obs.gyro_rad_s[2])) / 2
+        self.pipe.reset()
+        self.pipe.step(before.images, 0.0, period)
+        flow = self.pipe.step(obs.images, yaw_rate, period)
+        rows["features"].append(flow.features())
+        rows["heading_deg_s"].append(math.degrees(label.w_rad_s))
+        rows["mode"].append(MODE_FAILSAFE if mode == "failsafe" else MODE_DRIVE)
+        rows["turn_side"].append(_SIDES[side])
+        rows["speed_m_s"].append(self.executed.v_m_s)
+        rows["rotation_deg_s"].append(math.degrees(yaw_rate))
+        rows["unmatched"].append(flow.unmatched)
+        rows["t_s"].append(obs.t_s)
+        rows["pose"].append(obs.truth.pose)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        rows = self.rows
         dtypes = {
             "features": np.float32,
             "mode": np.uint8,
@@ -188,11 +220,21 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
         if not rows["features"]:
             out["features"] = np.zeros((0, 1536), np.float32)
             out["pose"] = np.zeros((0, 3))
-        out["collided"] = np.array([collided])
+        out["collided"] = np.array([self.collided])
         return out
-    finally:
-        if own:
-            robot.close()
+
+
+_ROWS = (
+    "features",
+    "heading_deg_s",
+    "mode",
+    "turn_side",
+    "speed_m_s",
+    "rotation_deg_s",
+    "unmatched",
+    "t_s",
+    "pose",
+)
 
 
 def plan_episodes(

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from visavoid.errors import ConfigError
 from visavoid.experts.key_operator import KEYS, CourseOperator
 from visavoid.sim.robots.fumebot import FumeBotConfig, motion_command
 
@@ -64,7 +65,7 @@ def parse_course(text: str) -> tuple[str, dict]:
     worlds = registry()
     if name not in worlds or worlds[name].kind != "course":
         courses = [n for n, e in worlds.items() if e.kind == "course"]
-        raise ValueError(f"{text!r} is not a FumeBot course; the courses are {courses}.")
+        raise ConfigError(f"{text!r} is not a FumeBot course; the courses are {courses}.")
     return name, ({"variant": variant} if variant else {})
 
 
@@ -80,10 +81,10 @@ def fumebot_config(fps: float = DEFAULT_FPS, raw_size: tuple[int, int] = (160, 1
     """FumeBot with one control step per frame at `fps` and its camera at `raw_size`
     (width, height) pixels; other `FumeBotConfig` fields from `kw`."""
     if not 1 <= fps <= 60:
-        raise ValueError(f"fps must be in [1, 60]. Got {fps}.")
+        raise ConfigError(f"fps must be in [1, 60]. Got {fps}.")
     w, h = raw_size
     if not (16 <= w <= 1280 and 12 <= h <= 960):
-        raise ValueError(f"The raw frame size must be 16x12 to 1280x960. Got {w}x{h}.")
+        raise ConfigError(f"The raw frame size must be 16x12 to 1280x960. Got {w}x{h}.")
     base = FumeBotConfig(control_period_s=1.0 / fps, **kw)
     cam = dataclasses.replace(base.cameras[0], width_px=int(w), height_px=int(h))
     return dataclasses.replace(base, cameras=(cam,))
@@ -136,7 +137,9 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
     Frame i is the image seen before key i was pressed.
     """
     from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.runtime import Labeller, rollout
     from visavoid.sim.worlds import make_world
+    from visavoid.tasks import DriveTask
 
     world = make_world(spec.world, spec.world_seed, **spec.world_options)
     config = fumebot_config(spec.fps, spec.raw_size)
@@ -158,40 +161,15 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
         driver = CNNPolicy(config, spec.driver, **spec.driver_options)
         driver.reset(spec.seed)
     robot = make_sim_robot(world, config, seed=spec.seed, start=spec.start % len(world.starts))
-    names = ("raw", "gray", "key", "planned", "driven", "v", "w", "pose")
-    out: dict[str, list] = {k: [] for k in names}
-    out |= {"collision": [], "t_s": []}
-    outcome = "timeout"
-    try:
-        obs = robot.observe()
-        for _ in range(max(1, round(spec.seconds * spec.fps))):
-            key = operator.press(obs.truth.pose)
-            if driver is None:
-                driven = key
-                executed = robot.apply(motion_command(key, config))
-            else:
-                executed = robot.apply(driver.act(obs))
-                driven = driver.info["key"]
-            out["driven"].append(KEYS.index(driven) if driven in KEYS else -1)
-            image = obs.images["front"]
-            out["raw"].append(image)
-            out["gray"].append(gray_input(image))
-            out["key"].append(KEYS.index(key))
-            out["planned"].append(KEYS.index(operator.info["planned_key"]))
-            out["v"].append(executed.v_m_s)
-            out["w"].append(executed.w_rad_s)
-            out["pose"].append(obs.truth.pose.copy())
-            out["t_s"].append(obs.t_s)
-            obs = robot.observe()
-            out["collision"].append(obs.truth.collision)
-            if obs.truth.collision:
-                outcome = "collision"
-                break
-            if operator.done(*obs.truth.pose[:2]):
-                outcome = "goal"
-                break
-    finally:
-        robot.close()
+    hooks: list = []
+    policy = operator  # the operator drives ...
+    if driver is not None:  # ... or the network drives and the operator labels
+        policy = driver
+        hooks.append(Labeller(lambda obs: operator.press(obs.truth.pose)))
+    frames_hook = _KeyFrames(operator, hooks[0] if hooks else None)
+    task = DriveTask(max(1, round(spec.seconds * spec.fps)), goal=operator.done)
+    outcome = rollout(robot, policy, task, hooks=[*hooks, frames_hook], close=True)["outcome"]
+    out = frames_hook.out
     frames = {
         "raw": np.stack(out["raw"]).astype(np.uint8),
         "gray": np.stack(out["gray"]).astype(np.uint8),
@@ -205,6 +183,35 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
         "t_s": np.asarray(out["t_s"], np.float64),
     }
     return frames | {"outcome": outcome}
+
+
+class _KeyFrames:
+    """The rollout hook of `drive_episode`: each step's frame (the image before the key),
+    the key the operator pressed (the action, or the `labeller`'s when a network drives),
+    the key executed, the command executed and the collision after it."""
+
+    def __init__(self, operator, labeller=None):
+        self.operator, self.labeller = operator, labeller
+        names = ("raw", "gray", "key", "planned", "driven", "v", "w", "pose", "collision", "t_s")
+        self.out: dict[str, list] = {k: [] for k in names}
+
+    def on_step(self, step) -> None:
+        out, obs = self.out, step.observation
+        if self.labeller is None:
+            key = driven = step.info["key"]
+        else:
+            key, driven = self.labeller.last, step.info["key"]
+        out["driven"].append(KEYS.index(driven) if driven in KEYS else -1)
+        image = obs.images["front"]
+        out["raw"].append(image)
+        out["gray"].append(gray_input(image))
+        out["key"].append(KEYS.index(key))
+        out["planned"].append(KEYS.index(self.operator.info["planned_key"]))
+        out["v"].append(step.executed.v_m_s)
+        out["w"].append(step.executed.w_rad_s)
+        out["pose"].append(obs.truth.pose.copy())
+        out["t_s"].append(obs.t_s)
+        out["collision"].append(step.next_observation.truth.collision)
 
 
 def key_meta(config, gray_size: tuple[int, int] = GRAY_SIZE, *, simulated: bool = True):

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from visavoid.errors import ConfigError
 from visavoid.experts.key_operator import KEYS
 
 BALANCE = ("undersample", "weights", "none")
@@ -331,9 +332,9 @@ def episode_split(episodes: Sequence[int], test_fraction: float, seed: int = 0):
     """
     episodes = sorted(set(int(e) for e in episodes))
     if not 0 < test_fraction < 1:
-        raise ValueError(f"test_fraction must be in (0, 1). Got {test_fraction}.")
+        raise ConfigError(f"test_fraction must be in (0, 1). Got {test_fraction}.")
     if len(episodes) < 2:
-        raise ValueError(
+        raise ConfigError(
             f"Splitting by episode needs at least 2 episodes; got {len(episodes)}. Record more."
         )
     n_test = min(len(episodes) - 1, max(1, round(test_fraction * len(episodes))))

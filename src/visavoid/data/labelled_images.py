@@ -40,7 +40,7 @@ import cv2
 import numpy as np
 
 from visavoid._validation import check_range
-from visavoid.errors import DatasetError
+from visavoid.errors import ConfigError, DatasetError
 from visavoid.sim.worlds.base import ObstacleClass, points_segments_distance
 
 CLASS_MAP_FORMAT = "visavoid.class_map"
@@ -89,7 +89,7 @@ class ClassMap:
 
     def __post_init__(self) -> None:
         if not self.classes or len(self.classes) > 255:
-            raise ValueError(
+            raise ConfigError(
                 f"A class map needs 1-255 class names, one per index; got {len(self.classes)}."
             )
         seen: dict[int, str] = {}
@@ -98,17 +98,17 @@ class ClassMap:
                 ObstacleClass[name.upper()]
             except KeyError:
                 choices = ", ".join(c.name.lower() for c in ObstacleClass if c)
-                raise ValueError(
+                raise ConfigError(
                     f"Class map: unknown visavoid class {name!r}; choose from {choices}."
                 ) from None
             for i in indices:
                 if not (isinstance(i, int) and 0 <= i < len(self.classes)):
-                    raise ValueError(
+                    raise ConfigError(
                         f"Class map: {name!r} lists index {i!r}, but the map knows indices "
                         f"0-{len(self.classes) - 1} only."
                     )
                 if i in seen:
-                    raise ValueError(
+                    raise ConfigError(
                         f"Class map: index {i} is listed for both {seen[i]!r} and {name!r}."
                     )
                 seen[i] = name
@@ -312,18 +312,18 @@ def render_labelled_images(
     for name in worlds:
         if name not in reg or reg[name].kind != "outdoor":
             outdoor = [k for k, e in reg.items() if e.kind == "outdoor"]
-            raise ValueError(
+            raise ConfigError(
                 f"render_labelled_images needs outdoor worlds (the aerial robot's); got "
                 f"{name!r}. Choose from {outdoor}."
             )
     if not worlds:
-        raise ValueError("render_labelled_images needs at least one world name.")
+        raise ConfigError("render_labelled_images needs at least one world name.")
     h_px, w_px = size
     d_min, d_max = distance_m
     if not 0 < d_min <= d_max:
-        raise ValueError(f"distance_m must be (min, max) with 0 < min <= max; got {distance_m}.")
+        raise ConfigError(f"distance_m must be (min, max) with 0 < min <= max; got {distance_m}.")
     if not 0 < altitude_m[0] <= altitude_m[1]:
-        raise ValueError(f"altitude_m must be (min, max) with 0 < min <= max; got {altitude_m}.")
+        raise ConfigError(f"altitude_m must be (min, max) with 0 < min <= max; got {altitude_m}.")
     base = AerialConfig()
     camera = dataclasses.replace(base.camera, width_px=int(w_px), height_px=int(h_px))
     half_fov = math.radians(camera.hfov_deg) / 2
@@ -423,7 +423,7 @@ def load_class_map(path) -> ClassMap:
 
 def _check_split(split) -> None:
     if split not in SPLITS:
-        raise ValueError(f"split must be one of {SPLITS}. Got {split!r} instead.")
+        raise ConfigError(f"split must be one of {SPLITS}. Got {split!r} instead.")
 
 
 def _resolve_class_map(root: Path, class_map) -> ClassMap:

@@ -31,7 +31,7 @@ from visavoid.data.dataset import (
     episode_name,
     read_meta,
 )
-from visavoid.errors import DatasetError
+from visavoid.errors import ConfigError, DatasetError
 from visavoid.robot.interfaces import Command, Manoeuvre, Observation
 
 _RESERVED_ATTRS = ("format", "format_version", "n_frames", "complete", "error", CHECKSUM_ATTR)
@@ -280,7 +280,7 @@ class Recorder:
         compression: str | None = None,
     ) -> None:
         if compression not in (None, "lzf", "gzip"):
-            raise ValueError(
+            raise ConfigError(
                 f"Recorder compression must be None, 'lzf' or 'gzip'. Got {compression!r}."
             )
         self.root = Path(root)

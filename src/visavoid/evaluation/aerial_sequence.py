@@ -17,14 +17,13 @@ map would choose), and `forward`, which never looks.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from visavoid.robot.interfaces import Manoeuvre
+from visavoid.tasks.sequence import SequenceResult, SequenceTask
 
 #: the classes the paper ran in parallel on this flight
 SEQUENCE_CLASSES = ("fence", "pole")
@@ -84,40 +83,6 @@ class ForwardPolicy:
         return Manoeuvre("forward")
 
 
-@dataclass
-class SequenceResult:
-    """One flight of the sequence course.
-
-    Attributes:
-        label: the policy's label; world_seed: the course.
-        chosen: the manoeuvres flown, in order.
-        path: (K, 3) points flown through (x, y, altitude), m.
-        reached: crossed the goal line without touching anything.
-        collided: touched an obstacle or the ground.
-        progress_m: distance along the travel direction from the start, m.
-    """
-
-    label: str
-    world_seed: int
-    chosen: list[str]
-    path: np.ndarray
-    reached: bool
-    collided: bool
-    progress_m: float
-    scores: list[dict] = field(default_factory=list)
-
-    def summary(self) -> dict:
-        return {
-            "label": self.label,
-            "world_seed": self.world_seed,
-            "chosen": self.chosen,
-            "reached": self.reached,
-            "collided": self.collided,
-            "progress_m": round(self.progress_m, 2),
-            "path": np.round(self.path, 3).tolist(),
-        }
-
-
 def fly_sequence(
     policy,
     *,
@@ -129,47 +94,16 @@ def fly_sequence(
 ) -> SequenceResult:
     """Fly `policy` (anything with `act(obs) -> Manoeuvre`) over the sequence course."""
     from visavoid.robot.aerial import AerialSimRobot
-    from visavoid.sim.robots import AerialConfig
-    from visavoid.sim.worlds import make_world
-    from visavoid.sim.worlds.outdoor import SEQUENCE_GOAL_X
+    from visavoid.runtime import rollout
 
-    if max_steps < 1:
-        raise ValueError(f"max_steps must be at least 1. Got {max_steps}.")
-    world = make_world("sequence", world_seed)
-    config = AerialConfig(execution_noise_m=execution_noise_m)
-    x0, y0, travel_yaw = world.starts[0]
-    chosen, scores = [], []
-    with AerialSimRobot(world, config, seed=seed, start=0) as robot:
-        policy.reset(seed)
-        points = [robot.last_path[0]]
-        collided = reached = False
-        for _ in range(max_steps):
-            name = policy.act(robot.observe()).name
-            chosen.append(name)
-            scores.append(dict(getattr(policy, "info", {}).get("scores") or {}))
-            robot.apply(Manoeuvre(name))
-            points += list(robot.last_path[1:])
-            if robot.observe().truth.collision:
-                collided = True
-                break
-            robot.face(travel_yaw)
-            if points[-1][0] >= SEQUENCE_GOAL_X:
-                reached = True
-                break
-    path = np.array(points)
-    progress = float(
-        (path[-1][0] - x0) * math.cos(travel_yaw) + (path[-1][1] - y0) * math.sin(travel_yaw)
-    )
-    return SequenceResult(
-        label=label or getattr(policy, "name", type(policy).__name__),
+    task = SequenceTask(
         world_seed=world_seed,
-        chosen=chosen,
-        path=path,
-        reached=reached,
-        collided=collided,
-        progress_m=progress,
-        scores=scores,
+        label=label or getattr(policy, "name", type(policy).__name__),
+        execution_noise_m=execution_noise_m,
+        max_steps=max_steps,
     )
+    with AerialSimRobot(task.world, task.config, seed=seed, start=task.start_pose) as robot:
+        return rollout(robot, policy, task, seed=seed)
 
 
 def run_sequences(
@@ -272,6 +206,7 @@ __all__ = [
     "SEQUENCE_CLASSES",
     "ForwardPolicy",
     "SequenceResult",
+    "SequenceTask",
     "TruthPolicy",
     "fly_sequence",
     "run_sequences",

@@ -31,272 +31,32 @@ side is free.
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from visavoid._validation import check_range
 from visavoid.robot.interfaces import MANOEUVRES
-
-#: a map is right ("classification") when it finds at least this share of the obstacle
-#: pixels the controller looks at ...
-FOUND_MIN = 0.5
-#: ... and calls less than this share of the free ones obstacle (the policy's default
-#: threshold: false alarms alone then cannot make a free mask unsafe)
-FALSE_SHARE_MAX = 0.1
-#: the outdoor world of each obstacle class
-CLASS_WORLDS = {"tree": "trees", "pole": "poles", "fence": "fences", "building": "buildings"}
-
-
-@dataclass(frozen=True)
-class AerialTrialSpec:
-    """One aerial trial.
-
-    Attributes:
-        klass: the obstacle class faced ("tree", "pole", "fence", "building").
-        model: path of the region model (`visavoid train mrf`).
-        world_seed: the world's seed.
-        start: index into the world's hover starts.
-        seed: the robot's seed (its execution noise).
-        world: the world; None for `CLASS_WORLDS[klass]`.
-        per_class: True runs the classifier of `klass` only, as in the paper's Table II;
-            False runs every class of the model, a manoeuvre safe only when safe for all.
-        execution_noise_m: per-axis standard deviation of the waypoint offsets of the flown
-            manoeuvre, m (wind, drift).
-        flank: put a copy of an obstacle of the class on one diagonal's path (vertical
-            classes only; see the module docstring).
-        policy_options: more options of `MRFPolicy` (threshold, order, inference).
-        label: name for tables (default "mrf").
-    """
-
-    klass: str
-    model: str
-    world_seed: int = 0
-    start: int = 0
-    seed: int = 0
-    world: str | None = None
-    per_class: bool = True
-    execution_noise_m: float = 0.2
-    flank: bool = False
-    policy_options: dict = field(default_factory=dict)
-    label: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.klass not in CLASS_WORLDS:
-            raise ValueError(
-                f"Aerial trials face one of {sorted(CLASS_WORLDS)}; got class {self.klass!r}."
-            )
-        check_range("AerialTrialSpec", "execution_noise_m", self.execution_noise_m, 0.0, 5.0)
-
-    @property
-    def name(self) -> str:
-        return self.label or "mrf"
-
-    @property
-    def world_name(self) -> str:
-        return self.world or CLASS_WORLDS[self.klass]
-
-
-@dataclass
-class AerialTrialResult:
-    """What happened in one aerial trial (see the module docstring for the rates)."""
-
-    spec: AerialTrialSpec
-    chosen: str
-    order: tuple[str, ...]
-    scores: dict[str, float]
-    truth_scores: dict[str, float]
-    predicted_safe: dict[str, bool]
-    truth_mask_safe: dict[str, bool]
-    flight_safe: dict[str, bool]
-    found: float
-    false_share: float
-    verdicts_ok: bool
-    classification_ok: bool
-    motion_ok: bool
-    success: bool
-    all_unsafe: bool
-    flank: str | None
-    start_pose: tuple[float, float, float, float]
-    path: np.ndarray
-    plans: dict[str, np.ndarray]
-    n_spikes: int | None
-    energy_j: float | None
-    ms: float
-
-    @property
-    def blocked(self) -> bool:
-        """The forward flight would hit something."""
-        return not self.flight_safe["forward"]
-
-    @property
-    def avoidable(self) -> bool:
-        """Some manoeuvre of the library flies clear."""
-        return any(self.flight_safe.values())
-
-    def summary(self) -> dict:
-        """JSON-able record (without the paths)."""
-        s = self.spec
-        return {
-            "label": s.name,
-            "class": s.klass,
-            "world": s.world_name,
-            "world_seed": s.world_seed,
-            "start": s.start,
-            "seed": s.seed,
-            "chosen": self.chosen,
-            "order": list(self.order),
-            "scores": self.scores,
-            "truth_scores": self.truth_scores,
-            "flight_safe": self.flight_safe,
-            "found": self.found,
-            "false_share": self.false_share,
-            "verdicts_ok": self.verdicts_ok,
-            "classification_ok": self.classification_ok,
-            "motion_ok": self.motion_ok,
-            "success": self.success,
-            "blocked": self.blocked,
-            "avoidable": self.avoidable,
-            "all_unsafe": self.all_unsafe,
-            "flank": self.flank,
-            "start_pose": list(self.start_pose),
-            "end_pose": self.path[-1].tolist(),
-            "n_spikes": self.n_spikes,
-            "energy_j": self.energy_j,
-            "ms": round(self.ms, 3),
-        }
+from visavoid.tasks.aerial import (
+    CLASS_WORLDS,
+    FALSE_SHARE_MAX,
+    FOUND_MIN,
+    AerialTrialResult,
+    AerialTrialSpec,
+    HoverTask,
+)
 
 
 def run_aerial_trial(spec: AerialTrialSpec, *, keep_image: bool = False):
     """Run one trial; with `keep_image`, return `(result, image, policy.info)`."""
-    from visavoid.policies.mrf import MRFPolicy, truth_scores
     from visavoid.robot.aerial import AerialSimRobot
-    from visavoid.robot.interfaces import Manoeuvre
-    from visavoid.sim.robots import AerialConfig
-    from visavoid.sim.worlds import make_world
+    from visavoid.runtime import rollout
 
-    world = make_world(spec.world_name, spec.world_seed)
-    if not world.starts:
-        raise ValueError(f"World {spec.world_name} (seed {spec.world_seed}) has no hover starts.")
-    if not 0 <= spec.start < len(world.starts):
-        raise ValueError(
-            f"World {spec.world_name} (seed {spec.world_seed}) has {len(world.starts)} hover "
-            f"starts; start {spec.start} is not one of them."
-        )
-    config = AerialConfig(execution_noise_m=spec.execution_noise_m)
-    flank = _add_flank(world, spec, config) if spec.flank else None
-    options = dict(spec.policy_options)
-    if spec.per_class:
-        options["classes"] = [spec.klass]
-    policy = MRFPolicy(config, spec.model, **options)
-    with AerialSimRobot(world, config, seed=spec.seed, start=spec.start) as robot:
-        pose = robot.start_pose
-        obs = robot.observe()
-        image = obs.images[config.camera.name]
-        labels_px = obs.truth.labels[config.camera.name]
-        altitude = obs.truth.altitude_m
-        flight_safe, plans = {}, {}
-        for name in MANOEUVRES:
-            robot.reset(start=pose)
-            robot.apply(Manoeuvre(name), exact=True)
-            flight_safe[name] = not robot.observe().truth.collision
-            plans[name] = robot.last_path
-        robot.reset(start=pose)
-        t0 = time.perf_counter()
-        chosen = policy.act(obs).name
-        ms = 1e3 * (time.perf_counter() - t0)
-        robot.apply(Manoeuvre(chosen))
-        collided = robot.observe().truth.collision
-        path = robot.last_path
-    info = policy.info
-    truth = truth_scores(labels_px, policy.classes, policy.masks)
-    truth_safe = {m: truth[m] < policy.threshold for m in truth}
-    predicted_safe = info["safe"]
-    found, false_share = _map_quality(info, labels_px, policy)
-    result = AerialTrialResult(
-        spec=spec,
-        chosen=chosen,
-        order=policy.order,
-        scores=info["scores"],
-        truth_scores=truth,
-        predicted_safe=predicted_safe,
-        truth_mask_safe=truth_safe,
-        flight_safe=flight_safe,
-        found=found,
-        false_share=false_share,
-        verdicts_ok=all(predicted_safe[m] == truth_safe[m] for m in policy.order),
-        classification_ok=found >= FOUND_MIN and false_share < FALSE_SHARE_MAX,
-        motion_ok=flight_safe[chosen],
-        success=not collided,
-        all_unsafe=info["all_unsafe"],
-        flank=flank,
-        start_pose=(pose[0], pose[1], altitude, pose[2]),
-        path=path,
-        plans=plans,
-        n_spikes=info["n_spikes"],
-        energy_j=info["energy_j"],
-        ms=ms,
-    )
-    return (result, image, info) if keep_image else result
-
-
-def _add_flank(world, spec: AerialTrialSpec, config) -> str | None:
-    """Move a copy of an obstacle of the trial's class onto one diagonal's path; return the
-    diagonal, or None (a horizontal class, or no placement keeps the start clear)."""
-    from visavoid.models.region_mrf import class_value
-    from visavoid.policies.mrf import VERTICAL_CLASSES
-
-    if spec.klass not in VERTICAL_CLASSES:
-        return None
-    rng = np.random.default_rng([spec.seed, spec.world_seed, spec.start, 11])
-    x0, y0, yaw = world.starts[spec.start]
-    side = "diagonal-left" if rng.random() < 0.5 else "diagonal-right"
-    fwd, left = np.asarray(config.manoeuvres[side][-1][:2], dtype=np.float64)
-    heading = yaw + np.arctan2(left, fwd)
-    u = np.array([np.cos(heading), np.sin(heading)])
-    value = class_value(spec.klass)
-    groups: dict[tuple[float, float], list] = {}
-    for ob in world.obstacles:  # one object = the solids sharing a centre (trunk + canopy)
-        if ob.klass == value:
-            groups.setdefault((round(ob.pos_m[0], 6), round(ob.pos_m[1], 6)), []).append(ob)
-    keys = list(groups)
-    for _ in range(30):
-        kx, ky = keys[int(rng.integers(len(keys)))]
-        target = np.array([x0, y0]) + rng.uniform(2.5, 5.0) * u + rng.normal(0.0, 0.15, 2)
-        moved = [
-            dataclasses.replace(
-                ob, pos_m=(target[0] + ob.pos_m[0] - kx, target[1] + ob.pos_m[1] - ky, ob.pos_m[2])
-            )
-            for ob in groups[(kx, ky)]
-        ]
-        world.obstacles.extend(moved)
-        if world.clearance_m(x0, y0) >= 1.0:
-            return side
-        del world.obstacles[-len(moved) :]
-    return None
-
-
-def _map_quality(info: dict, labels_px: np.ndarray, policy) -> tuple[float, float]:
-    """(share of true obstacle pixels found, share of free pixels called obstacle) in the
-    union of the default masks of the order's manoeuvres (the same region whatever masks a
-    run gives the policy); found is 1.0 when there is no obstacle there."""
-    from visavoid.evaluation.region_metrics import cells_to_pixels
-    from visavoid.models.region_mrf import class_value
-    from visavoid.policies.mrf import DEFAULT_MASKS
-
-    h, w = labels_px.shape
-    view = np.zeros((h, w), bool)
-    for mask in DEFAULT_MASKS:
-        if mask.manoeuvre in policy.order:
-            view |= mask.pixels(h, w)
-    truth = np.isin(labels_px, [int(class_value(c)) for c in policy.classes]) & view
-    predicted = cells_to_pixels(info["obstacle"], policy.cell_px, (h, w)) & view
-    n_true, n_free = int(truth.sum()), int((view & ~truth).sum())
-    found = float((predicted & truth).sum() / n_true) if n_true else 1.0
-    false_share = float((predicted & ~truth).sum() / n_free) if n_free else 0.0
-    return found, false_share
+    task = HoverTask(spec)
+    policy = task.make_policy()
+    with AerialSimRobot(task.world, task.config, seed=spec.seed, start=task.start_pose) as robot:
+        result = rollout(robot, policy, task)
+    return (result, task.image, policy.info) if keep_image else result
 
 
 def run_aerial_trials(
@@ -468,8 +228,11 @@ def save_trial_sheet(path, shots, *, title: str | None = None, columns: int = 4)
 
 __all__ = [
     "CLASS_WORLDS",
+    "FALSE_SHARE_MAX",
+    "FOUND_MIN",
     "AerialTrialResult",
     "AerialTrialSpec",
+    "HoverTask",
     "aerial_specs",
     "run_aerial_trial",
     "run_aerial_trials",

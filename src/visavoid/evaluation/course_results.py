@@ -17,6 +17,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from visavoid.errors import ConfigError, InputNotFoundError
+
 #: what each trial of a results file must hold, and the types it may have
 _FIELDS: dict[str, tuple[type, ...]] = {
     "policy": (str,),
@@ -65,13 +67,13 @@ def parse_runs(text: str) -> list[tuple[str, str, str | None]]:
         label, sep, rest = item.partition("=")
         path, _, policy = rest.partition("@")
         if not sep or not label.strip() or not path.strip():
-            raise ValueError(
+            raise ConfigError(
                 f"A run is LABEL=PATH or LABEL=PATH@POLICY (PATH: an evaluation folder or its "
                 f"results.json), e.g. keys=/tmp/ev/results.json@p. Got {item!r}."
             )
         runs.append((label.strip(), path.strip(), policy.strip() or None))
     if not runs:
-        raise ValueError("No runs given; e.g. --runs keys=/tmp/ev1,keys=/tmp/ev2,veto=/tmp/ev3")
+        raise ConfigError("No runs given; e.g. --runs keys=/tmp/ev1,keys=/tmp/ev2,veto=/tmp/ev3")
     return runs
 
 
@@ -82,17 +84,17 @@ def load_course_trials(path: str | Path, policy: str | None, label: str) -> list
     if path.is_dir():
         path = path / "results.json"
     if not path.is_file():
-        raise FileNotFoundError(
+        raise InputNotFoundError(
             f"{path}: no such file; give an evaluation folder of `visavoid evaluate --tests` "
             f"or its results.json."
         )
     try:
         data = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: not JSON ({e}); is it a results.json?") from None
+        raise ConfigError(f"{path}: not JSON ({e}); is it a results.json?") from None
     trials = data.get("trials") if isinstance(data, dict) else None
     if not isinstance(trials, list) or not trials:
-        raise ValueError(
+        raise ConfigError(
             f"{path}: no 'trials' list; course results come from `visavoid evaluate --tests ...`."
         )
     for i, t in enumerate(trials):
@@ -100,13 +102,13 @@ def load_course_trials(path: str | Path, policy: str | None, label: str) -> list
     names = list(dict.fromkeys(t["policy"] for t in trials))
     if policy is None:
         if len(names) > 1:
-            raise ValueError(
+            raise ConfigError(
                 f"{path} holds the trials of {len(names)} policies ({', '.join(names)}); "
                 f"name one: {label}={path}@{names[0]}."
             )
         policy = names[0]
     elif policy not in names:
-        raise ValueError(f"{path} has no policy {policy!r}; it has: {', '.join(names)}.")
+        raise ConfigError(f"{path} has no policy {policy!r}; it has: {', '.join(names)}.")
     return [
         RecordedTrial(
             spec=RecordedSpec(label, t["test"], t["world_seed"], t["seed"]),
@@ -126,26 +128,28 @@ def load_course_trials(path: str | Path, policy: str | None, label: str) -> list
 
 def _check_trial(path: Path, i: int, t) -> None:
     if not isinstance(t, dict):
-        raise ValueError(f"{path}: trial {i} is not an object.")
+        raise ConfigError(f"{path}: trial {i} is not an object.")
     for key, types in _FIELDS.items():
         value = t.get(key)
         ok = isinstance(value, types) and (bool in types or not isinstance(value, bool))
         if not ok:
-            raise ValueError(
+            raise ConfigError(
                 f"{path}: trial {i} has {key}={value!r}, expected "
                 f"{' or '.join(ty.__name__ for ty in types)}; was it written by `visavoid "
                 f"evaluate --tests`? Evaluate again to get a complete file."
             )
     if isinstance(t["switch_rate_hz"], float) and not math.isfinite(t["switch_rate_hz"]):
-        raise ValueError(f"{path}: trial {i} has switch_rate_hz={t['switch_rate_hz']}.")
+        raise ConfigError(f"{path}: trial {i} has switch_rate_hz={t['switch_rate_hz']}.")
     unseen = t.get("unseen_for_s")
     if unseen is not None and (
         isinstance(unseen, bool) or not isinstance(unseen, (int, float)) or not unseen >= 0
     ):
-        raise ValueError(f"{path}: trial {i} has unseen_for_s={unseen!r}, expected s >= 0 or null.")
+        raise ConfigError(
+            f"{path}: trial {i} has unseen_for_s={unseen!r}, expected s >= 0 or null."
+        )
     stopped = t.get("stopped_share", 0.0)
     if isinstance(stopped, bool) or not isinstance(stopped, (int, float)) or not 0 <= stopped <= 1:
-        raise ValueError(
+        raise ConfigError(
             f"{path}: trial {i} has stopped_share={stopped!r}, expected a share in [0, 1]."
         )
 
@@ -159,7 +163,7 @@ def combine_course_runs(runs: Sequence[tuple[str, str | Path, str | None]]) -> l
         for trial in load_course_trials(path, policy, label):
             key = (label, trial.spec.test, trial.spec.world_seed, trial.spec.seed)
             if key in seen:
-                raise ValueError(
+                raise ConfigError(
                     f"{label}: the trial {trial.spec.test} (world seed {trial.spec.world_seed}, "
                     f"seed {trial.spec.seed}) is in both {seen[key]} and {trial.source}; "
                     f"runs under one label must cover different seeds."

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from visavoid.errors import ConfigError
+
 ROWS, COLS = 12, 64  #: the joined flow image of both cameras
 CLASSES = ("forward", "strong left/right", "weak left/right", "scattered")
 
@@ -35,7 +37,7 @@ def neuron_weights(model) -> dict[str, np.ndarray]:
     `output` (H, 31) weights to the heading outputs (recovery outputs left out)."""
     W1, W2 = np.asarray(model.W1_), np.asarray(model.W2_)
     if W1.shape[0] != 2 * ROWS * COLS:
-        raise ValueError(
+        raise ConfigError(
             f"The model takes {W1.shape[0]} features; the weights analysis needs "
             f"the 1536 polar flow features of a 64x12 field."
         )

@@ -13,190 +13,36 @@ worker processes.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from visavoid._validation import check_range
-
-
-@dataclass(frozen=True)
-class TrialSpec:
-    """One closed-loop trial.
-
-    Attributes:
-        policy: registered policy name (see `visavoid.policies.policy_names()`).
-        world: registered world name.
-        world_seed: the world's seed.
-        start: index into `world.starts`, or an explicit `(x_m, y_m, yaw_rad)`.
-        duration_s: simulated time, s.
-        seed: the policy's and robot's seed.
-        robot: simulated ground robot.
-        policy_options: keyword options of the policy factory.
-        world_options: options of the world generator.
-        stop_on_collision: end the trial at the first collision.
-        label: name for tables and plots (defaults to the policy name).
-    """
-
-    policy: str
-    world: str
-    world_seed: int = 0
-    start: int | tuple[float, float, float] = 0
-    duration_s: float = 60.0
-    seed: int = 0
-    robot: str = "pioneer"
-    policy_options: dict = field(default_factory=dict)
-    world_options: dict = field(default_factory=dict)
-    stop_on_collision: bool = True
-    label: str | None = None
-
-    def __post_init__(self) -> None:
-        check_range("TrialSpec", "duration_s", self.duration_s, 0.0, low_open=True)
-
-    @property
-    def name(self) -> str:
-        return self.label or self.policy
-
-
-@dataclass
-class TrialResult:
-    """What happened in a trial.
-
-    Attributes:
-        spec: the trial.
-        collided: whether the robot touched anything but the floor.
-        steps: control steps run.
-        time_to_collision_s: simulated time of the first collision, or None.
-        distance_m: distance driven, m (to the first collision if it stopped there).
-        min_clearance_m: smallest gap between the robot's footprint disc and any obstacle or
-            wall over the trial, m (0 when touching).
-        switch_rate_hz: how often the commanded yaw rate changed by more than 1 °/s, per s.
-        step_ms: median wall time of one step (policy + robot), ms.
-        modes: share of steps per `policy.info["mode"]` value, when the policy reports one.
-        area_m2: floor area of the distinct 0.5 m grid cells the path went through, m²: a
-            robot circling on the spot drives far but covers little.
-        path: (steps + 1, 3) poses `[x_m, y_m, yaw_rad]`.
-    """
-
-    spec: TrialSpec
-    collided: bool
-    steps: int
-    time_to_collision_s: float | None
-    distance_m: float
-    min_clearance_m: float
-    switch_rate_hz: float
-    step_ms: float
-    modes: dict[str, float]
-    area_m2: float
-    path: np.ndarray
-
-    def summary(self) -> dict:
-        """JSON-able numbers (no path)."""
-        return {
-            "policy": self.spec.name,
-            "world": self.spec.world,
-            "world_seed": self.spec.world_seed,
-            "start": self.spec.start,
-            "seed": self.spec.seed,
-            "collided": self.collided,
-            "steps": self.steps,
-            "time_to_collision_s": self.time_to_collision_s,
-            "distance_m": round(self.distance_m, 4),
-            "min_clearance_m": round(self.min_clearance_m, 4),
-            "switch_rate_hz": round(self.switch_rate_hz, 4),
-            "step_ms": round(self.step_ms, 3),
-            "modes": self.modes,
-            "area_m2": self.area_m2,
-        }
+from visavoid.tasks.ground import (
+    GroundTask,
+    TrialResult,
+    TrialSpec,
+    covered_area_m2,
+    trial_result,
+)
 
 
 def run_trial(spec: TrialSpec) -> TrialResult:
     """Run one trial in this process."""
     from visavoid.policies import make_policy
     from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.runtime import rollout
     from visavoid.sim.worlds import make_world
 
     world = make_world(spec.world, spec.world_seed, **spec.world_options)
     robot = make_sim_robot(world, spec.robot, seed=spec.seed, start=spec.start)
     try:
+        task = GroundTask(spec, world, robot.config)
         policy = make_policy(spec.policy, robot.config, **spec.policy_options)
-        policy.reset(spec.seed)
-        obs = robot.observe()
-        period = robot.config.control_period_s
-        n_steps = max(1, round(spec.duration_s / period))
-        poses, yaw_rates, step_s, modes = [obs.truth.pose.copy()], [], [], {}
-        collided_at = None
-        for k in range(n_steps):
-            t0 = time.perf_counter()
-            command = policy.act(obs)
-            executed = robot.apply(command)
-            obs = robot.observe()
-            step_s.append(time.perf_counter() - t0)
-            poses.append(obs.truth.pose.copy())
-            yaw_rates.append(executed.w_rad_s)
-            mode = getattr(policy, "info", {}).get("mode")
-            if mode is not None:
-                modes[mode] = modes.get(mode, 0) + 1
-            if obs.truth.collision and collided_at is None:
-                collided_at = k + 1
-                if spec.stop_on_collision:
-                    break
-        return trial_result(spec, world, robot.config, poses, yaw_rates, step_s, modes, collided_at)
+        return rollout(robot, policy, task, seed=spec.seed)
     finally:
         robot.close()
-
-
-def trial_result(
-    spec: TrialSpec,
-    world,
-    robot_config,
-    poses: Sequence[np.ndarray],
-    yaw_rates: Sequence[float],
-    step_s: Sequence[float],
-    modes: dict[str, int],
-    collided_at: int | None,
-) -> TrialResult:
-    """The numbers of a finished trial loop: `poses` (steps + 1 `[x, y, yaw]`), executed yaw
-    rates, wall time and policy mode of each step, and the step of the first collision."""
-    period = robot_config.control_period_s
-    path = np.array(poses)
-    clearance = min(world.clearance_m(x, y, max_height_m=1.0) for x, y, _ in path)
-    steps = len(path) - 1
-    switches = int(np.sum(np.abs(np.diff(yaw_rates)) > math.radians(1.0)))
-    return TrialResult(
-        spec=spec,
-        collided=collided_at is not None,
-        steps=steps,
-        time_to_collision_s=None if collided_at is None else round(collided_at * period, 9),
-        distance_m=float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()),
-        min_clearance_m=0.0
-        if collided_at
-        else max(0.0, clearance - robot_config.footprint_radius_m),
-        switch_rate_hz=switches / (steps * period),
-        step_ms=float(np.median(step_s) * 1000),
-        modes={m: round(c / steps, 4) for m, c in sorted(modes.items())},
-        area_m2=covered_area_m2(path),
-        path=path,
-    )
-
-
-def covered_area_m2(path: np.ndarray, cell_m: float = 0.5) -> float:
-    """Floor area of the distinct `cell_m` grid cells that `path` ((n, 2+) positions, m)
-    passes through, m²; the path is sampled every `cell_m / 4` so that no cell is skipped.
-
-    >>> covered_area_m2(np.array([[0.1, 0.1], [1.9, 0.1]]))  # 1.8 m along one row of cells
-    1.0
-    """
-    pts = np.asarray(path, dtype=float)[:, :2]
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    fine = [pts[:1]]
-    for a, b, n in zip(pts[:-1], pts[1:], np.ceil(seg / (cell_m / 4)).astype(int), strict=True):
-        fine.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / max(n, 1)))
-    cells = np.unique(np.floor(np.concatenate(fine) / cell_m).astype(np.int64), axis=0)
-    return round(float(len(cells) * cell_m**2), 4)
 
 
 def run_trials(
@@ -289,3 +135,17 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, dict]:
             },
         }
     return out
+
+
+__all__ = [
+    "GroundTask",
+    "TrialResult",
+    "TrialSpec",
+    "covered_area_m2",
+    "random_starts",
+    "run_parallel",
+    "run_trial",
+    "run_trials",
+    "summarize",
+    "trial_result",
+]

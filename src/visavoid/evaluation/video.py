@@ -35,7 +35,8 @@ import cv2
 import numpy as np
 
 from visavoid._validation import check_range
-from visavoid.evaluation.trials import TrialResult, TrialSpec, trial_result
+from visavoid.evaluation.trials import TrialResult, TrialSpec
+from visavoid.tasks.ground import GroundTask
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -452,6 +453,56 @@ class _Sink:
             self._gif = None
 
 
+class _Film:
+    """The rollout hook of `record_trial`: one frame per step, of the observation the
+    policy acted on, with its info, its command and the path so far."""
+
+    def __init__(self, composer, sink, spec, points, video_flow, period: float):
+        self.composer, self.sink, self.spec = composer, sink, spec
+        self.points, self.video_flow, self.period = points, video_flow, period
+        self.frames, self.distance, self.info = 0, 0.0, {}
+
+    def on_start(self, obs) -> None:
+        self.poses = [obs.truth.pose.copy()]
+        self.prev_gyro = float(obs.gyro_rad_s[2])
+        self.obs = obs
+
+    def own_field(self, obs):
+        """The video's own flow up to `obs` (None without `own_flow`)."""
+        if self.video_flow is None:
+            return None
+        gyro = float(obs.gyro_rad_s[2])
+        field = self.video_flow.step(obs.images, (gyro + self.prev_gyro) / 2, self.period)
+        self.prev_gyro = gyro
+        return None if field is None else field.vectors
+
+    def on_step(self, step) -> None:
+        obs, info = step.observation, dict(step.info)
+        mine = self.own_field(obs)
+        flow, is_policy = info.get("vectors"), True
+        if flow is None:
+            flow, is_policy = mine, False
+        self.sink.write(
+            self.composer.frame(
+                obs,
+                np.array(self.poses),
+                info=info,
+                command=step.action,
+                flow=flow,
+                flow_points=self.points,
+                flow_is_policy=is_policy,
+                label=self.spec.name,
+                duration_s=self.spec.duration_s,
+                distance_m=self.distance,
+            )
+        )
+        self.frames += 1
+        pose = step.next_observation.truth.pose.copy()
+        self.distance += float(np.linalg.norm(pose[:2] - self.poses[-1][:2]))
+        self.poses.append(pose)
+        self.info, self.obs = info, step.next_observation
+
+
 def check_video_path(path: str | Path) -> Path:
     """`path` as a Path, when it names an .mp4 or .gif file.
 
@@ -509,6 +560,7 @@ def record_trial(
     from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
     from visavoid.policies import make_policy
     from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.runtime import Progress, rollout
     from visavoid.sim.robots import DiffDriveConfig, robot_config
     from visavoid.sim.worlds import make_world
 
@@ -549,85 +601,31 @@ def record_trial(
         )
         path.parent.mkdir(parents=True, exist_ok=True)
         sink = _Sink(path, float(fps), composer.size_px)
-        obs = robot.observe()
-        period = robot.config.control_period_s
-        n_steps = max(1, round(spec.duration_s / period))
-        poses, yaw_rates, step_s, modes = [obs.truth.pose.copy()], [], [], {}
-        collided_at = None
-        distance = 0.0
-        prev_gyro = float(obs.gyro_rad_s[2])
-        frames = 0
-        bar = tqdm(total=n_steps, unit="step", desc=f"video {spec.name}", disable=not progress)
-
-        def own_field(obs):
-            nonlocal prev_gyro
-            if video_flow is None:
-                return None
-            gyro = float(obs.gyro_rad_s[2])
-            field = video_flow.step(obs.images, (gyro + prev_gyro) / 2, period)
-            prev_gyro = gyro
-            return None if field is None else field.vectors
-
+        task = GroundTask(spec, world, robot.config)
+        film = _Film(composer, sink, spec, points, video_flow, robot.config.control_period_s)
+        bar = tqdm(total=task.n_steps, unit="step", desc=f"video {spec.name}", disable=not progress)
         with bar:
-            for k in range(n_steps):
-                t0 = time.perf_counter()
-                command = policy.act(obs)
-                step_t = time.perf_counter() - t0
-                info = dict(getattr(policy, "info", {}) or {})
-                mine = own_field(obs)
-                flow, is_policy = info.get("vectors"), True
-                if flow is None:
-                    flow, is_policy = mine, False
-                sink.write(
-                    composer.frame(
-                        obs,
-                        np.array(poses),
-                        info=info,
-                        command=command,
-                        flow=flow,
-                        flow_points=points,
-                        flow_is_policy=is_policy,
-                        label=spec.name,
-                        duration_s=spec.duration_s,
-                        distance_m=distance,
-                    )
-                )
-                frames += 1
-                t0 = time.perf_counter()
-                executed = robot.apply(command)
-                obs = robot.observe()
-                step_s.append(step_t + time.perf_counter() - t0)
-                pose = obs.truth.pose.copy()
-                distance += float(np.linalg.norm(pose[:2] - poses[-1][:2]))
-                poses.append(pose)
-                yaw_rates.append(executed.w_rad_s)
-                mode = info.get("mode")
-                if mode is not None:
-                    modes[mode] = modes.get(mode, 0) + 1
-                bar.update(1)
-                if obs.truth.collision and collided_at is None:
-                    collided_at = k + 1
-                    if spec.stop_on_collision:
-                        break
-        mine = own_field(obs)  # the policy is not asked: its own flow is not measured
+            trial = rollout(robot, policy, task, hooks=[film, Progress(bar)])
+        obs = film.obs
+        mine = film.own_field(obs)  # the policy is not asked: its own flow is not measured
         last = composer.frame(
             obs,
-            np.array(poses),
-            info=info,
+            np.array(film.poses),
+            info=film.info,
             flow=mine if policy_flow is None else None,
             flow_points=points,
             flow_is_policy=False,
             label=spec.name,
             duration_s=spec.duration_s,
-            distance_m=distance,
-            collided_at_s=None if collided_at is None else collided_at * period,
+            distance_m=film.distance,
+            collided_at_s=None
+            if task.collided_at is None
+            else task.collided_at * robot.config.control_period_s,
         )
+        frames = film.frames
         for _ in range(1 + round(hold_end_s * fps)):
             sink.write(last)
             frames += 1
-        trial = trial_result(
-            spec, world, robot.config, poses, yaw_rates, step_s, modes, collided_at
-        )
     finally:
         if sink is not None:
             sink.close()

@@ -48,7 +48,7 @@ from typing import Literal
 import numpy as np
 
 from visavoid._validation import check_range
-from visavoid.errors import ConvergenceWarning
+from visavoid.errors import ConfigError, ConvergenceWarning
 
 Method = Literal["sum-product", "max-product", "paper"]
 METHODS = ("sum-product", "max-product", "paper")
@@ -179,7 +179,7 @@ def loopy_bp(
     h = _check_unary(unary)
     _check_common("loopy_bp", coupling, neighbourhood, damping, tol, max_iter)
     if method not in METHODS:
-        raise ValueError(
+        raise ConfigError(
             f"The 'method' parameter of loopy_bp must be one of {METHODS}. Got {method!r} instead."
         )
     if method == "paper":
@@ -408,7 +408,7 @@ def _check_unary(unary) -> np.ndarray:
 
 def _check_neighbourhood(owner: str, neighbourhood) -> None:
     if neighbourhood not in OFFSETS or isinstance(neighbourhood, bool):
-        raise ValueError(
+        raise ConfigError(
             f"The 'neighbourhood' parameter of {owner} must be 4 or 8. "
             f"Got {neighbourhood!r} instead."
         )

@@ -55,6 +55,7 @@ from visavoid.data.key_samples import (
     class_weights,
     undersample,
 )
+from visavoid.errors import ConfigError
 from visavoid.experts.key_operator import KEYS
 from visavoid.models._checkpoint import (
     checkpoint_paths,
@@ -258,14 +259,14 @@ def build_network(
     reads a column map of its own as well)."""
     out = len(KEYS) + side_outputs
     if ray_columns and not (ray_outputs and memory != "recurrent"):
-        raise ValueError(
+        raise ConfigError(
             "ray_columns widens the ray branch: it needs ray_outputs > 0 and memory none, "
             "concat or stack."
         )
     if memory == "recurrent":
         return RecurrentNet(out=out + ray_outputs)
     if arch not in ARCHS:
-        raise ValueError(f"CNN arch must be one of {ARCHS}. Got {arch!r}.")
+        raise ConfigError(f"CNN arch must be one of {ARCHS}. Got {arch!r}.")
     blocks = (_fumebot_blocks if arch == "fumebot" else _small_blocks)(in_channels, out)
     return RayBranchNet(blocks, ray_outputs, columns=ray_columns) if ray_outputs else blocks
 
@@ -448,11 +449,11 @@ class CNNPilot:
         threads: int | None = None,
     ) -> None:
         if arch not in ARCHS:
-            raise ValueError(f"arch must be one of {ARCHS}. Got {arch!r}.")
+            raise ConfigError(f"arch must be one of {ARCHS}. Got {arch!r}.")
         if memory not in MEMORY:
-            raise ValueError(f"memory must be one of {MEMORY}. Got {memory!r}.")
+            raise ConfigError(f"memory must be one of {MEMORY}. Got {memory!r}.")
         if balance not in BALANCE:
-            raise ValueError(f"balance must be one of {BALANCE}. Got {balance!r}.")
+            raise ConfigError(f"balance must be one of {BALANCE}. Got {balance!r}.")
         for name, value, low in (
             ("epochs", epochs, 1),
             ("batch_size", batch_size, 1),
@@ -461,24 +462,24 @@ class CNNPilot:
             ("seq_stride", seq_stride, 1),
         ):
             if not isinstance(value, int) or value < low:
-                raise ValueError(f"{name} must be an int of at least {low}. Got {value!r}.")
+                raise ConfigError(f"{name} must be an int of at least {low}. Got {value!r}.")
         offsets = tuple(int(o) for o in stack_offsets)
         if not offsets or min(offsets) < 0 or len(set(offsets)) != len(offsets):
-            raise ValueError(f"stack_offsets must be distinct frame counts >= 0. Got {offsets}.")
+            raise ConfigError(f"stack_offsets must be distinct frame counts >= 0. Got {offsets}.")
         if lr is not None and not 0 < lr < 1:
-            raise ValueError(f"lr must be in (0, 1). Got {lr}.")
+            raise ConfigError(f"lr must be in (0, 1). Got {lr}.")
         if prev_key and memory == "recurrent":
-            raise ValueError(
+            raise ConfigError(
                 "prev_key works with memory none, concat or stack; the recurrent model keeps "
                 "its own state."
             )
         if not 0 <= float(key_noise) < 1:
-            raise ValueError(f"key_noise must be in [0, 1). Got {key_noise}.")
+            raise ConfigError(f"key_noise must be in [0, 1). Got {key_noise}.")
         if key_noise and not prev_key:
-            raise ValueError("key_noise randomises the previous key: it needs prev_key.")
+            raise ConfigError("key_noise randomises the previous key: it needs prev_key.")
         for name, value in (("side_weight", side_weight), ("ray_weight", ray_weight)):
             if not 0 <= float(value) <= 100:
-                raise ValueError(f"{name} must be in [0, 100]. Got {value}.")
+                raise ConfigError(f"{name} must be in [0, 100]. Got {value}.")
         self.arch, self.memory, self.epochs, self.batch_size = arch, memory, epochs, batch_size
         self.lr = (
             lr
@@ -492,27 +493,27 @@ class CNNPilot:
         self.side_weight, self.mirror = float(side_weight), bool(mirror)
         self.ray_weight = float(ray_weight)
         if ray_quantile is not None and not 0 < float(ray_quantile) < 1:
-            raise ValueError(
+            raise ConfigError(
                 f"ray_quantile is the quantile the ray head estimates, in (0, 1) (0.3 reads "
                 f"unsure ranges nearer; None = the mean). Got {ray_quantile}."
             )
         if ray_quantile is not None and not self.ray_weight:
-            raise ValueError("ray_quantile shapes the ray head's loss: it needs ray_weight > 0.")
+            raise ConfigError("ray_quantile shapes the ray head's loss: it needs ray_weight > 0.")
         self.ray_quantile = None if ray_quantile is None else float(ray_quantile)
         if ray_columns and not (self.ray_weight and memory != "recurrent"):
-            raise ValueError(
+            raise ConfigError(
                 "ray_columns widens the ray head's branch: it needs ray_weight > 0 and memory "
                 "none, concat or stack."
             )
         self.ray_columns = bool(ray_columns)
         if not 0 <= float(average) < 1:
-            raise ValueError(
+            raise ConfigError(
                 f"average is the decay of the weights' moving average, in [0, 1) (0.999 is "
                 f"typical; 0 = none). Got {average}."
             )
         self.average = float(average)
         if not 1 < float(average_warmup) <= 1000:
-            raise ValueError(
+            raise ConfigError(
                 f"average_warmup must be in (1, 1000] (the average's decay is min(average, "
                 f"(1 + n) / (average_warmup + n)) after n steps; 10 is usual). Got "
                 f"{average_warmup}."
@@ -684,13 +685,13 @@ class CNNPilot:
             torch.set_num_threads(self.threads)
         rng = np.random.default_rng(self.seed)
         if self.side_weight > 0 and train.side is None:
-            raise ValueError(
+            raise ConfigError(
                 "side_weight > 0 trains a side clearance head: it needs samples with side "
                 "targets (load_key_samples(..., side=True); `visavoid train cnn --side-weight` "
                 "loads them)."
             )
         if self.ray_weight > 0 and train.rays is None:
-            raise ValueError(
+            raise ConfigError(
                 "ray_weight > 0 trains a ray range head: it needs samples with ray targets "
                 "(load_key_samples(..., rays=True); `visavoid train cnn --ray-weight` loads "
                 "them)."
@@ -890,7 +891,7 @@ class CNNPilot:
         if epoch != len(history) or epoch < 1:
             raise CheckpointError(f"{state_path}: {epoch} epochs but {len(history)} records.")
         if epoch >= self.epochs:
-            raise ValueError(
+            raise ConfigError(
                 f"The run at {path} has done {epoch} epochs already; ask for more than that "
                 f"to go on (epochs {self.epochs})."
             )
@@ -1033,7 +1034,7 @@ class CNNPilot:
 
         self._check_fitted()
         if self.memory == "recurrent":
-            raise ValueError(
+            raise ConfigError(
                 "The ONNX Runtime path runs feedforward models (memory none, concat, stack); "
                 "run a recurrent model with quantized() instead."
             )

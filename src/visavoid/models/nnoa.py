@@ -44,7 +44,7 @@ import numpy as np
 
 import visavoid
 from visavoid._validation import check_range
-from visavoid.errors import CheckpointError, ConvergenceWarning, NotFittedError
+from visavoid.errors import CheckpointError, ConfigError, ConvergenceWarning, NotFittedError
 from visavoid.models._checkpoint import (
     checkpoint_paths,
     read_json,
@@ -449,7 +449,7 @@ class NNOA:
         _check_choice("init", self.init, ("nguyen-widrow", "uniform"))
         _check_choice("dtype", self.dtype, ("float32", "float64"))
         if not isinstance(self.device, str):
-            raise ValueError(
+            raise ConfigError(
                 f"The 'device' parameter of NNOA must be a str such as 'cpu' or 'cuda'. "
                 f"Got {self.device!r} instead."
             )
@@ -461,7 +461,7 @@ class NNOA:
         )
         steps = self.heading_limit_deg_s / self.heading_step_deg_s
         if abs(steps - round(steps)) > 1e-9:
-            raise ValueError(
+            raise ConfigError(
                 f"Got {self.heading_limit_deg_s!r} for 'heading_limit_deg_s' and "
                 f"{self.heading_step_deg_s!r} for 'heading_step_deg_s'; the step must divide "
                 "the limit, so that the bins hold 0 °/s and both limits."
@@ -677,13 +677,13 @@ def _unit_edges(max_abs_err: float) -> np.ndarray:
 def _check_choice(name: str, value, choices: tuple, what: str | None = None) -> None:
     if not any(type(value) is type(c) and value == c for c in choices):
         what = what or f"a str among {{{', '.join(map(repr, choices))}}}"
-        raise ValueError(f"The {name!r} parameter of NNOA must be {what}. Got {value!r} instead.")
+        raise ConfigError(f"The {name!r} parameter of NNOA must be {what}. Got {value!r} instead.")
 
 
 def _check_pair(name: str, value, rule: str, holds: Callable[[float, float], bool]) -> None:
     numbers = isinstance(value, tuple | list) and len(value) == 2
     numbers = numbers and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
     if not (numbers and holds(*value)):
-        raise ValueError(
+        raise ConfigError(
             f"The {name!r} parameter of NNOA must be a pair with {rule}. Got {value!r} instead."
         )

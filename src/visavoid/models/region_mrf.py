@@ -61,7 +61,7 @@ from threadpoolctl import threadpool_limits
 
 import visavoid
 from visavoid._validation import check_range
-from visavoid.errors import CheckpointError, NotFittedError
+from visavoid.errors import CheckpointError, ConfigError, NotFittedError
 from visavoid.models._checkpoint import (
     checkpoint_paths,
     read_json,
@@ -97,16 +97,16 @@ def class_value(name) -> ObstacleClass:
             return ObstacleClass[name.upper()]
         except KeyError:
             choices = ", ".join(c.name.lower() for c in ObstacleClass if c)
-            raise ValueError(f"Unknown obstacle class {name!r}; choose from {choices}.") from None
+            raise ConfigError(f"Unknown obstacle class {name!r}; choose from {choices}.") from None
     if isinstance(name, (int, np.integer)) and not isinstance(name, bool):
         try:
             return ObstacleClass(int(name))
         except ValueError:
-            raise ValueError(
+            raise ConfigError(
                 f"Unknown obstacle class value {name!r}; ObstacleClass values are "
                 f"{[int(c) for c in ObstacleClass]}."
             ) from None
-    raise ValueError(f"An obstacle class is a name or an ObstacleClass value. Got {name!r}.")
+    raise ConfigError(f"An obstacle class is a name or an ObstacleClass value. Got {name!r}.")
 
 
 def _class_names(classes) -> tuple[str, ...]:
@@ -114,7 +114,7 @@ def _class_names(classes) -> tuple[str, ...]:
         classes = (classes,)
     names = tuple(class_value(c).name.lower() for c in classes)
     if not names or len(set(names)) != len(names) or "none" in names:
-        raise ValueError(
+        raise ConfigError(
             f"classes must be distinct obstacle classes (not 'none'), e.g. {OBSTACLE_CLASSES}. "
             f"Got {classes!r} instead."
         )
@@ -124,7 +124,7 @@ def _class_names(classes) -> tuple[str, ...]:
 def _cell_hw(cell_px) -> tuple[int, int]:
     cell = (cell_px, cell_px) if isinstance(cell_px, (int, np.integer)) else tuple(cell_px)
     if len(cell) != 2 or not all(isinstance(c, (int, np.integer)) and c >= 1 for c in cell):
-        raise ValueError(
+        raise ConfigError(
             f"cell_px must be an int >= 1 or a (height, width) pair of them. Got {cell_px!r}."
         )
     return int(cell[0]), int(cell[1])
@@ -588,7 +588,7 @@ class RegionClassifier:
         if self.cardinality is not None:
             check_range(own, "cardinality", self.cardinality, 1, kind=int)
         if self.class_weight not in ("balanced", None):
-            raise ValueError(
+            raise ConfigError(
                 f"The 'class_weight' parameter of {own} must be 'balanced' or None. "
                 f"Got {self.class_weight!r} instead."
             )
@@ -814,7 +814,7 @@ class RegionMRF:
         """Change hyperparameters (inference ones apply to a fitted model at once)."""
         for name, value in params.items():
             if name not in _MRF_PARAMS:
-                raise ValueError(f"RegionMRF has no parameter {name!r}; it has {_MRF_PARAMS}.")
+                raise ConfigError(f"RegionMRF has no parameter {name!r}; it has {_MRF_PARAMS}.")
             setattr(self, name, value)
         return self
 
@@ -950,11 +950,11 @@ class RegionMRF:
             wanted = [classes] if isinstance(classes, str) else list(classes)
             for name in wanted:
                 if name not in self.classes_:
-                    raise ValueError(
+                    raise ConfigError(
                         f"The model has no {name!r} classifier; it has {list(self.classes_)}."
                     )
             if not wanted:
-                raise ValueError("classes is empty: name at least one class, or pass None.")
+                raise ConfigError("classes is empty: name at least one class, or pass None.")
             p = p[[self.classes_.index(name) for name in wanted]]
             names = tuple(wanted)
         marg, lab, spiking = self._smooth(p)
@@ -1103,13 +1103,13 @@ class RegionMRF:
         RegionClassifier(**{k: getattr(self, k) for k in _CLASSIFIER_PARAMS})._validate_params(own)
         for name, choices in (("inference", INFERENCES), ("unary", UNARIES)):
             if getattr(self, name) not in choices:
-                raise ValueError(
+                raise ConfigError(
                     f"The {name!r} parameter of {own} must be one of {choices}. "
                     f"Got {getattr(self, name)!r} instead."
                 )
         check_range(own, "coupling", self.coupling, 0.0)
         if self.neighbourhood not in (4, 8) or isinstance(self.neighbourhood, bool):
-            raise ValueError(
+            raise ConfigError(
                 f"The 'neighbourhood' parameter of {own} must be 4 or 8. "
                 f"Got {self.neighbourhood!r} instead."
             )
@@ -1119,12 +1119,12 @@ class RegionMRF:
         check_range(own, "cell_threshold", self.cell_threshold, 0.0, 1.0, low_open=True)
         check_range(own, "prior_log_odds", self.prior_log_odds, -10.0, 10.0)
         if self.spiking is not None and not isinstance(self.spiking, SpikingConfig):
-            raise ValueError(
+            raise ConfigError(
                 f"The 'spiking' parameter of {own} must be a SpikingConfig or None. "
                 f"Got {type(self.spiking).__name__} instead."
             )
         if self.filter_bank is not None and not isinstance(self.filter_bank, FilterBankConfig):
-            raise ValueError(
+            raise ConfigError(
                 f"The 'filter_bank' parameter of {own} must be a FilterBankConfig or None. "
                 f"Got {type(self.filter_bank).__name__} instead."
             )

@@ -52,6 +52,7 @@ from typing import Literal
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.errors import ConfigError
 from visavoid.models.belief_propagation import OFFSETS, _neighbour_sum
 
 INPUT_CODINGS = ("balanced", "probability")
@@ -64,7 +65,7 @@ def _check(name: str, value, low, high, meaning: str, *, kind=int) -> None:
     try:
         check_range("SpikingConfig", name, value, low, high, kind=kind)
     except ValueError as err:
-        raise ValueError(f"{err} {meaning}") from None
+        raise ConfigError(f"{err} {meaning}") from None
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ class SpikingConfig:
     >>> SpikingConfig(leak=30)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: The 'leak' parameter of SpikingConfig must be an int in the range [5, 10]. ...
+    visavoid.errors.ConfigError: The 'leak' parameter of SpikingConfig ... range [5, 10]. ...
     """
 
     threshold: int = 100  # α: fire when the potential reaches this
@@ -144,7 +145,7 @@ class SpikingConfig:
             f"e.g. leak={round(0.08 * a)}.",
         )
         if self.neighbourhood not in OFFSETS or isinstance(self.neighbourhood, bool):
-            raise ValueError(
+            raise ConfigError(
                 "The 'neighbourhood' parameter of SpikingConfig must be 4 or 8 (the paper's "
                 f"4- or 8-way connectivity). Got {self.neighbourhood!r} instead."
             )
@@ -154,7 +155,7 @@ class SpikingConfig:
             ("reset", RESETS),
         ):
             if getattr(self, name) not in choices:
-                raise ValueError(
+                raise ConfigError(
                     f"The {name!r} parameter of SpikingConfig must be one of "
                     f"{choices}. Got {getattr(self, name)!r} instead."
                 )
@@ -178,7 +179,7 @@ class SpikingConfig:
         check_range("SpikingConfig", "settle_steps", self.settle_steps, 1, kind=int)
         low = self.rate_window_steps + self.settle_steps
         if not isinstance(self.max_steps, int) or self.max_steps < low:
-            raise ValueError(
+            raise ConfigError(
                 f"Got {self.max_steps!r} for `max_steps`, {self.rate_window_steps} for "
                 f"`rate_window_steps` and {self.settle_steps} for `settle_steps`; max_steps "
                 f"must be an int of at least rate_window_steps + settle_steps = {low}."

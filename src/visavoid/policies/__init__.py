@@ -20,7 +20,7 @@ from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 from visavoid._validation import did_you_mean
-from visavoid.errors import UnknownOptionError
+from visavoid.errors import ConfigError, UnknownOptionError
 from visavoid.robot.interfaces import Command, Manoeuvre, Observation
 
 
@@ -153,7 +153,7 @@ def _nnoa(robot_config, **options):
     from visavoid.policies.nnoa import NNOAPolicy
 
     if "model" not in options:
-        raise ValueError(
+        raise ConfigError(
             "The nnoa policy needs a trained model: pass model=PATH "
             "(on the command line: --model PATH)."
         )
@@ -164,7 +164,7 @@ def _mrf(robot_config, **options):
     from visavoid.policies.mrf import MRFPolicy
 
     if "model" not in options:
-        raise ValueError(
+        raise ConfigError(
             "The mrf policy needs a trained region model: pass model=PATH "
             "(on the command line: --model PATH; `visavoid train mrf` makes one)."
         )
@@ -175,7 +175,7 @@ def _cnn(robot_config, **options):
     from visavoid.policies.cnn import CNNPolicy
 
     if "model" not in options:
-        raise ValueError(
+        raise ConfigError(
             "The cnn policy needs a trained model: pass model=PATH "
             "(on the command line: --model PATH; `visavoid train cnn` makes one)."
         )

@@ -29,6 +29,7 @@ from typing import Protocol
 
 import numpy as np
 
+from visavoid.errors import ConfigError
 from visavoid.robot.interfaces import Command
 from visavoid.robot.link import AgentLink, Message
 
@@ -82,7 +83,7 @@ class Watchdog:
 
     def __init__(self, timeout_s: float = 0.5, clock=time.monotonic):
         if not timeout_s > 0:
-            raise ValueError(f"The watchdog timeout must be above 0 s. Got {timeout_s}.")
+            raise ConfigError(f"The watchdog timeout must be above 0 s. Got {timeout_s}.")
         self.timeout_s, self.clock = timeout_s, clock
         self.last = -float("inf")
 
@@ -106,6 +107,12 @@ class RobotAgent:
         motion_config: the robot config for WASD keys (FumeBot's motions by default).
         monitor: an `AlertMonitor` fed every cycle's readings (its notifiers run on the
             robot); the telemetry then carries `alerts_active`.
+        clock: the monotonic clock of the cycles and the watchdog, s (tests pass a fake one).
+        sleep: waits out what is left of a cycle once the link's wait for commands returns
+            (nothing on the real clock; a fake clock's `sleep` moves it).
+
+    Raises:
+        ConfigError: (a ValueError) `rate_hz` outside (0, 200] or `watchdog_s` not above 0.
     """
 
     def __init__(
@@ -118,15 +125,18 @@ class RobotAgent:
         encoding: str = "jpeg",
         motion_config=None,
         monitor=None,
+        clock=time.monotonic,
+        sleep=time.sleep,
     ):
         if not 0 < rate_hz <= 200:
-            raise ValueError(f"rate_hz must be in (0, 200]. Got {rate_hz}.")
+            raise ConfigError(f"rate_hz must be in (0, 200]. Got {rate_hz}.")
         self.backend, self.link = backend, link
         self.period_s = 1.0 / rate_hz
-        self.watchdog = Watchdog(watchdog_s)
+        self.clock, self.sleep = clock, sleep
+        self.watchdog = Watchdog(watchdog_s, clock=clock)
         self.encoding, self.motion_config, self.monitor = encoding, motion_config, monitor
         self.rate_hz = float(rate_hz)
-        self._t0 = time.monotonic()
+        self._t0 = clock()
         self.command = STOP
         self.executed = STOP
         self.frame = 0
@@ -209,7 +219,7 @@ class RobotAgent:
         readings = dict(self.backend.readings())
         readings["watchdog_stopped"] = float(stopped)
         if self.monitor is not None:
-            self.monitor.update(readings, t_s=time.monotonic() - self._t0)
+            self.monitor.update(readings, t_s=self.clock() - self._t0)
             readings["alerts_active"] = float(len(self.monitor.active))
         self.link.send_telemetry(
             readings,
@@ -226,9 +236,10 @@ class RobotAgent:
         """Until `t_next`: take commands as they come. A backend with `command_now` (real
         motors) is commanded at once, without waiting for the next cycle; a telemetry
         message (`executed` with `"frame": None`) says when."""
-        while (left := t_next - time.monotonic()) > 0:
+        while (left := t_next - self.clock()) > 0:
             msg = self.link.recv_command(left)
-            if msg is None:
+            if msg is None:  # the link waited `left`; on a fake clock no time passed yet
+                self.sleep(max(0.0, t_next - self.clock()))
                 return
             command = self._take(msg)
             if command is None:
@@ -248,12 +259,12 @@ class RobotAgent:
         A cycle that ends late starts the next one at once and drops the ones it missed
         instead of running them back to back: the streams never go faster than their rates
         (a busy machine sends fewer frames, not a burst of them)."""
-        t_end = None if seconds is None else time.monotonic() + seconds
-        t_next = time.monotonic()
+        t_end = None if seconds is None else self.clock() + seconds
+        t_next = self.clock()
         try:
-            while (t_end is None or time.monotonic() < t_end) and not (stop and stop()):
+            while (t_end is None or self.clock() < t_end) and not (stop and stop()):
                 self.step()
-                t_next = max(t_next + self.period_s, time.monotonic())
+                t_next = max(t_next + self.period_s, self.clock())
                 self._between_cycles(t_next)
         except KeyboardInterrupt:  # pragma: no cover - interactive
             log.info("agent stopped by the user")
@@ -278,7 +289,7 @@ class SimBackend:
 
         config = robot_config(robot) if isinstance(robot, str) else robot
         if isinstance(config, AerialConfig):
-            raise ValueError("SimBackend drives a ground robot (pioneer or fumebot).")
+            raise ConfigError("SimBackend drives a ground robot (pioneer or fumebot).")
         self.robot = make_sim_robot(world, config, seed=seed, start=start)
         self.sources = tuple(sources)
         self.obs = self.robot.observe()

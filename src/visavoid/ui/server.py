@@ -48,6 +48,7 @@ from fastapi import FastAPI, HTTPException, Request
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, StreamingResponse
 from pydantic import BaseModel, Field
 
+from visavoid.errors import ConfigError
 from visavoid.ui.session import FILE_ONLY, SettingsTypeError, UISession, UISettings
 
 #: policies that drive from camera frames alone (no laser over the link)
@@ -205,7 +206,7 @@ def make_app(
     """
     token = token or secrets.token_urlsafe(32)
     if len(token) < 16:
-        raise ValueError(f"The UI token must have at least 16 characters. Got {len(token)}.")
+        raise ConfigError(f"The UI token must have at least 16 characters. Got {len(token)}.")
     hosts = (*allowed_hosts, *session.settings.allowed_hosts)
     app = FastAPI(title="visavoid UI", docs_url=None, redoc_url=None, openapi_url=None)
     app.state.token = token
@@ -287,7 +288,7 @@ def make_app(
             elif body.pan_deg is not None and body.tilt_deg is not None:
                 target = session.point_camera(body.pan_deg, body.tilt_deg)
             else:
-                raise ValueError("Give pan_deg and tilt_deg, or a drag as dx_px and dy_px.")
+                raise ConfigError("Give pan_deg and tilt_deg, or a drag as dx_px and dy_px.")
         except ValueError as exc:
             bad(exc)
         return {"pan_deg": target[0], "tilt_deg": target[1]}

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from visavoid.errors import ConfigError
 from visavoid.experts.key_operator import KEYS
 
 log = logging.getLogger(__name__)
@@ -114,46 +115,46 @@ class UISettings:
         ValueError, when a field has the wrong type)."""
         check_types(asdict(self))
         if not self.agent.startswith("tcp://"):
-            raise ValueError(f"agent must be tcp://HOST:PORT. Got {self.agent!r}.")
+            raise ConfigError(f"agent must be tcp://HOST:PORT. Got {self.agent!r}.")
         if not 1 <= float(self.rate_hz) <= 100:
-            raise ValueError(f"rate_hz must be in [1, 100]. Got {self.rate_hz}.")
+            raise ConfigError(f"rate_hz must be in [1, 100]. Got {self.rate_hz}.")
         if self.view not in ("optical", "thermal", "blend"):
-            raise ValueError(f"view must be optical, thermal or blend. Got {self.view!r}.")
+            raise ConfigError(f"view must be optical, thermal or blend. Got {self.view!r}.")
         if not isinstance(self.thresholds, dict) or not all(
             isinstance(v, (int, float)) and math.isfinite(v) for v in self.thresholds.values()
         ):
-            raise ValueError("thresholds must map sensor names to finite numbers.")
+            raise ConfigError("thresholds must map sensor names to finite numbers.")
         from visavoid.robot.link import CAPTURE_FPS, CAPTURE_SIZE_PX
 
         w, _, h = str(self.frame_size).partition("x")
         lo, hi = CAPTURE_SIZE_PX
         if not (w.isdigit() and h.isdigit() and lo <= int(w) <= hi and lo <= int(h) <= hi):
-            raise ValueError(
+            raise ConfigError(
                 f"frame_size must be WIDTHxHEIGHT, each {lo}-{hi} px. Got {self.frame_size!r}."
             )
         if not CAPTURE_FPS[0] <= float(self.fps) <= CAPTURE_FPS[1]:
-            raise ValueError(f"fps must be in {list(CAPTURE_FPS)}. Got {self.fps}.")
+            raise ConfigError(f"fps must be in {list(CAPTURE_FPS)}. Got {self.fps}.")
         if not 0.0 < float(self.drag_deg_per_px) <= 5.0:
-            raise ValueError(f"drag_deg_per_px must be in (0, 5]. Got {self.drag_deg_per_px}.")
+            raise ConfigError(f"drag_deg_per_px must be in (0, 5]. Got {self.drag_deg_per_px}.")
         for name in ("grayscale", "overlay"):
             if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be true or false. Got {getattr(self, name)!r}.")
+                raise ConfigError(f"{name} must be true or false. Got {getattr(self, name)!r}.")
         if not (isinstance(self.notify_command, list)
                 and all(isinstance(a, str) and a for a in self.notify_command)):  # fmt: skip
-            raise ValueError(
+            raise ConfigError(
                 "notify_command must be a list of non-empty strings (the program and its "
                 f'arguments, e.g. ["notify-send", "visavoid"]). Got {self.notify_command!r}.'
             )
         if self.notify_webhook and not str(self.notify_webhook).startswith(("http://", "https://")):
-            raise ValueError(
+            raise ConfigError(
                 f"notify_webhook must be an http:// or https:// URL. Got {self.notify_webhook!r}."
             )
         if not self.out:
-            raise ValueError("out must name a folder for the recordings. Got ''.")
+            raise ConfigError("out must name a folder for the recordings. Got ''.")
         bad = [h for h in self.allowed_hosts
                if not h or h.count(":") == 1 or any(c in h for c in "/@ []")]  # fmt: skip
         if bad:
-            raise ValueError(
+            raise ConfigError(
                 "allowed_hosts must be host names or addresses without a port (e.g. "
                 f"robot-laptop.local, 192.168.1.20, fe80::1). Got {bad!r}."
             )
@@ -180,11 +181,11 @@ class UISettings:
             ValueError: the dict is not a dict of known fields, or a value is out of range.
         """
         if not isinstance(raw, dict):
-            raise ValueError(f"Expected a JSON object of settings; got {type(raw).__name__}.")
+            raise ConfigError(f"Expected a JSON object of settings; got {type(raw).__name__}.")
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(raw) - known)
         if unknown:
-            raise ValueError(f"Unknown settings {unknown}; known: {sorted(known)}.")
+            raise ConfigError(f"Unknown settings {unknown}; known: {sorted(known)}.")
         check_types(raw, partial=True)
         settings = cls(**raw)
         settings.check()
@@ -200,7 +201,7 @@ class UISettings:
         """
         path = Path(path)
         if path.is_dir():
-            raise ValueError(
+            raise ConfigError(
                 f"{path} is a folder; the settings are a file (e.g. {path / 'ui.json'})."
             )
         if not path.exists():
@@ -208,22 +209,22 @@ class UISettings:
         try:
             raw = json.loads(path.read_text())
         except OSError as e:
-            raise ValueError(f"{path}: cannot read the settings ({e.strerror}).") from None
+            raise ConfigError(f"{path}: cannot read the settings ({e.strerror}).") from None
         except ValueError as e:
-            raise ValueError(f"{path}: not valid JSON ({e}); fix or delete it.") from None
+            raise ConfigError(f"{path}: not valid JSON ({e}); fix or delete it.") from None
         if not isinstance(raw, dict):
-            raise ValueError(f"{path}: expected a JSON object of settings.")
+            raise ConfigError(f"{path}: expected a JSON object of settings.")
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(raw) - known)
         if unknown:
-            raise ValueError(f"{path}: unknown settings {unknown}; known: {sorted(known)}.")
+            raise ConfigError(f"{path}: unknown settings {unknown}; known: {sorted(known)}.")
         try:
             return cls.from_dict(raw)
         except ValueError as e:
             raise type(e)(f"{path}: {e}") from None
 
 
-class SettingsTypeError(ValueError):
+class SettingsTypeError(ConfigError):
     """A setting of the wrong type (the message names the field)."""
 
 
@@ -648,9 +649,9 @@ class UISession:
         """
         mount = getattr(self.config, "pan_tilt", None)
         if mount is None:
-            raise ValueError(f"The {self.config.name} robot has no pan/tilt mount.")
+            raise ConfigError(f"The {self.config.name} robot has no pan/tilt mount.")
         if not (math.isfinite(pan_deg) and math.isfinite(tilt_deg)):
-            raise ValueError(f"Pan and tilt must be finite degrees. Got {pan_deg}, {tilt_deg}.")
+            raise ConfigError(f"Pan and tilt must be finite degrees. Got {pan_deg}, {tilt_deg}.")
         self.camera_target = mount.clip(float(pan_deg), float(tilt_deg))
         with self._send_lock:
             pan, tilt = self.camera_target
@@ -693,10 +694,10 @@ class UISession:
         """
         path = Path(out)
         if ".." in path.parts:
-            raise ValueError(f"out must not contain '..'. Got {str(out)!r}.")
+            raise ConfigError(f"out must not contain '..'. Got {str(out)!r}.")
         resolved = path.resolve()
         if not resolved.is_relative_to(self.data_root):
-            raise ValueError(
+            raise ConfigError(
                 f"out must be a folder inside the data folder {self.data_root} (set it with "
                 f"`visavoid ui --out`). Got {str(out)!r}, which is {resolved}."
             )
@@ -784,7 +785,7 @@ class UISession:
             model = self.settings.model if model is None else model
             options = {"model": model} if is_learned(name) else {}
             if is_learned(name) and not model:
-                raise ValueError(f"The {name} autopilot needs a model path (the Model field).")
+                raise ConfigError(f"The {name} autopilot needs a model path (the Model field).")
             built = make_policy(name, self.config, **options)
             built.reset(0)
             self.policy, self.settings.policy, self.settings.model = built, name, model

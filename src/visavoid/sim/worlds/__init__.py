@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from visavoid._validation import did_you_mean
+from visavoid.errors import ConfigError
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass, Wall, World
 
 __all__ = [
@@ -89,19 +90,19 @@ def make_world(name: str, seed: int = 0, *, randomize: bool = False, **options) 
     if name not in _REGISTRY:
         raise did_you_mean("World", name, _REGISTRY)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"The seed of a world must be a non-negative int. Got {seed!r}.")
+        raise ConfigError(f"The seed of a world must be a non-negative int. Got {seed!r}.")
     entry = _REGISTRY[name]
     resolved = {}
     for opt, allowed in entry.options.items():
         value = options.pop(opt, allowed[0])
         if value not in allowed:
-            raise ValueError(
+            raise ConfigError(
                 f"World {name!r} option {opt!r} must be one of {list(allowed)}. Got {value!r}."
             )
         resolved[opt] = value
     if options:
         valid = ", ".join(entry.options) or "none"
-        raise ValueError(
+        raise ConfigError(
             f"World {name!r} has no option(s) {sorted(options)}; its options are: {valid}."
         )
     module, func = entry.entry_point.split(":")

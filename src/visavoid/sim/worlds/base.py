@@ -14,6 +14,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from visavoid.errors import ConfigError
 from visavoid.sim.textures import TextureBank
 
 
@@ -59,15 +60,15 @@ class Obstacle:
 
     def __post_init__(self) -> None:
         if self.temperature_c is not None and not -100.0 <= self.temperature_c <= 1000.0:
-            raise ValueError(
+            raise ConfigError(
                 f"Obstacle temperature_c must be in [-100, 1000] degrees C. Got "
                 f"{self.temperature_c!r}."
             )
         if self.shape not in SHAPES:
-            raise ValueError(f"Obstacle shape must be one of {SHAPES}. Got {self.shape!r}.")
+            raise ConfigError(f"Obstacle shape must be one of {SHAPES}. Got {self.shape!r}.")
         need = {"box": 3, "cylinder": 2, "sphere": 1, "ellipsoid": 3}[self.shape]
         if len(self.size_m) != need or min(self.size_m) <= 0:
-            raise ValueError(
+            raise ConfigError(
                 f"A {self.shape} needs {need} positive half sizes. Got {self.size_m!r}."
             )
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from visavoid.errors import ConfigError
 from visavoid.sim.textures import TextureBank, TextureStyle
 from visavoid.sim.worlds.base import Obstacle, World, rect_room
 
@@ -42,7 +43,7 @@ def custom_world(
     """
     for ob in obstacles:
         if ob.material not in MATERIALS:
-            raise ValueError(f"Obstacle material must be one of {MATERIALS}. Got {ob.material!r}.")
+            raise ConfigError(f"Obstacle material must be one of {MATERIALS}. Got {ob.material!r}.")
     rng = np.random.default_rng(0)
     bank = TextureBank()
     bank.add(
