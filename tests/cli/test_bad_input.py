@@ -7,7 +7,7 @@ import hashlib
 
 import pytest
 
-from visavoid.cli import collect_keys, main, train
+from visavoid.cli import collect, collect_keys, main, train
 from visavoid.data import Dataset, Recorder
 from visavoid.data.key_driving import fumebot_config, key_meta
 
@@ -199,3 +199,33 @@ def test_a_stopped_collection_resumes_to_what_an_unbroken_run_records(tmp_path, 
     assert _episodes(root) == _episodes(tmp_path / "whole")
     with pytest.raises(ValueError, match="holds a finished collection; nothing to resume"):
         collect_keys.run(collect_keys.Config(out=root, resume=True, progress=False))
+
+
+def _flow_arrays(root) -> list:
+    return [ep["extra/flow"][:].tobytes() for ep in Dataset(root)]
+
+
+def test_a_stopped_flow_collection_is_kept_unless_overwrite_and_reruns_the_same(tmp_path):
+    def run(out, **kw):
+        options = dict(train_samples=8, test_samples=0, seconds=3.0, backend="dis", workers=1)
+        return collect.run(collect.Config(out=out, progress=False, **options, **kw))
+
+    fresh = tmp_path / "fresh"
+    run(fresh)
+    stopped = tmp_path / "stopped"
+    run(stopped)
+    (stopped / "collect.json").unlink()  # finished episodes, but the run did not finish
+    (stopped / "train" / "notes.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="other files"):
+        run(stopped, overwrite=True)  # files a collection does not write are never removed
+    (stopped / "train" / "notes.txt").unlink()
+    with pytest.raises(FileExistsError, match=r"finished episode\(s\).*--overwrite"):
+        run(stopped)
+    assert Dataset(stopped / "train").episode_ids  # nothing was removed
+    run(stopped, overwrite=True)
+    assert (stopped / "collect.json").is_file()
+    assert _flow_arrays(stopped / "train") == _flow_arrays(fresh / "train")
+    with pytest.raises(FileExistsError, match="holds a finished collection"):
+        run(fresh)
+    run(fresh, overwrite=True)  # asked: a finished collection is replaced too
+    assert _flow_arrays(fresh / "train") == _flow_arrays(stopped / "train")

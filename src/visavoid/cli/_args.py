@@ -120,12 +120,18 @@ def check_out_folder(path: Path, flag: str = "--out") -> None:
             raise OutputExistsError(f"{flag} {path}: {parent} is a file, not a folder.")
 
 
-def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> None:
+def reuse_failed_collection(
+    root: Path, done: Path, resume_hint: str = "", *, overwrite: bool = False
+) -> None:
     """Make `root` ready for a new collection: absent is fine; a dataset folder with no
     finished episode (what a collection that failed early leaves: meta.json, perhaps an
     interrupted `.partial` episode) is emptied and reused, with a note; anything else is
     refused, the message saying what the folder holds. `done` is the file a finished
     collection writes (collect.json); `resume_hint` is how to go on with one that stopped.
+
+    With `overwrite` (the user asked: `--overwrite`) the episodes and metadata of an
+    earlier collection there, finished or not, are removed and the folder reused; files
+    that a collection does not write are still refused.
 
     Raises:
         OutputExistsError: (a FileExistsError) `root` holds finished episodes or other
@@ -137,7 +143,7 @@ def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> No
         return
     if not root.is_dir():
         raise OutputExistsError(f"{root} is a file, not a folder; pass another --out.")
-    if done.exists():
+    if done.exists() and not overwrite:
         raise OutputExistsError(
             f"{root} already exists and holds a finished collection ({done.name}); pass "
             f"another --out."
@@ -146,7 +152,7 @@ def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> No
     finished = [p for p in files if (m := EPISODE_RE.fullmatch(p.name)) and not m[2]]
     ours = ("meta.json", "collect.run.json")
     leftovers = [p for p in files if p.name in ours or EPISODE_RE.fullmatch(p.name)]
-    if finished:
+    if finished and not overwrite:
         raise OutputExistsError(
             f"{root} holds {len(finished)} finished episode(s) of a collection that did not "
             f"finish (no {done.name}); they are kept: {resume_hint}pass another --out (or "
@@ -154,7 +160,12 @@ def reuse_failed_collection(root: Path, done: Path, resume_hint: str = "") -> No
         )
     if len(leftovers) != len(files):
         raise OutputExistsError(f"{root} already exists and holds other files; pass another --out.")
-    for p in leftovers:  # meta.json and interrupted episodes of a failed run, nothing else
+    for p in leftovers:  # meta.json and the episodes of an earlier run, nothing else
         p.unlink()
-    if files:
+    if finished:
+        done.unlink(missing_ok=True)
+        print(
+            f"note: --overwrite: removed the {len(finished)} episode(s) in {root}; collecting anew"
+        )
+    elif files:
         print(f"note: {root} holds no finished episode (a collection that failed); reusing it")

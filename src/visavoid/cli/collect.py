@@ -51,6 +51,9 @@ class Config:
         "", "JSON object of the driver policy's options, e.g. '{\"recovery_votes\": 3}'"
     )
     progress: bool = opt(True, "show a progress bar")
+    overwrite: bool = opt(
+        False, "collect anew into an --out that holds an earlier collection (it is removed)"
+    )
 
 
 def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: int, bar) -> dict:
@@ -140,7 +143,12 @@ def run(cfg: Config) -> dict:
         print("note: `lab` is the unseen environment of the paper's evaluation")
     parts = ("train", "test") if cfg.test_samples else ("train",)
     for part in parts:  # a folder that a failed run left without finished episodes is reused
-        reuse_failed_collection(cfg.out / part, cfg.out / "collect.json")
+        reuse_failed_collection(
+            cfg.out / part,
+            cfg.out / "collect.json",
+            "rerun with --overwrite to collect anew there, or ",
+            overwrite=cfg.overwrite,
+        )
     t0 = time.perf_counter()
     summary = {}
     bar = tqdm(
