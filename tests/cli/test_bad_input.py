@@ -229,3 +229,21 @@ def test_a_stopped_flow_collection_is_kept_unless_overwrite_and_reruns_the_same(
         run(fresh)
     run(fresh, overwrite=True)  # asked: a finished collection is replaced too
     assert _flow_arrays(fresh / "train") == _flow_arrays(stopped / "train")
+
+
+@pytest.mark.parametrize(
+    ("policy", "options", "message"),
+    [
+        ("vff", {"escape_turn_deg": 500}, "escape_turn_deg"),
+        ("vff", {"failsafe": "yes"}, "must be a bool"),
+    ],
+    ids=["vff-range", "vff-type"],
+)
+def test_a_bad_policy_option_value_is_one_line_before_any_trial(policy, options, message, capsys):
+    import json
+
+    argv = ["evaluate", "--policies", policy, "--options", json.dumps({policy: options}),
+            "--trials", "1", "--seconds", "1", "--out", "unused"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("visavoid evaluate: error:") and message in err[0]

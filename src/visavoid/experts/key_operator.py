@@ -28,6 +28,7 @@ import numpy as np
 from scipy import ndimage
 
 from visavoid._validation import check_range
+from visavoid.errors import ConfigError
 from visavoid.robot.interfaces import Command, Observation
 from visavoid.sim.robots.fumebot import FumeBotConfig, motion_command
 from visavoid.sim.worlds.base import World
@@ -133,7 +134,7 @@ class CourseOperator:
 
     def __post_init__(self) -> None:
         if self.world.goal_m is None:
-            raise ValueError(
+            raise ConfigError(
                 f"World {self.world.name!r} has no goal; the course operator drives FumeBot "
                 f"courses (`visavoid worlds --kind course`)."
             )

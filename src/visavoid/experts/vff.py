@@ -40,6 +40,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.errors import ConfigError
 from visavoid.experts import read_scan
 from visavoid.robot.interfaces import Command, Observation
 
@@ -117,22 +118,22 @@ class VFFConfig:
         check_range(owner, "escape_turn_deg", self.escape_turn_deg, 0.0, 180.0)
         check_range(owner, "wall_follow_gain", self.wall_follow_gain, 0.0, 1.0)
         if not isinstance(self.failsafe, bool):
-            raise ValueError(
+            raise ConfigError(
                 f"The 'failsafe' parameter of {owner} must be a bool. Got {self.failsafe!r} "
                 "instead."
             )
         if self.failsafe_free_m < self.failsafe_front_m:
-            raise ValueError(
+            raise ConfigError(
                 f"Got {self.failsafe_free_m} for `failsafe_free_m` and {self.failsafe_front_m} "
                 "for `failsafe_front_m`; failsafe_free_m must not be below failsafe_front_m."
             )
         if self.wall_side not in ("left", "right", None):
-            raise ValueError(
+            raise ConfigError(
                 f"The 'wall_side' parameter of {owner} must be 'left', 'right' or None. "
                 f"Got {self.wall_side!r} instead."
             )
         if self.wall_follow_gain > 0 and self.wall_side is None:
-            raise ValueError(
+            raise ConfigError(
                 f"Got {self.wall_follow_gain} for `wall_follow_gain` and None for `wall_side`; "
                 "choose the wall to follow ('left' or 'right')."
             )
@@ -178,7 +179,7 @@ class VFFNavigator:
         a = self.angles_rad = np.asarray(self.angles_rad, dtype=np.float64)
         half = math.radians(cfg.fov_deg) / 2
         if half > np.abs(a).max() + 1e-9:
-            raise ValueError(
+            raise ConfigError(
                 f"fov_deg is {cfg.fov_deg}, but the laser only covers "
                 f"{math.degrees(a.min()):.1f}° to {math.degrees(a.max()):.1f}°."
             )
@@ -187,7 +188,7 @@ class VFFNavigator:
         self._in_field = np.abs(a) <= half + 1e-9
         self._region = region[self._in_field]
         if np.unique(self._region).size != cfg.n_regions:
-            raise ValueError(
+            raise ConfigError(
                 f"With {cfg.n_regions} regions over {cfg.fov_deg}°, some region holds no laser "
                 "beam; use fewer regions or a denser laser."
             )

@@ -34,6 +34,7 @@ from visavoid.data.key_samples import (
     SIDE_CLEAR_M,
     SIDE_POINTS_M,
 )
+from visavoid.errors import ConfigError
 from visavoid.experts.key_operator import KEYS
 from visavoid.policies.ray_memory import RayMemory
 from visavoid.robot.interfaces import Command, Observation
@@ -55,9 +56,9 @@ def _memory_option(
 ) -> float:
     """A guard option in [0, high]; with `needs`, one that is set reads the ray memory."""
     if not 0 <= value <= high:
-        raise ValueError(f"The cnn policy's {name} must be in [0, {high}]{unit}. Got {value}.")
+        raise ConfigError(f"The cnn policy's {name} must be in [0, {high}]{unit}. Got {value}.")
     if needs and value and not ray_memory_s:
-        raise ValueError(
+        raise ConfigError(
             f"{model}: {name} reads the ray memory; set ray_memory_s > 0 (with a model trained "
             f"with --ray-weight), or {name} 0."
         )
@@ -201,15 +202,15 @@ class CNNPolicy:
         from visavoid.models.cnn import CNNPilot
 
         if not 0 <= threshold <= 1:
-            raise ValueError(f"The cnn policy's threshold must be in [0, 1]. Got {threshold}.")
+            raise ConfigError(f"The cnn policy's threshold must be in [0, 1]. Got {threshold}.")
         cameras = [c.name for c in robot_config.cameras]
         if not cameras:
-            raise ValueError("The cnn policy needs a robot with a camera.")
+            raise ConfigError("The cnn policy needs a robot with a camera.")
         if camera is not None and camera not in cameras:
-            raise ValueError(f"Camera {camera!r} is not on the robot; it has {cameras}.")
+            raise ConfigError(f"Camera {camera!r} is not on the robot; it has {cameras}.")
         self.camera = camera or cameras[0]
         if runtime not in ("torch", "onnx"):
-            raise ValueError(f"The cnn policy's runtime is torch or onnx. Got {runtime!r}.")
+            raise ConfigError(f"The cnn policy's runtime is torch or onnx. Got {runtime!r}.")
         self.pilot = CNNPilot.load(model)
         if runtime == "onnx":
             self.pilot = self.pilot.onnx(int8=bool(int8))
@@ -217,24 +218,24 @@ class CNNPolicy:
             self.pilot = self.pilot.quantized()
         self.threshold = float(threshold)
         if not 0 <= side_guard < 1:
-            raise ValueError(f"The cnn policy's side_guard must be in [0, 1). Got {side_guard}.")
+            raise ConfigError(f"The cnn policy's side_guard must be in [0, 1). Got {side_guard}.")
         if not 0 <= ray_memory_s <= 60:
-            raise ValueError(
+            raise ConfigError(
                 f"The cnn policy's ray_memory_s must be in [0, 60] s. Got {ray_memory_s}."
             )
         if ray_memory_s and not self.pilot.ray_outputs:
-            raise ValueError(
+            raise ConfigError(
                 f"{model}: ray_memory_s needs a model with a ray range head; train one with "
                 f"`visavoid train cnn --ray-weight 3`, or set ray_memory_s 0."
             )
         if side_guard and not (self.pilot.side_outputs or ray_memory_s):
-            raise ValueError(
+            raise ConfigError(
                 f"{model}: side_guard needs a model with a side clearance head (train one with "
                 f"`visavoid train cnn --side-weight 3`) or the ray memory (ray_memory_s > 0), "
                 f"or set side_guard 0."
             )
         if memory_yaw not in ("gyro", "odometry"):
-            raise ValueError(
+            raise ConfigError(
                 f"The cnn policy's memory_yaw is gyro or odometry. Got {memory_yaw!r}."
             )
         self.memory_yaw = memory_yaw
@@ -242,7 +243,7 @@ class CNNPolicy:
         self.guard_between = bool(guard_between)
         self.guard_veto = bool(guard_veto)
         if not 0 <= guard_hold < 1:
-            raise ValueError(
+            raise ConfigError(
                 f"The cnn policy's guard_hold must be in [0, 1) (a clearance margin on the "
                 f"guard's scale). Got {guard_hold}."
             )
@@ -251,7 +252,7 @@ class CNNPolicy:
             "guard_path_m", guard_path_m, RAY_MAX_M, " m", ray_memory_s, model
         )
         if not 0 <= guard_spin < max(side_guard, 1e-9) or (guard_spin and not side_guard):
-            raise ValueError(
+            raise ConfigError(
                 f"The cnn policy's guard_spin must be in [0, side_guard) (a clearance on the "
                 f"guard's scale, nearer than where the guard engages; side_guard is "
                 f"{side_guard}). Got {guard_spin}."
@@ -270,25 +271,25 @@ class CNNPolicy:
             needs=False,
         )
         if not 0 <= guard_brake_s <= guard_sweep_s or (guard_brake_s and not guard_sweep_s):
-            raise ValueError(
+            raise ConfigError(
                 f"The cnn policy's guard_brake_s must be in [0, guard_sweep_s] (it reads the "
                 f"sweep check's times; guard_sweep_s is {guard_sweep_s}). Got {guard_brake_s}."
             )
         self.guard_brake_s = float(guard_brake_s)
         if guard_brake_turn and not guard_brake_s:
-            raise ValueError(
+            raise ConfigError(
                 "The cnn policy's guard_brake_turn turns the braked robot; set guard_brake_s "
                 "> 0 too, or guard_brake_turn false."
             )
         self.guard_brake_turn = bool(guard_brake_turn)
         if not isinstance(ray_confirm, int) or not 1 <= ray_confirm <= 100:
-            raise ValueError(
+            raise ConfigError(
                 f"The cnn policy's ray_confirm is a frame count in [1, 100]. Got {ray_confirm!r}."
             )
         self.ray_confirm = ray_confirm
         self.side_guard = float(side_guard)
         if not 0 < ray_hit_m <= RAY_MAX_M:
-            raise ValueError(
+            raise ConfigError(
                 f"The cnn policy's ray_hit_m must be in (0, {RAY_MAX_M}] m (the ray head's "
                 f"reach). Got {ray_hit_m}."
             )

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.errors import ConfigError
 from visavoid.robot.interfaces import MANOEUVRES, Manoeuvre, Observation
 
 #: obstacle classes that stand up from the ground: avoided sideways
@@ -61,7 +62,7 @@ class ManoeuvreMask:
         Manoeuvre(self.manoeuvre)  # KeyError with a did-you-mean for unknown names
         x0, x1, y0, y1 = self.box
         if not (0.0 <= x0 < x1 <= 1.0 and 0.0 <= y0 < y1 <= 1.0):
-            raise ValueError(
+            raise ConfigError(
                 f"The mask of {self.manoeuvre!r} must be (left, right, top, bottom) fractions "
                 f"with 0 <= left < right <= 1 and 0 <= top < bottom <= 1. Got {self.box}."
             )
@@ -94,7 +95,7 @@ def preference_order(classes: Sequence[str]) -> tuple[str, ...]:
     classes = [classes] if isinstance(classes, str) else list(classes)
     unknown = [c for c in classes if c not in VERTICAL_CLASSES + HORIZONTAL_CLASSES]
     if unknown or not classes:
-        raise ValueError(
+        raise ConfigError(
             f"No preference order for classes {classes}; use classes of "
             f"{VERTICAL_CLASSES + HORIZONTAL_CLASSES}, or give the order explicitly."
         )
@@ -191,7 +192,7 @@ class MRFPolicy:
         self.classes = tuple(self.model.classes_ if classes is None else classes)
         missing = [c for c in self.classes if c not in self.model.classes_]
         if missing or not self.classes:
-            raise ValueError(
+            raise ConfigError(
                 f"MRFPolicy: the model {model} has classifiers for {list(self.model.classes_)}; "
                 f"classes {list(self.classes)} are not all among them."
             )
@@ -203,13 +204,13 @@ class MRFPolicy:
         for name in self.order:
             Manoeuvre(name)
         if not self.order or len(set(self.order)) != len(self.order):
-            raise ValueError(f"MRFPolicy: order must name distinct manoeuvres; got {self.order}.")
+            raise ConfigError(f"MRFPolicy: order must name distinct manoeuvres; got {self.order}.")
         if isinstance(masks, dict):
             boxes = {m.manoeuvre: m.box for m in DEFAULT_MASKS}
             for name, box in masks.items():
                 Manoeuvre(name)
                 if not (isinstance(box, (list, tuple)) and len(box) == 4):
-                    raise ValueError(
+                    raise ConfigError(
                         f"MRFPolicy: the mask of {name!r} must be [left, right, top, bottom] "
                         f"fractions; got {box!r}."
                     )
@@ -218,7 +219,7 @@ class MRFPolicy:
         self.masks = tuple(DEFAULT_MASKS if masks is None else masks)
         have = {m.manoeuvre for m in self.masks}
         if len(have) != len(self.masks) or not set(self.order) <= have:
-            raise ValueError(
+            raise ConfigError(
                 f"MRFPolicy: the mask library must hold one mask per manoeuvre of the order "
                 f"{self.order}; it has {[m.manoeuvre for m in self.masks]}."
             )

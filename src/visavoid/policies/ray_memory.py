@@ -29,6 +29,7 @@ from visavoid.data.key_samples import (
     SIDE_CLEAR_M,
     ray_bearings_rad,
 )
+from visavoid.errors import ConfigError
 
 #: points from different frames this near each other are one obstacle seen again
 CONFIRM_RADIUS_M = 0.1
@@ -64,12 +65,12 @@ class RayMemory:
     ):
         for name, value in (("hold_s", hold_s), ("radius_m", radius_m)):
             if not value > 0:
-                raise ValueError(f"The ray memory's {name} must be > 0. Got {value}.")
+                raise ConfigError(f"The ray memory's {name} must be > 0. Got {value}.")
         if not 0 < hit_below <= 1:
-            raise ValueError(f"The ray memory's hit_below must be in (0, 1]. Got {hit_below}.")
+            raise ConfigError(f"The ray memory's hit_below must be in (0, 1]. Got {hit_below}.")
         self.hold_s, self.radius_m, self.hit_below = float(hold_s), float(radius_m), hit_below
         if not 0 <= max_bearing_deg <= RAY_SPAN_DEG / 2:
-            raise ValueError(
+            raise ConfigError(
                 f"The ray memory's max_bearing_deg must be in [0, {RAY_SPAN_DEG / 2}] (the "
                 f"rays' reach). Got {max_bearing_deg}."
             )
