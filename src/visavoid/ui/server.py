@@ -326,10 +326,7 @@ def make_app(
             bad(ValueError("The settings must be a JSON object."))
         if not isinstance(body, dict):
             bad(ValueError("The settings must be a JSON object."))
-        current = asdict(session.settings)
-        unknown = sorted(set(body) - set(current))
-        if unknown:
-            bad(ValueError(f"Unknown settings {unknown}; known: {sorted(current)}."))
+        current = asdict(session.settings)  # unknown fields: refused by from_dict below
         file_only = sorted(set(body) & set(FILE_ONLY))
         if file_only:
             bad(ValueError(f"{file_only} are set only in the settings file "
