@@ -292,6 +292,65 @@ def train_cnn(keys_root: Path, out: Path) -> dict:
     }
 
 
+def train_cnn_rays(keys_root: Path, out: Path) -> dict:
+    """The FumeBot CNN with a ray range head (`visavoid train cnn --arch small --ray-weight
+    3`), 1 epoch on one thread, saved at `out`: the model the guard cases drive."""
+    from visavoid.data.key_samples import load_key_samples
+    from visavoid.models.cnn import CNNPilot
+
+    samples = load_key_samples(keys_root, rays=True)
+    pilot = CNNPilot("small", epochs=1, seed=0, threads=1, ray_weight=3.0).fit(samples)
+    pilot.save(out)
+    x = fixed_gray_inputs()
+    scores, heads = pilot.outputs_of_inputs(pilot.input_from_history([x[0, 0]], None))
+    return {
+        "weights": {k: v.detach().numpy() for k, v in pilot.net_.state_dict().items()},
+        "scores": scores,
+        "rays": heads["rays"],
+    }
+
+
+#: the guarded pilot of the notes ("A brake"): ray memory, veto, path check, sweep, brake
+GUARDED = {
+    "threshold": 0.0,
+    "side_guard": 0.5,
+    "ray_memory_s": 5.0,
+    "guard_veto": True,
+    "guard_path_m": 0.35,
+    "guard_sweep_s": 1.0,
+    "guard_brake_s": 0.25,
+}
+
+
+def guard_replay(model: Path) -> dict:
+    """The guarded `cnn` policy fed 120 fixed random frames while the robot reports driving
+    0.25 m/s and turning 0.4 rad/s (gyro and odometry): each frame's key, mode, motion,
+    side clearances, remembered points and times to contact."""
+    from visavoid.policies.cnn import CNNPolicy
+    from visavoid.robot.interfaces import Observation, Odometry
+    from visavoid.sim.robots.fumebot import FumeBotConfig
+
+    config = FumeBotConfig()
+    policy = CNNPolicy(config, model, **GUARDED)
+    policy.reset(0)
+    rng = np.random.default_rng(2029)
+    cam = config.cameras[0]
+    steps = []
+    for i in range(120):
+        image = rng.integers(0, 256, (cam.height_px, cam.width_px, 3), dtype=np.uint8)
+        w = 0.4 if (i // 20) % 2 else -0.4
+        obs = Observation(
+            t_s=0.05 * i,
+            images={cam.name: image},
+            odometry=Odometry(0.25, w),
+            gyro_rad_s=np.array([0.0, 0.0, w]),
+        )
+        cmd = policy.act(obs)
+        info = {k: v for k, v in policy.info.items() if k not in ("infer_ms", "scores")}
+        steps.append({"v": cmd.v_m_s, "w": cmd.w_rad_s, **info})
+    return {"steps": steps}
+
+
 # ------------------------------------------------------------------------------ trials
 GROUND_POLICIES = ("scripted", "constant", "vff", "vff-nofailsafe", "nnoa")
 COURSE_POLICIES = ("course-operator", "scripted", "constant", "vff", "vff-nofailsafe", "cnn")
@@ -321,17 +380,21 @@ def ground_trial(policy: str, models: dict, **spec) -> dict:
     }
 
 
-def course_trial(policy: str, models: dict, test: str = "gate") -> dict:
+def course_trial(
+    policy: str, models: dict, test: str = "gate", seconds: float = 3.0, options=None
+) -> dict:
     """One FumeBot course trial (`visavoid evaluate --tests gate`): 3 s, world seed 1000,
     seed 0."""
     from visavoid.evaluation.course_trials import CourseTrialSpec, run_course_trial
 
-    options = {"model": str(models[policy])} if policy in models else {}
-    if policy == "cnn":
-        options["threshold"] = 0.0  # never reject: the tiny model's scores are near 1/3
-    r = run_course_trial(
-        CourseTrialSpec(policy, test, world_seed=1000, seed=0, seconds=3.0, policy_options=options)
+    if options is None:
+        options = {"model": str(models[policy])} if policy in models else {}
+        if policy == "cnn":
+            options["threshold"] = 0.0  # never reject: the tiny model's scores are near 1/3
+    spec = CourseTrialSpec(
+        policy, test, world_seed=1000, seed=0, seconds=seconds, policy_options=options
     )
+    r = run_course_trial(spec)
     return {
         "completed": r.completed,
         "collided": r.collided,
@@ -454,6 +517,8 @@ def compute(n_threads: int = 1, *, log: Callable[[str], None] | None = None) -> 
         run("train/nnoa", train_nnoa, tmp / "flow-lk", models["nnoa"])
         run("train/region-mrf", train_region_mrf, images, models["mrf"])
         run("train/cnn", train_cnn, tmp / "keys", models["cnn"])
+        run("train/cnn-rays", train_cnn_rays, tmp / "keys", tmp / "cnn-rays")
+        run("policy/cnn-guards-replay", guard_replay, tmp / "cnn-rays")
         for policy in GROUND_POLICIES:
             run(f"trial/ground/{policy}", ground_trial, policy, models)
         wall = {"world": "corridor", "start": (10.0, 2.0, math.pi / 2), "duration_s": 4.0}
@@ -463,6 +528,8 @@ def compute(n_threads: int = 1, *, log: Callable[[str], None] | None = None) -> 
         run("trial/ground/constant-into-wall", ground_trial, "constant", models, **into)
         for policy in COURSE_POLICIES:
             run(f"trial/course/{policy}", course_trial, policy, models)
+        guarded = {"model": str(tmp / "cnn-rays"), **GUARDED}
+        run("trial/course/cnn-guards", course_trial, "cnn", models, "gate", 6.0, guarded)
         mrf = models["mrf"]
         run("trial/aerial/mrf-fence", aerial_trial, mrf, "fence")
         spiking = {"world_seed": 1, "policy_options": {"inference": "spiking"}}
