@@ -67,7 +67,8 @@ def main() -> None:
     from torch import nn
     from torch.ao.quantization import quantize_dynamic
 
-    from visavoid.models.cnn import CNNPilot, _unfold_convs
+    from visavoid.models.cnn import CNNPilot
+    from visavoid.models.cnn_nets import _unfold_convs
 
     torch.set_num_threads(1)
     pilot = CNNPilot.load(args.model)

@@ -29,16 +29,18 @@ visavoid collect --out "$OUT/d1" --train-samples 20000 --test-samples 0 --backen
   --seed 11 --driver "$M/nnoa"
 visavoid train nnoa --data "$OUT" --extra "$OUT/d1" --extra-weight 3 --out "$M/d1w3"
 visavoid train nnoa --data "$OUT" --extra "$OUT/d1" --extra-weight 4.5 --recovery --out "$M/r1w"
+# the recovery models drive with 3 consecutive votes (saved with each: MODEL.policy.json)
+visavoid configure "$M/r1w" --policy.recovery_votes 3
 visavoid collect --out "$OUT/d3" --train-samples 20000 --test-samples 0 --backend "$BACKEND" \
-  --seed 13 --driver "$M/r1w" --driver-options '{"recovery_votes": 3}'
+  --seed 13 --driver "$M/r1w"
 visavoid train nnoa --data "$OUT" --extra "$OUT/d3" --extra-weight 4.5 --recovery --out "$M/r3"
+visavoid configure "$M/r3" --policy.recovery_votes 3
 visavoid collect --out "$OUT/d4" --train-samples 20000 --test-samples 0 --backend "$BACKEND" \
-  --seed 14 --driver "$M/r3" --driver-options '{"recovery_votes": 3}'
+  --seed 14 --driver "$M/r3"
 visavoid train nnoa --data "$OUT" --extra "$OUT/d3,$OUT/d4" --extra-weight 4.5 --recovery \
   --out "$M/r34"
+visavoid configure "$M/r34" --policy.recovery_votes 3
 for world in office lab; do
-  visavoid evaluate --policies vff,vff-nofailsafe,nnoa-paper=nnoa,d1w3=nnoa,r34=nnoa \
-    --model "$M/nnoa" \
-    --options "{\"d1w3\": {\"model\": \"$M/d1w3\"}, \"r34\": {\"model\": \"$M/r34\", \"recovery_votes\": 3}}" \
+  visavoid evaluate --policies "vff,vff-nofailsafe,nnoa-paper=$M/nnoa,d1w3=$M/d1w3,r34=$M/r34" \
     --world "$world" --world-seed "$WORLD_SEED" --trials 50 --out "$OUT/eval-$world"
 done

@@ -33,8 +33,7 @@ ABSURD = {
                           r"--workers must be a whole number in 1\.\.64"),
     "collect-keys-workers-huge": (["collect-keys", "--workers", "5000"],
                                   r"in 1\.\.64 \(worker processes\)"),
-    "evaluate-unknown-option": (["evaluate", "--policy", "vff", "--options",
-                                 '{"vff": {"gian": 2}}'],
+    "evaluate-unknown-option": (["evaluate", "--policy", "vff", "--vff.gian", "2"],
                                 "The vff policy has no option `gian`. Did you mean: `gain`"),
 }  # fmt: skip
 
@@ -242,7 +241,8 @@ def test_a_stopped_flow_collection_is_kept_unless_overwrite_and_reruns_the_same(
 def test_a_bad_policy_option_value_is_one_line_before_any_trial(policy, options, message, capsys):
     import json
 
-    argv = ["evaluate", "--policies", policy, "--options", json.dumps({policy: options}),
+    flags = [arg for k, v in options.items() for arg in (f"--{policy}.{k}", json.dumps(v))]
+    argv = ["evaluate", "--policies", policy, *flags,
             "--trials", "1", "--seconds", "1", "--out", "unused"]  # fmt: skip
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()

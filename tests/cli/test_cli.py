@@ -160,7 +160,7 @@ def test_evaluate_runs_one_policy_under_labels_with_their_options(tmp_path):
 
     cfg = evaluate.Config(
         policies="slow=constant,fast=constant",
-        options='{"slow": {"v_m_s": 0.1}, "fast": {"v_m_s": 0.3}}',
+        overrides={"slow.v_m_s": "0.1", "fast.v_m_s": "0.3"},
         world="corridor",
         trials=1,
         seconds=2.0,
@@ -175,14 +175,18 @@ def test_evaluate_runs_one_policy_under_labels_with_their_options(tmp_path):
     assert table["fast"]["mean_area_m2"] >= table["slow"]["mean_area_m2"] > 0
     bad = {
         "slow=constant,slow=scripted": "names 'slow' twice",
-        "constant": "--options names \\['slow'\\]",
+        "constant": "'slow' is no entry of --policies",
     }
     for policies, message in bad.items():
         with pytest.raises(ValueError, match=message):
-            evaluate.build_specs(evaluate.Config(policies=policies, options='{"slow": {}}'))
-    for options, message in (("{nope", "not valid JSON"), ('{"a": 1}', "JSON object of objects")):
-        with pytest.raises(ValueError, match=message):
-            evaluate.build_specs(evaluate.Config(policies="constant", options=options))
+            evaluate.build_specs(evaluate.Config(policies=policies, overrides={"slow.v_m_s": "1"}))
+    with pytest.raises(ValueError, match="takes plain options"):
+        evaluate.build_specs(evaluate.Config(policies="vff", overrides={"vff.a.b": "1"}))
+    # --policy.OPTION sets every entry
+    specs = evaluate.build_specs(
+        evaluate.Config(policies="a=constant,b=constant", overrides={"policy.v_m_s": "0.05"})
+    )
+    assert {s.policy_options["v_m_s"] for s in specs} == {0.05}
     with pytest.raises(ValueError, match="nnoa needs a trained model"):
         evaluate.build_specs(evaluate.Config(policies="nnoa"))
 

@@ -99,7 +99,7 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
         )
 
     # a memory model with the side clearance and ray range heads, their targets from the
-    # recorded poses (the rays' lower 0.3 quantile, a column map of their own), trained on
+    # recorded poses (the rays with a column map of their own), trained on
     # mirrored samples too, with a moving average of its weights
     side = _train_cnn(
         data,
@@ -108,7 +108,6 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
         stack_offsets="0,10",
         side_weight=2.0,
         ray_weight=1.0,
-        ray_quantile=0.3,
         ray_columns=True,
         mirror=True,
         average=0.99,
@@ -128,7 +127,7 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
         assert side[f"test_{head}_mae"] == pytest.approx(mae, abs=1e-4), head
         assert side[f"test_{head}_mae_constant"] == pytest.approx(constant, abs=1e-4), head
     assert back.side_weight == 2.0 and back.ray_weight == 1.0 and back.mirror
-    assert back.average == 0.99 and back.ray_quantile == 0.3 and back.ray_columns
+    assert back.average == 0.99 and back.ray_columns
 
     # DAgger: the network drives, the operator labels; the next model trains on both. The
     # round is driven by the ray-memory pilot with its options, which are checked before
@@ -145,22 +144,19 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
         driver=tmp_path / "models" / "side",
         progress=False,
     )
-    with pytest.raises(ValueError, match="unexpected keyword argument 'side_gard'"):
+    with pytest.raises(TypeError, match=r"no option `guard\.veto`\. Did you mean: `guard\.veto_m`"):
         collect_keys.run(
             collect_keys.Config(
-                out=tmp_path / "r0", driver_options='{"side_gard": 1}', **ray_driver
+                out=tmp_path / "r0", driver_options={"driver.guard.veto": "0.2"}, **ray_driver
             )
         )
-    collect_keys.run(
-        collect_keys.Config(
-            out=dagger, driver_options='{"side_guard": 0.5, "ray_memory_s": 3}', **ray_driver
-        )
-    )
+    ray_memory = {"driver.memory.hold_s": "3", "driver.guard.veto_m": "0.2"}
+    collect_keys.run(collect_keys.Config(out=dagger, driver_options=ray_memory, **ray_driver))
     with Dataset(dagger).episode(0) as ep:
         assert ep.attrs["driver"] == str(tmp_path / "models" / "side")
         assert json.loads(ep.attrs["driver_options"]) == {
-            "side_guard": 0.5,
-            "ray_memory_s": 3,
+            "memory.hold_s": 3,
+            "guard.veto_m": 0.2,
             "threshold": 0.0,
         }
         driven, labels = ep["extra/driven"][:], ep["extra/key"][:]
@@ -181,17 +177,9 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
     out = tmp_path / "eval"
     table = evaluate.run(
         evaluate.Config(
-            policies="cnn,mem=cnn,course-operator",
+            policies=f"cnn,mem={tmp_path / 'models' / 'side'},course-operator",
             model=model,
-            options=json.dumps(
-                {
-                    "mem": {
-                        "model": str(tmp_path / "models" / "side"),
-                        "side_guard": 0.5,
-                        "ray_memory_s": 3.0,
-                    }
-                }
-            ),
+            overrides={"mem.memory.hold_s": "3", "mem.guard.veto_m": "0.2"},
             tests="gate,wall90",
             trials=1,
             seconds=4.0,
@@ -214,15 +202,16 @@ def test_bad_arguments_name_the_problem(tmp_path, capsys):
     assert "not a FumeBot course" in capsys.readouterr().err
     assert main(["collect-keys", "--out", str(tmp_path / "k"), "--raw-size", "big"]) == 2
     assert "WIDTHxHEIGHT" in capsys.readouterr().err
-    for options, message in (
-        ("[1]", "must be a JSON object"),
-        ("{side_guard: 1}", "must be a JSON object"),
-        ('{"threshold": 0.5}', "threshold is set by --driver-threshold"),
+    for flags, message in (
+        (["--drivers.threshold", "1"], "unrecognized argument --drivers.threshold"),
+        (["--driver.threshold", "0.5"], "the threshold is --driver-threshold"),
+        (["--driver.memory.hold_s"], "--driver.memory.hold_s needs a value"),
+        (["--bogus"], "unrecognized argument '--bogus'"),
     ):
-        args = ["collect-keys", "--out", str(tmp_path / "k"), "--driver-options", options]
+        args = ["collect-keys", "--out", str(tmp_path / "k"), *flags]
         assert main([*args, "--driver", str(tmp_path / "m")]) == 2
         assert message in capsys.readouterr().err
-    args = ["collect-keys", "--out", str(tmp_path / "k"), "--driver-options", '{"side_guard": 1}']
+    args = ["collect-keys", "--out", str(tmp_path / "k"), "--driver.guard.veto_m", "0.2"]
     assert main(args) == 2
     assert "it needs --driver" in capsys.readouterr().err
     assert main(["evaluate", "--policy", "cnn", "--tests", "gate"]) == 2

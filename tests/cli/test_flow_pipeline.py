@@ -50,7 +50,10 @@ def test_collect_train_evaluate(tiny_demo, tmp_path):
         )
     )
     assert "test" not in more and not (dagger / "test").exists()
-    for options, message in (("{bad", "not valid JSON"), ('{"recovery_votes": 0}', "votes")):
+    for options, message in (
+        ({"drivr.recovery_votes": "3"}, "unrecognized argument --drivr.recovery_votes"),
+        ({"driver.recovery_votes": "0"}, "recovery_votes must be ≥ 1"),
+    ):
         with pytest.raises(ValueError, match=message):
             collect.run(collect.Config(out=tmp_path / "x", driver=model, driver_options=options))
     assert {e.attrs["driver"] for e in Dataset(dagger / "train").episodes} == {str(model)}

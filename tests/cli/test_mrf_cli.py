@@ -76,7 +76,9 @@ def test_train_and_evaluate_name_their_bad_inputs(tmp_path, capsys):
     assert main(bad) == 2
     assert "--classes takes classes of" in capsys.readouterr().err
     assert main(["evaluate", "--policies", "mrf,vff", "--model", "m"]) == 2
-    assert "flies the mrf policy only" in capsys.readouterr().err
+    assert "mixes policies of different trial kinds: mrf (hover/sequence), vff (ground/course)" in (
+        capsys.readouterr().err
+    )
     assert main(["evaluate", "--policy", "mrf", "--model", str(missing), "--trials", "1",
                  "--workers", "1", "--no-progress", "--out", str(tmp_path / "e")]) == 2  # fmt: skip
     assert "nowhere" in capsys.readouterr().err
@@ -86,7 +88,7 @@ def test_the_sequence_course_flies_fence_then_pole(mrf_pole_fence, tmp_path, cap
     out = mrf_pole_fence[0]
     ev = tmp_path / "seq"
     assert main([
-        "evaluate", "--policy", "mrf", "--model", str(out), "--sequence", "--trials", "2",
+        "evaluate", "--policy", "mrf", "--model", str(out), "--task", "sequence", "--trials", "2",
         "--no-progress", "--out", str(ev),
     ]) == 0  # fmt: skip
     results = json.loads((ev / "results.json").read_text())
@@ -99,5 +101,7 @@ def test_the_sequence_course_flies_fence_then_pole(mrf_pole_fence, tmp_path, cap
     assert all(max(p[2] for p in f["path"]) > 4.0 for f in truth)  # it climbed over
     assert (ev / "sequence.png").stat().st_size > 10_000
     assert "| truth | 2 | 2 (100 %)" in capsys.readouterr().out
-    assert main(["evaluate", "--policy", "vff", "--sequence", "--out", str(ev)]) != 0
-    assert "--sequence flies the aerial robot" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "vff", "--task", "sequence", "--out", str(ev)]) == 2
+    assert "--task sequence: not a trial kind of vff (ground/course)" in capsys.readouterr().err
+    assert main(["evaluate", "--policies", "vff,mrf", "--model", str(out), "--out", str(ev)]) == 2
+    assert "mixes policies of different trial kinds" in capsys.readouterr().err

@@ -3,7 +3,6 @@ reads only what an earlier command of the same block wrote."""
 
 from __future__ import annotations
 
-import json
 import re
 import shlex
 from pathlib import Path
@@ -11,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from visavoid.cli import build_parser
+from visavoid.cli._args import dotted_flags
 from visavoid.policies import policy_names
 from visavoid.sim.worlds import world_names
 
@@ -38,7 +38,8 @@ def check_chain(commands: list[list[str]]) -> None:
     parser = build_parser()
     made: set[str] = set()
     for argv in commands:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        args.overrides = dotted_flags(extra)
         read = ("data",) if args.command == "train" else ("model",)  # train's `model`: the kind
         for name in read:
             path = getattr(args, name, None)
@@ -47,9 +48,15 @@ def check_chain(commands: list[list[str]]) -> None:
         if args.command == "evaluate":
             known = policy_names() + (["course-operator"] if args.tests else [])  # its expert
             for policy in policies_of(args.policies):
-                assert policy in known, f"unknown policy {policy!r}"
-            for label in json.loads(args.options or "{}"):
-                assert f"{label}=" in args.policies, f"--options names {label!r}, not a label"
+                if "/" in policy:  # a model's path
+                    assert policy in made, f"`{shlex.join(argv)}` reads {policy} unwritten"
+                else:
+                    assert policy in known, f"unknown policy {policy!r}"
+            for flag in args.overrides:
+                label = flag.split(".")[0]
+                assert label == "policy" or f"{label}=" in args.policies, (
+                    f"--{flag} names {label!r}, not a label"
+                )
         if getattr(args, "world", None) is not None:
             assert args.world in world_names()
         out = getattr(args, "out", None)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import re
 import shlex
 import subprocess
 from pathlib import Path
 
 from visavoid.cli import build_parser
+from visavoid.cli._args import dotted_flags
 
 RECIPE = Path(__file__).parents[2] / "bench" / "nnoa_recipe.sh"
 VARIABLES = {"OUT": "/tmp/r", "M": "/tmp/r/models", "BACKEND": "lk", "WORLD_SEED": "500"}
@@ -37,7 +37,8 @@ def test_recipe_commands_parse_and_chain():
     parser = build_parser()
     made = set()
     for argv in commands:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        args.overrides = dotted_flags(extra)
         if args.command == "collect":
             assert args.backend == "lk"
             made.add(str(args.out))
@@ -48,12 +49,14 @@ def test_recipe_commands_parse_and_chain():
             made.add(str(args.out))
         if getattr(args, "driver", None):
             assert str(args.driver) in made, f"driver {args.driver} is used before it is trained"
+        if args.command == "configure":
+            assert str(args.model) in made, f"{args.model} is configured untrained"
+            assert args.overrides, "configure without options only prints"
         if args.command == "evaluate":
-            options = json.loads(args.options)
-            for label, opts in options.items():
-                assert f"{label}=" in args.policies
-                if "model" in opts:
-                    assert opts["model"] in made, f"{opts['model']} is evaluated untrained"
+            for entry in args.policies.split(","):
+                target = entry.split("=")[-1]
+                if "/" in target:
+                    assert target in made, f"{target} is evaluated untrained"
     assert commands[-1][0] == "evaluate"
 
 

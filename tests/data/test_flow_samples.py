@@ -25,7 +25,7 @@ from visavoid.data.flow_samples import (
 )
 from visavoid.errors import DatasetError
 from visavoid.perception.optical_flow import FlowConfig, mirror_features
-from visavoid.sim.robots import PioneerConfig
+from visavoid.robot.specs import PioneerConfig
 
 DIS = FlowConfig(backend="dis")
 

@@ -9,12 +9,9 @@ from visavoid.data import Dataset, Recorder
 from visavoid.data.key_driving import (
     KeyEpisodeSpec,
     drive_episode,
-    fumebot_config,
-    gray_input,
     key_meta,
     parse_course,
     plan_key_episodes,
-    switch_rate_hz,
     write_key_episode,
 )
 from visavoid.data.key_samples import (
@@ -32,7 +29,7 @@ from visavoid.data.key_samples import (
     undersample,
 )
 from visavoid.errors import DatasetError
-from visavoid.experts.key_operator import KEYS
+from visavoid.robot.fumebot_keys import KEYS, fumebot_config, gray_input, switch_rate_hz
 
 
 def test_gray_input_is_60_rows_by_80_columns_of_luminance():

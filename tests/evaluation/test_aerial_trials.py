@@ -21,9 +21,9 @@ from visavoid.evaluation.aerial_trials import (
     table_two_markdown,
 )
 from visavoid.models.region_mrf import RegionMRF
-from visavoid.robot.aerial import AerialSimRobot
 from visavoid.robot.interfaces import MANOEUVRES, Manoeuvre
-from visavoid.sim.robots import AerialConfig
+from visavoid.robot.specs import AerialConfig
+from visavoid.sim.aerial_robot import AerialSimRobot
 from visavoid.sim.worlds import make_world
 
 

@@ -23,7 +23,7 @@ from visavoid.evaluation.course_trials import (
     start_pose,
     summarize_courses,
 )
-from visavoid.sim.robots.fumebot import FumeBotConfig
+from visavoid.robot.specs import FumeBotConfig
 from visavoid.sim.worlds import make_world
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass
 from visavoid.tasks.course import _hit_points

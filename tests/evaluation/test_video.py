@@ -13,7 +13,7 @@ from visavoid.evaluation.video import (
     draw_vectors,
     record_trial,
 )
-from visavoid.sim.robots import PioneerConfig
+from visavoid.robot.specs import PioneerConfig
 from visavoid.sim.worlds import make_world
 
 SPEC = TrialSpec(policy="vff", world="office", world_seed=3, start=2, duration_s=5.0)

@@ -273,7 +273,7 @@ def test_navigator_errors():
 
 
 def test_office_closed_loop_without_collision():
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     robot = make_sim_robot(make_world("office", 0), "pioneer", seed=0)

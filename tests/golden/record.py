@@ -313,12 +313,8 @@ def train_cnn_rays(keys_root: Path, out: Path) -> dict:
 #: the guarded pilot of the notes ("A brake"): ray memory, veto, path check, sweep, brake
 GUARDED = {
     "threshold": 0.0,
-    "side_guard": 0.5,
-    "ray_memory_s": 5.0,
-    "guard_veto": True,
-    "guard_path_m": 0.35,
-    "guard_sweep_s": 1.0,
-    "guard_brake_s": 0.25,
+    "memory": {"hold_s": 5.0},
+    "guard": {"veto_m": 0.2, "path_m": 0.35, "sweep_s": 1.0, "brake_s": 0.25},
 }
 
 
@@ -346,7 +342,8 @@ def guard_replay(model: Path) -> dict:
             gyro_rad_s=np.array([0.0, 0.0, w]),
         )
         cmd = policy.act(obs)
-        info = {k: v for k, v in policy.info.items() if k not in ("infer_ms", "scores")}
+        skip = ("infer_ms", "scores", "guards")
+        info = {k: v for k, v in policy.info.items() if k not in skip}
         steps.append({"v": cmd.v_m_s, "w": cmd.w_rad_s, **info})
     return {"steps": steps}
 
@@ -446,7 +443,7 @@ def aerial_trial(model: Path, klass: str, **options) -> dict:
 
 
 def sequence_flight(policy: str, model: Path) -> dict:
-    """One flight of the sequence course (`visavoid evaluate --policy mrf --sequence`),
+    """One flight of the sequence course (`visavoid evaluate --policy mrf --task sequence`),
     execution noise 0.2 m, course seed 0: `mrf` (fence and pole models), `truth`,
     `forward`."""
     from visavoid.evaluation.aerial_sequence import (

@@ -334,26 +334,41 @@ def test_the_ray_loss_counts_a_miss_near_an_obstacle_more_than_one_in_the_open()
     assert float(_ray_loss(far, far)) == 0.0
 
 
-def test_a_quantile_ray_head_reads_unsure_ranges_nearer(tmp_path):
-    """The pinball loss's best constant estimate of a spread of ranges moves down with the
-    quantile, below the squared loss's; the setting survives a save and load."""
-    targets = torch.linspace(0.4, 0.9, 11)[:, None]
-    grid = torch.linspace(0.0, 1.0, 1001)
-
-    def best(quantile):
-        losses = [float(_ray_loss(torch.full_like(targets, e), targets, quantile)) for e in grid]
-        return float(grid[int(np.argmin(losses))])
-
-    assert best(0.2) < best(0.35) < best(0.5) < best(0.8)
-    assert best(0.2) < best(None) - 0.1
-    assert best(0.2) >= 0.4 and best(0.8) <= 0.9
+def test_models_of_the_retired_ray_quantile_load_and_drive_but_do_not_resume(tmp_path):
+    """`ray_quantile` (the ray head's pinball loss, measured no help) is retired: a model
+    saved with it, null or a number, still loads and drives; a run trained with a number
+    cannot go on, and the error names the option and the fix."""
     s = _learnable(n_episodes=2)
     s.rays = np.repeat((s.key / 2.0).astype(np.float32)[:, None], RAY_COUNT, axis=1)
-    CNNPilot("small", epochs=1, ray_weight=1.0, ray_quantile=0.3).fit(s).save(tmp_path / "q")
-    assert CNNPilot.load(tmp_path / "q").ray_quantile == 0.3
-    for kwargs in ({"ray_weight": 1.0, "ray_quantile": 1.0}, {"ray_quantile": 0.3}):
-        with pytest.raises(ValueError, match="ray_quantile"):
-            CNNPilot(**kwargs)
+    pilot = CNNPilot("small", epochs=1, ray_weight=1.0).fit(s, on_epoch=_saving(tmp_path / "m"))
+    doc = json.loads((tmp_path / "m.json").read_text())
+    assert "ray_quantile" not in doc["params"]
+    x = pilot.inputs(s, np.arange(5))
+    for value in (None, 0.3):
+        doc["params"]["ray_quantile"] = value  # as every model saved before the retirement
+        (tmp_path / "old.json").write_text(json.dumps(doc))
+        (tmp_path / "old.npz").write_bytes((tmp_path / "m.npz").read_bytes())
+        back = CNNPilot.load(tmp_path / "old")
+        np.testing.assert_allclose(
+            back.outputs_of_inputs(x)[1]["rays"], pilot.outputs_of_inputs(x)[1]["rays"], atol=1e-6
+        )
+    state_path = tmp_path / "m.train.pt"
+    state = torch.load(state_path, weights_only=True)
+    for value in (None, 0.3):
+        params = {**json.loads(state["params"]), "ray_quantile": value}
+        torch.save({**state, "params": json.dumps(params, sort_keys=True)}, state_path)
+        again = CNNPilot("small", epochs=2, ray_weight=1.0)
+        if value is None:
+            assert len(again.fit(s, resume=tmp_path / "m").history_) == 2
+            continue
+        with pytest.raises(
+            CheckpointError, match=r"ray_quantile 0.3 \(--ray-quantile\), an option retired"
+        ) as e:
+            again.fit(s, resume=tmp_path / "m")
+        assert "still loads and drives" in str(e.value)
+        assert "--overwrite instead of --resume" in str(e.value)
+    with pytest.raises(TypeError, match="ray_quantile"):
+        CNNPilot(ray_weight=1.0, ray_quantile=0.3)
 
 
 def _saving(path):

@@ -407,3 +407,40 @@ def test_weighted_gradients_equal_autograd():
     assert mse == pytest.approx(loss.item(), rel=1e-12)
     for p, leaf in zip(params, leaves, strict=True):
         np.testing.assert_allclose(p.grad.numpy(), leaf.grad.numpy(), rtol=1e-10, atol=1e-14)
+
+
+def test_nnoa_is_a_scikit_learn_regressor_with_early_parameter_errors(fitted):
+    """get_params round trip, clone (unfitted, same parameters, stored as given), set_params
+    (checked, the old values kept on refusal), errors at construction, the repr, R²."""
+    from sklearn.base import clone, is_regressor
+    from sklearn.exceptions import NotFittedError as SklearnNotFittedError
+    from sklearn.utils.validation import check_is_fitted
+
+    from visavoid.errors import ConfigError
+
+    params = fitted.get_params()
+    assert NNOA(**params).get_params() == params and params["max_epochs"] == 60
+    etas = [0.4, 1.3]  # a list, stored as given (sklearn's clone checks identity)
+    model = NNOA(n_hidden=4, rprop_etas=etas)
+    assert model.rprop_etas is etas
+    copy = clone(fitted)
+    assert copy.get_params() == params and not hasattr(copy, "W1_")
+    check_is_fitted(fitted)
+    with pytest.raises(SklearnNotFittedError):
+        check_is_fitted(copy)
+    with pytest.raises(NotFittedError, match="This NNOA instance is not fitted yet"):
+        copy.predict(np.zeros((1, 1536)))
+    assert clone(model).rprop_etas == etas and repr(model) == (
+        "NNOA(n_hidden=4, rprop_etas=[0.4, 1.3])"
+    )
+    with pytest.raises(ConfigError, match=r"The 'n_hidden' parameter of NNOA must be an int"):
+        NNOA(n_hidden=0)
+    with pytest.raises(ConfigError, match=r"'init' parameter of NNOA .* Got 'xavier' instead"):
+        model.set_params(n_hidden=6, init="xavier")
+    assert model.n_hidden == 4 and model.init == "nguyen-widrow"  # unchanged on refusal
+    with pytest.raises(ConfigError, match=r"NNOA has no parameter 'n_hiden'\. Did you mean"):
+        model.set_params(n_hiden=6)
+    assert model.set_params(n_hidden=6) is model and model.n_hidden == 6
+    assert is_regressor(fitted)
+    X, y, _ = groups_problem(200, 1)
+    assert fitted.score(X, y) > 0.9  # R² of the headings

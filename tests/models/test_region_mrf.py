@@ -410,3 +410,45 @@ def test_models_saved_before_the_prior_load_with_none(fitted, tmp_path):
     assert old.prior_log_odds == 0.0
     model.set_params(prior_log_odds=0.0)
     np.testing.assert_array_equal(old.predict(X[0]).labels, model.predict(X[0]).labels)
+
+
+def test_the_models_are_scikit_learn_estimators_with_early_parameter_errors(fitted):
+    """get_params round trip, clone (unfitted, same parameters), set_params (checked, the
+    old values kept on refusal), errors at construction; for the MRF and its classifier."""
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError as SklearnNotFittedError
+    from sklearn.utils.validation import check_is_fitted
+
+    from visavoid.errors import ConfigError
+
+    model, X = fitted
+    params = model.get_params()
+    assert RegionMRF(**params).get_params() == params
+    for est in (model, model.local_):
+        copy = clone(est)
+        assert type(copy) is type(est) and copy.get_params() == est.get_params()
+        check_is_fitted(est)
+        with pytest.raises(SklearnNotFittedError):
+            check_is_fitted(copy)
+        with pytest.raises(NotFittedError, match="instance is not fitted yet"):
+            copy.predict_proba(X[0])
+    assert clone(model).spiking == model.spiking and clone(model).spiking is not model.spiking
+    classes = ["tree"]
+    assert RegionMRF(classes).classes is classes  # stored as given
+    assert repr(RegionMRF(classes, coupling=0.6)) == "RegionMRF(classes=['tree'], coupling=0.6)"
+    for make, match in (
+        (lambda: RegionMRF(coupling=-1.0), "'coupling' parameter of RegionMRF"),
+        (lambda: RegionMRF(bands=0), "'bands' parameter of RegionMRF"),
+        (lambda: RegionClassifier(C=0.0), "'C' parameter of RegionClassifier"),
+        (lambda: RegionMRF(classes=["lamp"]), "Unknown obstacle class 'lamp'"),
+    ):
+        with pytest.raises(ConfigError, match=match):
+            make()
+    before = model.get_params()
+    with pytest.raises(ConfigError, match="'neighbourhood' parameter of RegionMRF must be 4"):
+        model.set_params(coupling=0.1, neighbourhood=6)
+    assert model.get_params() == before  # unchanged on refusal
+    with pytest.raises(ConfigError, match=r"no parameter 'coupeling'\. Did you mean: 'coupling'"):
+        model.set_params(coupeling=0.1)
+    with pytest.raises(ConfigError, match="'max_nonzero' parameter of RegionClassifier"):
+        clone(model.local_).set_params(max_nonzero=-1)

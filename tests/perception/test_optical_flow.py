@@ -19,9 +19,9 @@ from visavoid.perception import (
     mirror_heading,
 )
 from visavoid.robot import Command
-from visavoid.robot.sim_robot import make_sim_robot
 from visavoid.sim.robots import PioneerConfig
 from visavoid.sim.robots.base import CameraConfig
+from visavoid.sim.sim_robot import make_sim_robot
 from visavoid.sim.worlds import make_world
 
 CAMERAS = PioneerConfig().cameras

@@ -146,7 +146,7 @@ def test_spiking_inference_reports_spikes_and_energy(model_path):
 
 def test_bad_options_and_inputs_are_named(model_path, tmp_path):
     config = AerialConfig()
-    with pytest.raises(ValueError, match="needs a trained region model"):
+    with pytest.raises(ValueError, match=r"needs a trained model.*visavoid train mrf"):
         make_policy("mrf", config)
     with pytest.raises(CheckpointError):
         MRFPolicy(config, tmp_path / "missing")
@@ -156,9 +156,8 @@ def test_bad_options_and_inputs_are_named(model_path, tmp_path):
         MRFPolicy(config, model_path, classes="pole", order="diagonal-lft,forward")
     with pytest.raises(ValueError, match="threshold"):
         MRFPolicy(config, model_path, threshold=0.0)
-    only_forward = (ManoeuvreMask("forward", (0.3, 0.7, 0.3, 1.0)),)
-    with pytest.raises(ValueError, match="one mask per manoeuvre"):
-        MRFPolicy(config, model_path, classes="pole", masks=only_forward)
+    with pytest.raises(ValueError, match=r"masks.forward.3 is missing"):
+        MRFPolicy(config, model_path, classes="pole", masks={"forward": (0.3, 0.7, 0.3)})
     policy = MRFPolicy(config, model_path, classes="pole")
     with pytest.raises(ValueError, match="reads camera 'front'"):
         policy.act(Observation(t_s=0.0, images={"left": np.zeros((H, W, 3), np.uint8)}))

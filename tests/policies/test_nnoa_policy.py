@@ -10,8 +10,8 @@ import pytest
 
 from visavoid.models import NNOA
 from visavoid.policies.nnoa import NNOAPolicy
-from visavoid.robot.sim_robot import make_sim_robot
 from visavoid.sim.robots import PioneerConfig
+from visavoid.sim.sim_robot import make_sim_robot
 from visavoid.sim.worlds import make_world
 
 
@@ -72,7 +72,7 @@ def test_one_vote_turns_at_once_and_bad_options_raise(model_path):
     policy = NNOAPolicy(PioneerConfig(), model_path)
     scripted(policy, [0.5] + [-1.0] * 50)
     assert [m[0] for m in drive(policy, 3)] == ["start", "recovery", "recovery"]
-    with pytest.raises(ValueError, match="'recovery_votes' parameter of NNOAPolicy"):
+    with pytest.raises(ValueError, match=r"The nnoa policy's recovery_votes must be ≥ 1\. Got 0\."):
         NNOAPolicy(PioneerConfig(), model_path, recovery_votes=0)
-    with pytest.raises(ValueError, match="'recovery_margin' parameter of NNOAPolicy"):
+    with pytest.raises(ValueError, match="The nnoa policy's recovery_margin must be ≥ 0"):
         NNOAPolicy(PioneerConfig(), model_path, recovery_margin=-1.0)

@@ -70,53 +70,6 @@ def test_bad_settings_and_ranges_are_refused():
         RayMemory(hit_below=1.5)
     with pytest.raises(ValueError, match=f"Expected {RAY_COUNT} ray ranges"):
         RayMemory().add(np.ones(4))
-    with pytest.raises(ValueError, match=r"max_bearing_deg must be in \[0, 28.0\]"):
-        RayMemory(max_bearing_deg=40)
-
-
-def test_the_outer_rays_can_be_left_out():
-    """Rays are 4 degrees apart from 28 left to 28 right: 20 keeps rays 2-12."""
-    ranges = np.full(RAY_COUNT, 0.4)
-    for deg, kept in ((28, RAY_COUNT), (20, RAY_COUNT - 4), (0, 1)):
-        m = RayMemory(max_bearing_deg=deg)
-        m.add(ranges)
-        assert len(m.points) == kept
-        bearings = np.degrees(np.arctan2(*(m.points - RAY_ORIGIN_M).T[::-1]))
-        assert np.abs(bearings).max() <= deg + 1e-6
-
-
-def test_the_guard_can_read_only_points_seen_again():
-    """An obstacle seen in four frames while the robot drives on, carried by odometry, is
-    confirmed; a phantom seen once is not, and `clearance(confirm=3)` ignores it."""
-    m = RayMemory(hold_s=5.0)
-    obstacle = np.array([0.9, 0.35])
-    for i in range(4):  # 0.05 m on between frames; the point seen where it now is, +-2 cm
-        if i:
-            m.move(0.25, 0.0, 0.2)
-        m.place([obstacle - (0.05 * i, 0.0) + (0.02 * (-1) ** i, 0.0)])
-    m.place([[0.4, -0.35]])  # a phantom on the right, in one frame only
-    assert m.confirmed(3).tolist() == [True] * 4 + [False]
-    assert m.confirmed(5).tolist() == [False] * 5
-    assert m.confirmed(3, among=np.array([False, True, True, False, True])).tolist() == [
-        False,
-        True,
-        True,
-        False,
-        False,
-    ]
-    body = np.array([[0.45, 0.3], [0.45, -0.3]])
-    plain, confirmed = m.clearance(body), m.clearance(body, confirm=3)
-    assert plain[1] == pytest.approx(np.hypot(0.05, 0.05))
-    assert confirmed[1] > 0.4 and confirmed[0] == pytest.approx(plain[0])
-
-
-def test_only_points_that_left_the_view_count_when_asked():
-    m = RayMemory(hold_s=5.0)
-    m.place([[1.0, 0.1], [0.2, 0.3]])  # ahead; beside
-    assert m.out_of_view().tolist() == [False, True]
-    body = np.array([[0.9, 0.1]])
-    assert m.clearance(body)[0] == pytest.approx(0.1)
-    assert m.clearance(body, unseen_only=True)[0] == pytest.approx(np.hypot(0.7, 0.2))
 
 
 def test_time_to_contact_matches_driving_the_arc_step_by_step():

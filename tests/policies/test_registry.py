@@ -4,7 +4,7 @@ item 9), for every registered policy."""
 import pytest
 
 from visavoid.errors import UnknownOptionError, VisavoidError
-from visavoid.policies import make_policy, policy_names, policy_options
+from visavoid.policies import is_learned, make_policy, policy_names, policy_options
 from visavoid.sim.robots import PioneerConfig
 
 
@@ -13,7 +13,7 @@ def test_an_unknown_option_names_the_valid_ones(name, tmp_path):
     options = policy_options(name)
     assert options, f"{name} lists no options"
     typo = options[-1] + "x"
-    given = {"model": str(tmp_path / "none")} if "model" in options else {}
+    given = {"model": str(tmp_path / "none")} if is_learned(name) else {}
     with pytest.raises(UnknownOptionError, match=rf"The {name} policy has no option `{typo}`\. "
                        rf"Did you mean: `{options[-1]}`\? Options: .*{options[0]}"):  # fmt: skip
         make_policy(name, PioneerConfig(), **given, **{typo: 1})

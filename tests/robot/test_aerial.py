@@ -9,8 +9,8 @@ import pytest
 from tests.conftest import hand_world
 
 from visavoid.robot import MANOEUVRES, Manoeuvre
-from visavoid.robot.aerial import AerialSimRobot
-from visavoid.sim.robots import AerialConfig
+from visavoid.robot.specs import AerialConfig
+from visavoid.sim.aerial_robot import AerialSimRobot
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass
 
 C = ObstacleClass

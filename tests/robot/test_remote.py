@@ -12,7 +12,7 @@ from tests.robot.test_link import _free_address
 
 from visavoid.robot.interfaces import Command
 from visavoid.robot.remote import RemoteRobot, RemoteRobotError
-from visavoid.sim.robots import PioneerConfig
+from visavoid.robot.specs import PioneerConfig
 
 
 def _agent(address: str, seconds: float, env_extra=None):
@@ -55,7 +55,7 @@ def test_remote_robot_observes_and_drives_the_sim_agent(tmp_path):
 
         out = tmp_path / "remote"
         args = ["evaluate", "--policies", "constant", "--robot", address, "--seconds", "1",
-                "--options", '{"constant": {"v_m_s": 0.1}}', "--out", str(out)]  # fmt: skip
+                "--constant.v_m_s", "0.1", "--out", str(out)]  # fmt: skip
         assert main(args) == 0
         import json
 

@@ -12,7 +12,7 @@ import pytest
 from visavoid.robot.interfaces import Command
 from visavoid.robot.kinematics import body_speeds, rpm, wheel_speeds
 from visavoid.robot.serial_motors import SerialMotors, SerialMotorsError
-from visavoid.sim.robots import FumeBotConfig, PioneerConfig
+from visavoid.robot.specs import FumeBotConfig, PioneerConfig
 
 
 class Microcontroller(threading.Thread):

@@ -9,8 +9,9 @@ import pytest
 from tests.conftest import hand_world
 
 from visavoid.robot import Command, Robot
-from visavoid.robot.sim_robot import SimRobot, make_sim_robot
-from visavoid.sim.robots import FumeBotConfig, PioneerConfig, motion_command
+from visavoid.robot.fumebot_keys import motion_command
+from visavoid.robot.specs import FumeBotConfig, PioneerConfig
+from visavoid.sim.sim_robot import SimRobot, make_sim_robot
 from visavoid.sim.worlds import make_world, registry
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass
 

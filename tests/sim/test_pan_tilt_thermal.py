@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from visavoid.robot.interfaces import Command
-from visavoid.robot.sim_robot import SimRobot
+from visavoid.robot.specs import FumeBotConfig, PanTiltConfig, robot_config
 from visavoid.robot.telemetry import SensorSource
-from visavoid.sim.robots import FumeBotConfig, PanTiltConfig, robot_config
+from visavoid.sim.sim_robot import SimRobot
 from visavoid.sim.thermal import AMBIENT_C, SKY_C, geom_temperatures
 from visavoid.sim.worlds import make_world
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from visavoid.robot.sim_robot import make_sim_robot
 from visavoid.sim.render import CameraRenderer, import_mujoco
+from visavoid.sim.sim_robot import make_sim_robot
 from visavoid.sim.worlds import make_world
 
 

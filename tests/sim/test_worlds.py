@@ -85,7 +85,7 @@ def test_world_names_by_kind():
 def test_lucas_kanade_tracks_most_of_a_64x24_grid(name):
     """The paper's flow set-up: bottom half of 128x96 frames, 64x24 grid, 15x15, 3 levels."""
     from visavoid.robot import Command
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
 
     world = make_world(name, 0)
     robot = make_sim_robot(world, "pioneer", seed=0, start=0)

@@ -9,9 +9,9 @@ import pytest
 from visavoid.evaluation.aerial_sequence import ForwardPolicy, TruthPolicy
 from visavoid.evaluation.aerial_trials import AerialTrialSpec
 from visavoid.models.region_mrf import class_value
-from visavoid.robot.aerial import AerialSimRobot
 from visavoid.robot.interfaces import MANOEUVRES
 from visavoid.runtime import StepLog, rollout
+from visavoid.sim.aerial_robot import AerialSimRobot
 from visavoid.tasks import HoverTask, SequenceTask
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from visavoid.evaluation.course_trials import CourseTrialSpec
-from visavoid.experts.key_operator import KEYS
+from visavoid.robot.fumebot_keys import KEYS
 from visavoid.robot.interfaces import Command, Observation, Truth
 from visavoid.runtime import rollout
 from visavoid.tasks import CourseTask

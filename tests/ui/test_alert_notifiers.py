@@ -15,7 +15,7 @@ from visavoid.ui import UISession, UISettings
 
 @pytest.mark.slow
 def test_a_crossed_threshold_calls_the_notifiers_once(agent, webhook, tmp_path):  # noqa: F811
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
 
     url, posted = webhook
     out = tmp_path / "alert.json"

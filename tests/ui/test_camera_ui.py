@@ -58,7 +58,7 @@ def _reading(session, name):
 def test_drag_pans_the_mount_and_the_view_switches(agent, tmp_path):  # noqa: F811
     from playwright.sync_api import sync_playwright
 
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
 
     address, _ = agent
@@ -151,7 +151,7 @@ def test_overlays_draw_the_flow_field_and_the_obstacle_map():
 
 @pytest.mark.slow
 def test_the_view_shows_the_autopilots_obstacle_map(agent, tmp_path):  # noqa: F811
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
 
     class Mapper:  # a policy that marks the left half of the image as obstacle

@@ -101,7 +101,7 @@ def test_the_page_drives_records_and_switches_the_autopilot(agent, tmp_path):
     import uvicorn
     from playwright.sync_api import sync_playwright
 
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
     from visavoid.ui.server import make_app
 
@@ -313,7 +313,7 @@ def test_bad_requests_and_settings_are_refused(tmp_path):
 def test_the_api_validates_what_the_page_sends(agent, tmp_path):
     from fastapi.testclient import TestClient
 
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
     from visavoid.ui.server import make_app
 
@@ -343,7 +343,7 @@ def test_the_api_validates_what_the_page_sends(agent, tmp_path):
 
 @pytest.mark.slow
 def test_the_ui_reconnects_by_itself_when_the_agent_comes_back(tmp_path):
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
 
     address = _free_address()

@@ -84,7 +84,7 @@ class _Acks:
 def test_a_cross_origin_text_plain_post_is_refused_and_runs_nothing(agent, tmp_path):  # noqa: F811
     """The issue's repro: from any origin, a text/plain POST set a shell command that ran
     on the next alert and was saved for the next start."""
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
 
     pwned = tmp_path / "pwned"
     body = REPRO.replace("PWNED", str(pwned))
@@ -276,7 +276,7 @@ def test_an_invalid_settings_file_is_a_one_line_error(tmp_path, capsys, monkeypa
 @pytest.mark.slow
 def test_held_keys_expire_without_a_heartbeat(agent, tmp_path):  # noqa: F811
     """The issue's repro: one POST of W and nothing more drove the robot for ever."""
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
 
     session = UISession(UISettings(agent=agent[0], out=str(tmp_path / "data")),
                         robot_config("fumebot"), token=TOKEN)  # fmt: skip
@@ -338,7 +338,7 @@ def test_a_killed_browser_with_w_held_stops_the_robot(agent, tmp_path):  # noqa:
     """The issue's browser test: a browser killed while W is held (no keyup, no unload,
     nothing more from the page) stops the robot within 0.6 s: the page's heartbeat stops
     and the UI's hold on the keys runs out."""
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
 
     session = UISession(UISettings(agent=agent[0], out=str(tmp_path / "data")),
                         robot_config("fumebot"), token=TOKEN)  # fmt: skip

@@ -30,6 +30,7 @@ COMMANDS = {
     "collect-keys": ("visavoid.cli.collect_keys", "record key-driving data on FumeBot courses"),
     "train": ("visavoid.cli.train", "train a model (nnoa, mrf, cnn)"),
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
+    "configure": ("visavoid.cli.configure", "show or set the policy config a model runs with"),
     "analyze": ("visavoid.cli.analyze", "weights analysis of a trained model (nnoa)"),
     "keys": ("visavoid.cli.keys", "make CurveZMQ key pairs for the robot link"),
     "robot-agent": ("visavoid.cli.robot_agent", "serve a robot over the link (sim or hardware)"),
@@ -76,13 +77,15 @@ def main(argv: list[str] | None = None) -> int:
     line and returns 2; any other exception propagates with its traceback.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
     if args.command is None:
+        if extra:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
         parser.print_help()
         return 2
     mod = args._module
     try:
-        cfg = config_from_args(mod.Config, args)
+        cfg = config_from_args(mod.Config, args, extra)
         mod.run(cfg)
     except VisavoidError as exc:
         return _user_error(args.command, str(exc))

@@ -11,9 +11,28 @@ from pathlib import Path
 from visavoid.errors import ConfigError, OutputExistsError
 
 
-def opt(default, help: str, *, positional: bool = False, choices=None, short: str | None = None):
-    """A config field with its command-line help (and optionally positional or choices)."""
-    meta = {"help": help, "positional": positional, "choices": choices, "short": short}
+def opt(
+    default,
+    help: str,
+    *,
+    positional: bool = False,
+    choices=None,
+    short: str | None = None,
+    dotted: tuple[str, ...] = (),
+):
+    """A config field with its command-line help (and optionally positional or choices).
+
+    With `dotted` (a dict field), the field collects the command's dotted flags, `--PREFIX.
+    PATH VALUE` (or `--PREFIX.PATH=VALUE`), as {"PREFIX.PATH": "VALUE"}: the options of a
+    policy's typed config, `--policy.guard.brake_s 0.25`. `dotted` names the prefixes the
+    help shows."""
+    meta = {
+        "help": help,
+        "positional": positional,
+        "choices": choices,
+        "short": short,
+        "dotted": dotted,
+    }
     if isinstance(default, (list, dict)):
         return dataclasses.field(default_factory=lambda: type(default)(default), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -25,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser, config_cls) -> None:
     for f in dataclasses.fields(config_cls):
         meta = f.metadata
         kind = hints[f.name]
+        if meta.get("dotted"):
+            forms = ", ".join(f"--{p}.OPTION VALUE" for p in meta["dotted"])
+            parser.epilog = (parser.epilog or "") + f"{forms}: {meta['help']}\n"
+            continue
         choices = meta.get("choices")
         if callable(choices):
             choices = choices()
@@ -55,9 +78,49 @@ def add_arguments(parser: argparse.ArgumentParser, config_cls) -> None:
             parser._actions[-1].help += " (default: %(default)s)"
 
 
-def config_from_args(config_cls, args: argparse.Namespace):
-    """The config dataclass filled from parsed arguments."""
-    return config_cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(config_cls)})
+def config_from_args(config_cls, args: argparse.Namespace, extra: list[str] | None = None):
+    """The config dataclass filled from parsed arguments; `extra`, the arguments argparse
+    did not know, are the dotted flags of the config's `dotted` field.
+
+    Raises:
+        ConfigError: an argument that is no option of the command, or a dotted flag
+            without its value.
+    """
+    values = {}
+    dotted = None
+    for f in dataclasses.fields(config_cls):
+        if f.metadata.get("dotted"):
+            dotted = f.name
+        else:
+            values[f.name] = getattr(args, f.name)
+    pairs = dotted_flags(extra or [], allowed=dotted is not None)
+    if dotted is not None:
+        values[dotted] = pairs
+    return config_cls(**values)
+
+
+def dotted_flags(extra: list[str], *, allowed: bool = True) -> dict[str, str]:
+    """`--a.b VALUE` and `--a.b=VALUE` pairs as {"a.b": "VALUE"}.
+
+    >>> dotted_flags(["--policy.guard.brake_s", "0.25", "--pilot.threshold=0"])
+    {'policy.guard.brake_s': '0.25', 'pilot.threshold': '0'}
+    """
+    out: dict[str, str] = {}
+    i = 0
+    while i < len(extra):
+        arg = extra[i]
+        name = arg[2:].split("=", 1)[0] if arg.startswith("--") else ""
+        if not allowed or "." not in name or not all(name.split(".")):
+            raise ConfigError(f"unrecognized argument {arg!r}; see --help for the options.")
+        if "=" in arg:
+            out[name] = arg.split("=", 1)[1]
+            i += 1
+            continue
+        if i + 1 >= len(extra) or extra[i + 1].startswith("--"):
+            raise ConfigError(f"{arg} needs a value: {arg} VALUE (or {arg}=VALUE).")
+        out[name] = extra[i + 1]
+        i += 2
+    return out
 
 
 def _int(text: str) -> int:
@@ -169,3 +232,27 @@ def reuse_failed_collection(
         )
     elif files:
         print(f"note: {root} holds no finished episode (a collection that failed); reusing it")
+
+
+def prefixed(overrides: dict[str, str], prefix: str, needs: str | None = None) -> dict:
+    """The dotted flags `--PREFIX.PATH VALUE` of `overrides` as {PATH: value}, each value read
+    as JSON where it parses (`0.25`, `true`), else as text.
+
+    Raises:
+        ConfigError: a flag of another prefix, or flags given without `needs` (the option
+            they need, named in the message) when `needs` is set to "".
+    """
+    from visavoid.core.config import parse_value
+
+    out = {}
+    for flag, text in overrides.items():
+        head, _, path = flag.partition(".")
+        if head != prefix:
+            raise ConfigError(
+                f"unrecognized argument --{flag}; this command's dotted flags are "
+                f"--{prefix}.OPTION VALUE."
+            )
+        out[path] = parse_value(text)
+    if out and needs == "":
+        raise ConfigError(f"--{prefix}.OPTION sets the {prefix}'s options: it needs --{prefix}.")
+    return out

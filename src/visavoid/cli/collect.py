@@ -23,6 +23,7 @@ from visavoid.cli._args import (
     check_seconds,
     check_workers,
     opt,
+    prefixed,
     reuse_failed_collection,
 )
 from visavoid.errors import ConfigError
@@ -47,8 +48,11 @@ class Config:
         "DAgger: collect where the network goes, then train on both sets with "
         "`visavoid train nnoa --extra`)",
     )
-    driver_options: str = opt(
-        "", "JSON object of the driver policy's options, e.g. '{\"recovery_votes\": 3}'"
+    driver_options: dict = opt(
+        {},
+        "set an option of the driver's nnoa policy over its saved config (e.g. "
+        "--driver.recovery_votes 3)",
+        dotted=("driver",),
     )
     progress: bool = opt(True, "show a progress bar")
     overwrite: bool = opt(
@@ -66,7 +70,7 @@ def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: in
         write_episode,
     )
     from visavoid.perception.optical_flow import FlowConfig
-    from visavoid.sim.robots import PioneerConfig
+    from visavoid.robot.specs import PioneerConfig
 
     flow = FlowConfig(backend=cfg.backend)
     rec = Recorder(root, sample_meta(PioneerConfig(), flow, cfg.sample_hz))
@@ -111,13 +115,8 @@ def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: in
 
 
 def _driver_options(cfg: Config) -> dict:
-    try:
-        options = json.loads(cfg.driver_options) if cfg.driver_options.strip() else {}
-    except ValueError as exc:
-        raise ConfigError(f"--driver-options is not valid JSON ({exc}).") from exc
-    if not isinstance(options, dict):
-        raise ConfigError("--driver-options must be a JSON object, e.g. '{\"recovery_votes\": 3}'.")
-    return options
+    """The `--driver.OPTION VALUE` flags as the driver policy's options."""
+    return prefixed(cfg.driver_options, "driver", None if cfg.driver else "")
 
 
 def run(cfg: Config) -> dict:
@@ -132,11 +131,9 @@ def run(cfg: Config) -> dict:
         raise ConfigError(f"--sample-hz must be above 0 and at most 100. Got {cfg.sample_hz}.")
     if cfg.driver is not None:
         from visavoid.policies import make_policy
-        from visavoid.sim.robots import PioneerConfig
+        from visavoid.robot.specs import PioneerConfig
 
         options = _driver_options(cfg)
-        if "model" in options:
-            raise ConfigError("--driver-options: model is set by --driver; leave it out.")
         # a bad model or option fails here, not in every worker
         make_policy("nnoa", PioneerConfig(), model=cfg.driver, **options)
     if cfg.world == "lab":

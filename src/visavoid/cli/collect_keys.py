@@ -26,6 +26,7 @@ from visavoid.cli._args import (
     check_seconds,
     check_workers,
     opt,
+    prefixed,
     reuse_failed_collection,
 )
 from visavoid.errors import ConfigError
@@ -65,10 +66,11 @@ class Config:
         "then train on both sets with `visavoid train cnn --extra`)",
     )
     driver_threshold: float = opt(0.0, "the driver's rejection threshold (0: never stops)")
-    driver_options: str = opt(
-        "",
-        "more options of the driver's `cnn` policy, a JSON object (e.g. "
-        '\'{"side_guard": 0.5, "ray_memory_s": 5}\': a ray-memory pilot drives)',
+    driver_options: dict = opt(
+        {},
+        "set an option of the driver's cnn policy over its saved config (e.g. "
+        "--driver.memory.hold_s 5 --driver.guard.veto_m 0.2: a ray-memory pilot drives)",
+        dotted=("driver",),
     )
     workers: int = opt(2, "worker processes")
     compression: str = opt("lzf", "image compression in the episode files", choices=["lzf", "none"])
@@ -89,7 +91,11 @@ def _plan_options(cfg: Config) -> dict[str, str]:
     """The options a resumed run must share with the stopped one (the workers too when
     --frames plans rounds of --workers episodes)."""
     skip = {"progress", "resume"} | ({"workers"} if not cfg.frames else set())
-    return {k: str(v) for k, v in vars(cfg).items() if k not in skip}
+    return {
+        k: json.dumps(v, sort_keys=True) if isinstance(v, dict) else str(v)
+        for k, v in vars(cfg).items()
+        if k not in skip
+    }
 
 
 def _resumed_episodes(cfg: Config) -> dict[tuple, object]:
@@ -132,24 +138,10 @@ def _episode_key(attrs) -> tuple:
 
 
 def _driver_options(cfg: Config) -> dict:
-    """`--driver-options` as a dict (empty without it)."""
-    import json
-
-    if not cfg.driver_options.strip():
-        return {}
-    if cfg.driver is None:
-        raise ConfigError("--driver-options sets the driver's options: it needs --driver.")
-    try:
-        options = json.loads(cfg.driver_options)
-    except json.JSONDecodeError as e:
-        raise ConfigError(
-            f"--driver-options must be a JSON object, e.g. '{{\"side_guard\": 0.5}}' ({e})."
-        ) from None
-    if not isinstance(options, dict):
-        raise ConfigError(f"--driver-options must be a JSON object. Got {cfg.driver_options!r}.")
-    for key, flag in (("model", "--driver"), ("threshold", "--driver-threshold")):
-        if key in options:
-            raise ConfigError(f"--driver-options: {key} is set by {flag}; leave it out.")
+    """The `--driver.OPTION VALUE` flags as the driver policy's options."""
+    options = prefixed(cfg.driver_options, "driver", None if cfg.driver else "")
+    if "threshold" in options:
+        raise ConfigError("--driver.threshold: the threshold is --driver-threshold; use that.")
     return options
 
 
@@ -222,16 +214,10 @@ def run(cfg: Config) -> dict:
     )
     config = fumebot_config(cfg.fps, raw)
     if cfg.driver is not None:
-        from visavoid.policies.cnn import CNNPolicy
+        from visavoid.policies import make_policy
 
         # a bad model or option fails here, not in every worker
-        try:
-            CNNPolicy(config, str(cfg.driver), **fields["driver_options"])
-        except TypeError as e:  # an option the policy does not have
-            raise ConfigError(
-                f"--driver-options: {e}; the README lists the cnn policy's options "
-                f"(side_guard, ray_memory_s, ...)."
-            ) from None
+        make_policy("cnn", config, model=str(cfg.driver), **fields["driver_options"])
     plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
     rec = Recorder(
         cfg.out,

@@ -68,7 +68,7 @@ QUICK = {
 #: aerial trials: the MRF policy and, as the baseline, one that never looks (every
 #: manoeuvre "safe", so it always flies the first of the preference order)
 AERIAL_POLICIES = "mrf,blind=mrf"
-AERIAL_OPTIONS = {"blind": {"threshold": 1.0}}
+AERIAL_OPTIONS = {"blind.threshold": 1.0}  # `evaluate`'s dotted flags: --blind.threshold 1
 AERIAL_CLASSES = "tree,fence,pole"
 #: the FumeBot stage: the paper's corridor (its Table 1 set), the small frame-stack CNN, and
 #: the corridor course tests with the operator beside the network
@@ -477,7 +477,7 @@ def _mrf(cfg: Config) -> dict:
         table = evaluate.run(
             evaluate.Config(
                 policies=AERIAL_POLICIES,
-                options=json.dumps(AERIAL_OPTIONS),
+                overrides=AERIAL_OPTIONS,
                 model=model,
                 classes=AERIAL_CLASSES,
                 trials=cfg.aerial_trials,
@@ -550,8 +550,10 @@ def _cnn(cfg: Config) -> dict:
     labels = [*models, "course-operator"]
     table = evaluate.run(
         evaluate.Config(
-            policies=",".join(f"{label}=cnn" if label in models else label for label in labels),
-            options=json.dumps({label: {"model": m["model"]} for label, m in models.items()}),
+            policies=",".join(
+                f"{label}={models[label]['model']}" if label in models else label
+                for label in labels
+            ),
             tests=CNN_TESTS,
             trials=cfg.cnn_trials,
             seconds=cfg.cnn_seconds,

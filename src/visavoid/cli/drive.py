@@ -53,8 +53,8 @@ def run(cfg: Config) -> DriveSummary:
 
     from visavoid.data import DatasetMeta, Recorder
     from visavoid.policies import make_policy
-    from visavoid.robot.sim_robot import make_sim_robot
     from visavoid.runtime import Progress, rollout
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
     from visavoid.tasks import DriveTask
 

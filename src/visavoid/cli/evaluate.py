@@ -4,17 +4,19 @@ write the numbers (JSON), a table, and top-down maps with every policy's path.
 Example:
     visavoid evaluate --policies scripted,constant --world office --trials 10 --seconds 60
     visavoid evaluate --policies vff,vff-nofailsafe --world lab --trials 50 --out eval/lab
-    visavoid evaluate --policies vff-nofailsafe,nnoa,rec=nnoa --model models/nnoa \
-        --options '{"rec": {"model": "models/nnoa-rec", "recovery_votes": 3}}'
+    visavoid evaluate --policies vff-nofailsafe,nnoa,rec=models/nnoa-rec --model models/nnoa \
+        --rec.recovery_votes 3
 
-A policy entry `label=name` runs policy `name` under its own label, so one policy can run
-with several models or options side by side; `--options` gives each label's keyword
-options (over `--model`).
+A policy entry is a policy name, a trained model's path (it runs as its saved config,
+`MODEL.policy.json`, says: `visavoid configure` writes one), or `label=` either, so one
+policy can run with several models or settings side by side. Dotted flags set a policy's
+options over its saved config: `--LABEL.OPTION VALUE` for one entry, `--policy.OPTION
+VALUE` for all (`--policy.guard.brake_s 0.25`; `visavoid configure MODEL` lists them).
 
 The `cnn` policy (and `course-operator`, the scripted expert) drives FumeBot through the
 paper's course tests (`--tests`, default all), `--trials` per test on unseen world seeds:
-    visavoid evaluate --policies cnn,concat=cnn,course-operator --model models/cnn \
-        --options '{"concat": {"model": "models/cnn-concat"}}' --trials 20
+    visavoid evaluate --policies runs/keys/pilot,keys=runs/keys/pilot,course-operator \
+        --keys.guard.sweep_s 0 --trials 20
 
 The `mrf` policy flies the aerial robot (the MRF paper's Table II): each trial hovers before
 an obstacle of one of `--classes` in that class's world, takes one image, picks a manoeuvre
@@ -72,11 +74,15 @@ class Config:
         "diagonal's path (trees, poles, buildings), so that a fixed first choice fails about "
         "half the time",
     )
-    sequence: bool = opt(
-        False,
-        "aerial: fly the sequence course instead (the paper's Figure 8: a fence line, then a "
-        "pole, to a goal 25 m on; fence and pole models together), --trials course seeds "
-        "from --world-seed, beside the true labels' choice and always-forward",
+    task: str = opt(
+        "",
+        "the trial kind: ground (random free starts in --world), course (FumeBot's course "
+        "tests), hover (the aerial robot before one obstacle: Table II), sequence (the aerial "
+        "sequence course of Figure 8: a fence line, then a pole, to a goal 25 m on, --trials "
+        "course seeds, beside the true labels' choice and always-forward); default: the "
+        "policies' own (course for cnn, hover for mrf, ground for the rest; course with "
+        "--tests)",
+        choices=["", "ground", "course", "hover", "sequence"],
     )
     tests: str = opt(
         "",
@@ -84,9 +90,12 @@ class Config:
         + ", ".join(t.name for t in COURSE_TESTS)
         + "; `course-operator` (the scripted expert) may run beside cnn",
     )
-    model: Path | None = opt(None, "model file for learned policies (passed as model=...)")
-    options: str = opt(
-        "", 'JSON object of policy options per label, e.g. \'{"nnoa": {"recovery_votes": 3}}\''
+    model: Path | None = opt(None, "model for the learned policies named without one")
+    overrides: dict = opt(
+        {},
+        "set a policy option over its saved config (LABEL: one entry of --policies; policy: "
+        "every entry)",
+        dotted=("LABEL", "policy"),
     )
     workers: int = opt(2, "worker processes")
     maps: int = opt(3, "how many starts get a map with every policy's path")
@@ -98,7 +107,7 @@ def build_specs(cfg: Config) -> list:
     """The trials: for every policy the same worlds, starts and seeds."""
     from visavoid.evaluation.trials import TrialSpec, random_starts
     from visavoid.policies import is_learned, make_policy, policy_names
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
 
     robot = cfg.robot or "pioneer"
     if robot == "aerial":
@@ -106,18 +115,12 @@ def build_specs(cfg: Config) -> list:
             "The aerial robot flies the mrf policy only (`--policy mrf`); ground policies "
             "drive pioneer or fumebot."
         )
-    entries = [p.strip() for p in cfg.policies.split(",") if p.strip()]
-    if not entries:
+    policy_of = _entries(cfg)
+    if not policy_of:
         raise ConfigError("--policies is empty; name at least one policy.")
-    policy_of = {}
-    for entry in entries:
-        label, _, name = entry.rpartition("=")
-        label, name = (label or name).strip(), name.strip()
-        if label in policy_of:
-            raise ConfigError(f"--policies names {label!r} twice; give one a label=name entry.")
+    for name in policy_of.values():
         if name not in policy_names():
             make_policy(name, robot_config(robot))  # raises the did-you-mean error
-        policy_of[label] = name
     per_label = _label_options(cfg, policy_of)
     for name in ("trials", "starts_per_world", "workers"):
         if getattr(cfg, name) < 1:
@@ -161,42 +164,141 @@ def build_specs(cfg: Config) -> list:
 
 
 def _write_results(cfg: Config, **parts) -> None:
-    """`OUT/results.json`: the config (as text) and `parts`."""
+    """`OUT/results.json`: the command's config (as text), what each label ran (its policy,
+    options and, for a typed config, the whole config it ran with), and `parts`."""
     cfg.out.mkdir(parents=True, exist_ok=True)
-    record = {"config": {k: str(v) for k, v in vars(cfg).items()}, **parts}
+    record = {
+        "config": {k: str(v) for k, v in vars(cfg).items()},
+        "policies": _policy_records(cfg),
+        **parts,
+    }
     (cfg.out / "results.json").write_text(json.dumps(record, indent=1) + "\n")
 
 
-def _label_options(cfg: Config, labels) -> dict[str, dict]:
-    """`--options` parsed: label -> keyword options, every label one of `labels`."""
-    try:
-        per_label = json.loads(cfg.options) if cfg.options.strip() else {}
-    except ValueError as exc:
-        raise ConfigError(f"--options is not valid JSON ({exc}).") from exc
-    if not isinstance(per_label, dict) or not all(isinstance(v, dict) for v in per_label.values()):
-        raise ConfigError(
-            '--options must be a JSON object of objects, e.g. \'{"nnoa": {"recovery_votes": 3}}\'.'
-        )
-    unknown = set(per_label) - set(labels)
-    if unknown:
-        raise ConfigError(
-            f"--options names {sorted(unknown)}, which --policies does not; labels: "
-            f"{sorted(labels)}."
-        )
-    return per_label
+def _resolved(cfg: Config) -> dict[str, tuple[str, dict]]:
+    """The entries of `--policies`: label -> (policy name, options), an entry that is a
+    model's path driven by the policy its files name, with the dotted flags of that label
+    (and of `policy`, for every label) as its options.
 
+    Raises:
+        ConfigError: a label twice, a dotted flag for no label, or a dotted path for a
+            policy that takes plain options.
+        UnknownNameError: a policy that does not exist.
+    """
+    from visavoid.core.config import parse_value
+    from visavoid.policies import config_class, model_policy, policy_names
 
-def _entries(cfg: Config) -> dict[str, str]:
-    out = {}
-    for entry in (p.strip() for p in cfg.policies.split(",")):
-        if entry:
-            label, _, name = entry.rpartition("=")
-            out[(label or name).strip()] = name.strip()
+    out: dict[str, tuple[str, dict]] = {}
+    for entry in (e.strip() for e in cfg.policies.split(",")):
+        if not entry:
+            continue
+        label, _, target = entry.rpartition("=")
+        target = target.strip()
+        options = {}
+        if target in policy_names() or target == "course-operator":
+            name = target
+        elif "/" in target or Path(target + ".json").is_file() or Path(target).suffix == ".json":
+            name = model_policy(target)
+            options["model"] = target
+            label = label or Path(target).with_suffix("").name
+        else:
+            from visavoid._validation import did_you_mean
+
+            raise did_you_mean("Policy", target, [*policy_names(), "course-operator"])
+        label = (label or name).strip()
+        if label in out:
+            raise ConfigError(f"--policies names {label!r} twice; give one a label=name entry.")
+        out[label] = (name, options)
+    for flag, text in cfg.overrides.items():
+        prefix, _, path = flag.partition(".")
+        if prefix != "policy" and prefix not in out:
+            raise ConfigError(
+                f"--{flag}: {prefix!r} is no entry of --policies (labels: {', '.join(out)}); "
+                f"use --LABEL.OPTION for one entry or --policy.OPTION for all."
+            )
+        for label, (name, options) in out.items():
+            if prefix not in ("policy", label):
+                continue
+            if "." in path and config_class(name) is None:
+                raise ConfigError(
+                    f"--{flag}: the {name} policy takes plain options (--{prefix}.OPTION "
+                    f"VALUE), not dotted groups."
+                )
+            options[path] = parse_value(text)
     return out
 
 
+def _policy_records(cfg: Config) -> dict[str, dict]:
+    """label -> {"policy", "options", "config"} (config: the typed config the policy ran
+    with, its saved one with the options on top; None for the experts' plain options)."""
+    from visavoid.core.config import to_dict
+    from visavoid.policies import config_class, policy_config
+
+    out = {}
+    for label, (name, options) in _resolved(cfg).items():
+        options = dict(options)
+        if name != _COURSE_EXPERT and cfg.model is not None:
+            options.setdefault("model", str(cfg.model))
+        typed = name != _COURSE_EXPERT and config_class(name) is not None
+        model = options.pop("model", None)
+        config = to_dict(policy_config(name, model, options)) if typed else None
+        out[label] = {"policy": name, "model": model, "options": options, "config": config}
+    return out
+
+
+def _label_options(cfg: Config, labels) -> dict[str, dict]:
+    """label -> the options of its policy (its model path and the dotted flags)."""
+    return {label: dict(options) for label, (_, options) in _resolved(cfg).items()}
+
+
+def _entries(cfg: Config) -> dict[str, str]:
+    """label -> the policy each entry of `--policies` runs."""
+    return {label: name for label, (name, _) in _resolved(cfg).items()}
+
+
+#: the course tests' scripted expert, built by the course runner itself
+_COURSE_EXPERT = "course-operator"
+
+
+def trial_task(cfg: Config) -> str:
+    """The trial kind to run: `--task`, else the one the policies share (the first entry's
+    own first: course for cnn, hover for mrf, ground for the rest; course with `--tests`).
+
+    Raises:
+        ConfigError: a policy that does not drive that task, or policies with none in common.
+    """
+    from visavoid.policies import policy_tasks
+
+    entries = _entries(cfg)
+    if not entries:
+        raise ConfigError("--policies is empty; name at least one policy.")
+    tasks = {
+        label: ("course",) if name == _COURSE_EXPERT else policy_tasks(name)
+        for label, name in entries.items()
+    }
+    wanted = cfg.task or ("course" if cfg.tests else "")
+    if wanted:
+        bad = [f"{label} ({'/'.join(t)})" for label, t in tasks.items() if wanted not in t]
+        if bad:
+            raise ConfigError(
+                f"--task {wanted}: not a trial kind of {', '.join(bad)}; run those in another "
+                f"evaluation."
+            )
+        return wanted
+    first = next(iter(tasks.values()))
+    for task in first:
+        if all(task in t for t in tasks.values()):
+            return task
+    raise ConfigError(
+        "--policies mixes policies of different trial kinds: "
+        + ", ".join(f"{label} ({'/'.join(t)})" for label, t in tasks.items())
+        + "; run them in separate evaluations."
+    )
+
+
 def run(cfg: Config) -> dict:
-    """Run the trials; write `results.json` and maps; print and return the summary table."""
+    """Run the trials of `trial_task(cfg)`; write `results.json` and maps; print and return
+    the summary table."""
     from visavoid.evaluation.plots import save_paths
     from visavoid.evaluation.trials import run_trials, summarize
     from visavoid.sim.worlds import make_world
@@ -204,23 +306,20 @@ def run(cfg: Config) -> dict:
     check_seconds("--seconds", cfg.seconds, "per trial")
     check_workers(cfg.workers)
     check_out_folder(cfg.out)
-    courses = cfg.tests or any(n in ("cnn", "course-operator") for n in _entries(cfg).values())
-    if courses and not (cfg.robot or "").startswith("tcp://"):
-        return run_courses(cfg)
-    aerial = [label for label, name in _entries(cfg).items() if name == "mrf"]
-    if cfg.robot is None:
-        cfg.robot = "aerial" if aerial else "pioneer"
-    if cfg.robot.startswith("tcp://"):
+    if (cfg.robot or "").startswith("tcp://"):
         return run_remote(cfg)
-    if cfg.robot not in ("pioneer", "fumebot", "aerial"):
+    task = trial_task(cfg)
+    if task == "course":
+        return run_courses(cfg)
+    if task in ("hover", "sequence"):
+        cfg.robot = cfg.robot or "aerial"
+        return run_sequence(cfg) if task == "sequence" else run_aerial(cfg)
+    cfg.robot = cfg.robot or "pioneer"
+    if cfg.robot not in ("pioneer", "fumebot"):
         raise ConfigError(
-            f"--robot {cfg.robot!r}: choose pioneer, fumebot or aerial, or give a robot "
-            "agent's address tcp://HOST:PORT."
+            f"--robot {cfg.robot!r}: ground trials drive pioneer or fumebot (the aerial robot "
+            "flies --task hover or sequence), or give a robot agent's address tcp://HOST:PORT."
         )
-    if cfg.sequence and not (cfg.robot == "aerial" or aerial):
-        raise ConfigError("--sequence flies the aerial robot: use it with --policy mrf.")
-    if cfg.robot == "aerial" or aerial:
-        return run_sequence(cfg) if cfg.sequence else run_aerial(cfg)
     specs = build_specs(cfg)
     results = run_trials(specs, workers=cfg.workers, progress=cfg.progress)
     table = summarize(results)
@@ -260,7 +359,7 @@ def aerial_specs(cfg: Config) -> list:
     """The aerial trials: for every label the same hover starts of every class."""
     from visavoid.evaluation.aerial_trials import CLASS_WORLDS, aerial_specs
     from visavoid.policies import make_policy
-    from visavoid.sim.robots import AerialConfig
+    from visavoid.robot.specs import AerialConfig
 
     entries = _entries(cfg)
     if not entries:
@@ -309,7 +408,7 @@ def course_specs(cfg: Config) -> list:
     trial, never a training seed) and starts."""
     from visavoid.evaluation.course_trials import CourseTrialSpec, course_test
     from visavoid.policies import is_learned, make_policy, policy_names
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
 
     entries = _entries(cfg)
     if not entries:
@@ -460,7 +559,7 @@ def run_sequence(cfg: Config) -> dict:
     )
     from visavoid.policies import make_policy
     from visavoid.policies.mrf import MRFPolicy
-    from visavoid.sim.robots import AerialConfig
+    from visavoid.robot.specs import AerialConfig
 
     entries = _entries(cfg)
     if set(entries.values()) != {"mrf"}:
@@ -502,8 +601,8 @@ def run_remote(cfg: Config) -> dict:
     from visavoid.cli.robot_agent import read_token
     from visavoid.policies import is_learned, make_policy
     from visavoid.robot.remote import RemoteRobot
+    from visavoid.robot.specs import robot_config
     from visavoid.runtime import rollout
-    from visavoid.sim.robots import robot_config
     from visavoid.tasks import TimedDrive
 
     entries = _entries(cfg)
@@ -529,6 +628,7 @@ def run_remote(cfg: Config) -> dict:
         poses, distance, collided = drive["path"], drive["distance_m"], drive["collided"]
         rows[label] = {
             "policy": name,
+            "config": _policy_records(cfg)[label]["config"],
             "steps": n,
             "distance_m": round(distance, 3),
             "collided": collided,

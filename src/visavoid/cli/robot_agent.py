@@ -35,11 +35,17 @@ from pathlib import Path
 
 from visavoid.cli._args import opt
 from visavoid.errors import ConfigError, InputNotFoundError
-from visavoid.sim.worlds import world_names
 
 TOKEN_ENV = "VISAVOID_LINK_TOKEN"
 #: the largest watchdog timeout the agent takes, s (longer is no watchdog at all)
 MAX_WATCHDOG_S = 5.0
+
+
+def _world_names() -> list[str]:
+    """The worlds of the sim backend (the simulator is imported only when they are listed)."""
+    from visavoid.sim.worlds import world_names
+
+    return world_names()
 
 
 @dataclass
@@ -54,7 +60,7 @@ class Config:
     serial: str = opt("", "hardware: the motor controller's serial device (none: no motors)")
     thermal: str = opt("", "hardware: a Lepton UVC thermal camera's index or device (none: no)")
     baud: int = opt(115200, "hardware: serial line speed")
-    world: str = opt("office", "sim: world", choices=world_names)
+    world: str = opt("office", "sim: world", choices=_world_names)
     world_seed: int = opt(0, "sim: world seed")
     robot: str = opt("pioneer", "sim: ground robot", choices=["pioneer", "fumebot"])
     start: int = opt(0, "sim: index of the world's start pose")
@@ -248,8 +254,7 @@ def run(cfg: Config) -> dict:
     """Serve until `seconds` pass (or Ctrl-C); return the agent's counts."""
     from visavoid.robot.agent import RobotAgent, SimBackend
     from visavoid.robot.link import AgentLink
-    from visavoid.sim.robots import robot_config
-    from visavoid.sim.worlds import make_world
+    from visavoid.robot.specs import robot_config
 
     for name in ("seconds", "rate_hz"):
         value = getattr(cfg, name)
@@ -267,6 +272,8 @@ def run(cfg: Config) -> dict:
     config = robot_config(cfg.robot)
     rate = cfg.rate_hz or 1.0 / config.control_period_s
     if cfg.backend == "sim":
+        from visavoid.sim.worlds import make_world  # the simulator, only for the sim backend
+
         backend = SimBackend(make_world(cfg.world, cfg.world_seed), config, start=cfg.start,
                              sources=parse_sources(cfg.sources))  # fmt: skip
     else:

@@ -107,11 +107,6 @@ class Config:
         "the view (from the simulator's pose and world), for the cnn policy's ray memory; "
         "0 = none",
     )
-    ray_quantile: float = opt(
-        0.0,
-        "cnn, --ray-weight: train the ray head for this quantile of the range (pinball "
-        "loss; 0.3 reads ranges the frame leaves unsure nearer); 0 = the mean",
-    )
     ray_columns: bool = opt(
         False,
         "cnn, --ray-weight: the ray head also reads a column map of its own (20 of the "

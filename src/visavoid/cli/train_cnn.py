@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from visavoid.errors import ConfigError
-from visavoid.experts.key_operator import KEYS
+from visavoid.robot.fumebot_keys import KEYS
 
 
 def run(cfg) -> dict:
@@ -53,7 +53,6 @@ def run(cfg) -> dict:
         key_noise=cfg.key_noise,
         side_weight=cfg.side_weight,
         ray_weight=cfg.ray_weight,
-        ray_quantile=cfg.ray_quantile or None,
         ray_columns=cfg.ray_columns,
         mirror=cfg.mirror,
         average=cfg.average,

@@ -66,7 +66,7 @@ def run(cfg: Config) -> dict:
     import uvicorn
 
     from visavoid.cli.robot_agent import read_token
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
     from visavoid.ui.server import make_app
 

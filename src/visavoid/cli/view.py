@@ -14,7 +14,7 @@ from pathlib import Path
 
 from visavoid.cli._args import opt
 from visavoid.errors import ConfigError
-from visavoid.sim.robots import robot_names
+from visavoid.robot.specs import robot_names
 from visavoid.sim.worlds import world_names
 
 
@@ -45,7 +45,7 @@ def world_options(world: str, variant: str | None) -> dict:
 def run(cfg: Config) -> Path:
     """Build the world, place the robot at a start pose, write the picture; return its path."""
     from visavoid.evaluation.plots import save_view
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     if cfg.out.suffix.lower() != ".png":

@@ -106,8 +106,8 @@ def collect_episode(spec: EpisodeSpec, robot=None) -> dict[str, np.ndarray]:
     """
     from visavoid.experts.vff import VFFNavigator
     from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
-    from visavoid.robot.sim_robot import make_sim_robot
     from visavoid.runtime import Labeller, rollout
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
     from visavoid.tasks import DriveTask
 
@@ -285,7 +285,7 @@ def plan_episodes(
 
 def _run_group(specs: Sequence[EpisodeSpec]) -> list[dict[str, np.ndarray]]:
     """Worker: episodes sharing one world, on one robot."""
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     first = specs[0]

@@ -15,41 +15,29 @@ format from a person's keys.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from visavoid.errors import ConfigError
-from visavoid.experts.key_operator import KEYS, CourseOperator
-from visavoid.sim.robots.fumebot import FumeBotConfig, motion_command
 
-GRAY_SIZE = (80, 60)  #: the CNN input, (width, height) pixels, as the paper states it
-DEFAULT_FPS = 20.0
+# FumeBot's key vocabulary and the CNN's frame live in `visavoid.robot.fumebot_keys`; the
+# names are also kept here (`visavoid.data.key_driving.gray_input` ...) for older code
+from visavoid.robot.fumebot_keys import (
+    DEFAULT_FPS,
+    GRAY_SIZE,
+    KEYS,
+    fumebot_config,
+    gray_input,
+    motion_command,
+    switch_rate_hz,
+)
+
 #: the paper's two training sets: the corridor and the lab cylinder course
 TRAIN_COURSES = ("corridor-obstacles", "cylinder-course:plain")
-
-
-def gray_input(image: np.ndarray, size: tuple[int, int] = GRAY_SIZE) -> np.ndarray:
-    """The CNN input of an RGB frame: grayscale, resized (INTER_AREA) to `size` = (width,
-    height); (height, width) uint8.
-
-    >>> gray_input(np.zeros((240, 320, 3), np.uint8)).shape
-    (60, 80)
-    """
-    image = np.asarray(image)
-    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise ValueError(
-            f"A camera frame must be (H, W, 3) uint8 RGB. Got {image.shape} {image.dtype}."
-        )
-    gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-    if gray.shape[::-1] == tuple(size):
-        return gray
-    return cv2.resize(gray, tuple(size), interpolation=cv2.INTER_AREA)
 
 
 def parse_course(text: str) -> tuple[str, dict]:
@@ -75,19 +63,6 @@ def course_variants(name: str) -> list[dict]:
 
     variants = registry()[name].options.get("variant")
     return [{"variant": v} for v in variants] if variants else [{}]
-
-
-def fumebot_config(fps: float = DEFAULT_FPS, raw_size: tuple[int, int] = (160, 120), **kw):
-    """FumeBot with one control step per frame at `fps` and its camera at `raw_size`
-    (width, height) pixels; other `FumeBotConfig` fields from `kw`."""
-    if not 1 <= fps <= 60:
-        raise ConfigError(f"fps must be in [1, 60]. Got {fps}.")
-    w, h = raw_size
-    if not (16 <= w <= 1280 and 12 <= h <= 960):
-        raise ConfigError(f"The raw frame size must be 16x12 to 1280x960. Got {w}x{h}.")
-    base = FumeBotConfig(control_period_s=1.0 / fps, **kw)
-    cam = dataclasses.replace(base.cameras[0], width_px=int(w), height_px=int(h))
-    return dataclasses.replace(base, cameras=(cam,))
 
 
 @dataclass(frozen=True)
@@ -136,8 +111,9 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
 
     Frame i is the image seen before key i was pressed.
     """
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.experts.key_operator import CourseOperator
     from visavoid.runtime import Labeller, rollout
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
     from visavoid.tasks import DriveTask
 
@@ -332,18 +308,27 @@ def collect_key_episodes(specs: Sequence[KeyEpisodeSpec], workers: int = 2) -> I
         yield from zip(specs, pool.map(drive_episode, specs), strict=True)
 
 
-def switch_rate_hz(keys: np.ndarray, fps: float) -> float:
-    """Key changes per second of a key sequence.
-
-    >>> switch_rate_hz(np.array([0, 0, 1, 1, 0]), fps=1.0)
-    0.5
-    """
-    keys = np.asarray(keys)
-    if len(keys) < 2:
-        return 0.0
-    return float(np.count_nonzero(np.diff(keys)) / (len(keys) - 1) * fps)
-
-
 def frames_ago(seconds: float, fps: float) -> int:
     """Frames in `seconds` at `fps` (at least 1)."""
     return max(1, math.floor(seconds * fps + 0.5))
+
+
+__all__ = [
+    "DEFAULT_FPS",
+    "GRAY_SIZE",
+    "KEYS",
+    "TRAIN_COURSES",
+    "KeyEpisodeSpec",
+    "collect_key_episodes",
+    "course_variants",
+    "drive_episode",
+    "frames_ago",
+    "fumebot_config",
+    "gray_input",
+    "key_meta",
+    "motion_command",
+    "parse_course",
+    "plan_key_episodes",
+    "switch_rate_hz",
+    "write_key_episode",
+]

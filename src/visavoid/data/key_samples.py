@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from visavoid.errors import ConfigError
-from visavoid.experts.key_operator import KEYS
+from visavoid.robot.fumebot_keys import KEYS
 
 BALANCE = ("undersample", "weights", "none")
 

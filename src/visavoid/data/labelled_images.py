@@ -300,8 +300,8 @@ def render_labelled_images(
     Raises:
         ValueError: bad arguments, or a world that is not outdoor.
     """
-    from visavoid.robot.aerial import AerialSimRobot
-    from visavoid.sim.robots import AerialConfig
+    from visavoid.robot.specs import AerialConfig
+    from visavoid.sim.aerial_robot import AerialSimRobot
     from visavoid.sim.worlds import make_world, registry
 
     check_range("render_labelled_images", "n", n, 0, kind=int)

@@ -93,8 +93,8 @@ def fly_sequence(
     max_steps: int = 12,
 ) -> SequenceResult:
     """Fly `policy` (anything with `act(obs) -> Manoeuvre`) over the sequence course."""
-    from visavoid.robot.aerial import AerialSimRobot
     from visavoid.runtime import rollout
+    from visavoid.sim.aerial_robot import AerialSimRobot
 
     task = SequenceTask(
         world_seed=world_seed,

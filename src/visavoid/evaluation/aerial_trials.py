@@ -49,8 +49,8 @@ from visavoid.tasks.aerial import (
 
 def run_aerial_trial(spec: AerialTrialSpec, *, keep_image: bool = False):
     """Run one trial; with `keep_image`, return `(result, image, policy.info)`."""
-    from visavoid.robot.aerial import AerialSimRobot
     from visavoid.runtime import rollout
+    from visavoid.sim.aerial_robot import AerialSimRobot
 
     task = HoverTask(spec)
     policy = task.make_policy()

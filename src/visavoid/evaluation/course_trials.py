@@ -36,8 +36,8 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
     """Run one course trial in this process."""
     from visavoid.experts.key_operator import CourseOperator
     from visavoid.policies import make_policy
-    from visavoid.robot.sim_robot import make_sim_robot
     from visavoid.runtime import rollout
+    from visavoid.sim.sim_robot import make_sim_robot
 
     task = CourseTask(spec)
     if spec.policy == "course-operator":

@@ -31,8 +31,8 @@ from visavoid.tasks.ground import (
 def run_trial(spec: TrialSpec) -> TrialResult:
     """Run one trial in this process."""
     from visavoid.policies import make_policy
-    from visavoid.robot.sim_robot import make_sim_robot
     from visavoid.runtime import rollout
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     world = make_world(spec.world, spec.world_seed, **spec.world_options)

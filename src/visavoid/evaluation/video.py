@@ -156,7 +156,7 @@ class FrameComposer:
         gauge_deg_s: the heading gauge spans ± this, °/s.
 
     >>> from visavoid.sim.worlds import make_world
-    >>> from visavoid.sim.robots import PioneerConfig
+    >>> from visavoid.robot.specs import PioneerConfig
     >>> comp = FrameComposer(make_world("office", 0), PioneerConfig())
     >>> comp.size_px  # the map, then two 384x288 camera views above the panel
     (1616, 576)
@@ -559,9 +559,9 @@ def record_trial(
 
     from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
     from visavoid.policies import make_policy
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.robot.specs import DiffDriveConfig, robot_config
     from visavoid.runtime import Progress, rollout
-    from visavoid.sim.robots import DiffDriveConfig, robot_config
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     path = check_video_path(path)

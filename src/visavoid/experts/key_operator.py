@@ -29,12 +29,10 @@ from scipy import ndimage
 
 from visavoid._validation import check_range
 from visavoid.errors import ConfigError
+from visavoid.robot.fumebot_keys import KEYS, motion_command
 from visavoid.robot.interfaces import Command, Observation
-from visavoid.sim.robots.fumebot import FumeBotConfig, motion_command
+from visavoid.robot.specs import FumeBotConfig
 from visavoid.sim.worlds.base import World
-
-#: the three key combinations of the FumeBot CNN, in the paper's output order
-KEYS: tuple[str, ...] = ("W+A", "W", "W+D")
 
 
 def clearance_grid(world: World, cell_m: float, max_height_m: float = 1.0) -> np.ndarray:
@@ -262,3 +260,8 @@ class CourseOperator:
                 "simulated courses only."
             )
         return motion_command(self.press(obs.truth.pose), self.config)
+
+
+# `KEYS` (the CNN's three keys) lives in `visavoid.robot.fumebot_keys`; it is also kept as
+# `visavoid.experts.key_operator.KEYS` for older code (models, policies, cli/train_cnn.py)
+__all__ = ["KEYS", "CourseOperator", "clearance_grid", "cost_to_goal"]

@@ -33,14 +33,13 @@ microseconds, cheap enough for every control step. Only `fit` imports torch.
 
 from __future__ import annotations
 
-import inspect
 import math
 import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+from sklearn.base import RegressorMixin
 
 import visavoid
 from visavoid._validation import check_range
@@ -51,6 +50,7 @@ from visavoid.models._checkpoint import (
     read_npz,
     write_checkpoint,
 )
+from visavoid.models._estimator import CheckedEstimator
 
 FORMAT = "visavoid.nnoa"
 FORMAT_VERSION = 1  # the version this code writes and the only one it reads
@@ -154,8 +154,12 @@ def plot_error_histogram(path, sets: Mapping[str, tuple], *, bins=None) -> Path:
     return path
 
 
-class NNOA:
+class NNOA(RegressorMixin, CheckedEstimator):
     """The paper's heading network: optical flow (n, 1536) -> heading rate, °/s.
+
+    A scikit-learn regressor (`get_params`, `set_params`, `clone`, `score` as R² of the
+    headings): the parameters are stored as given and checked at once, by `__init__` and
+    `set_params` (`ConfigError`), and again by `fit`.
 
     Args:
         n_hidden: hidden tanh neurons (the paper: 8).
@@ -242,10 +246,10 @@ class NNOA:
         self.dtype = dtype
         self.device = device
         self.standardize = standardize
+        self._validate_params()
 
-    def get_params(self) -> dict[str, Any]:
-        """The hyperparameters, as given to `__init__`."""
-        return {name: getattr(self, name) for name in _PARAM_NAMES}
+    def __sklearn_is_fitted__(self) -> bool:
+        return hasattr(self, "W1_")
 
     def encode_targets(self, y, recovery=None) -> np.ndarray:
         """Training targets of headings `y` (and `recovery` labels), as the module docstring says.
@@ -395,16 +399,14 @@ class NNOA:
                 f"{visavoid.__version__} reads version {FORMAT_VERSION} only: load it with the "
                 f"visavoid that wrote it ({meta.get('visavoid_version')}) and {resave}."
             )
-        params = meta.get("params")
-        if not isinstance(params, dict) or set(params) != set(_PARAM_NAMES):
+        params, names = meta.get("params"), cls._get_param_names()
+        if not isinstance(params, dict) or set(params) != set(names):
             got = sorted(params) if isinstance(params, dict) else params
             raise CheckpointError(
-                f"{json_path}: 'params' must hold exactly {sorted(_PARAM_NAMES)}, got {got}; "
-                f"{resave}."
+                f"{json_path}: 'params' must hold exactly {names}, got {got}; {resave}."
             )
-        model = cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in params.items()})
         try:
-            model._validate_params()
+            model = cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in params.items()})
         except ValueError as e:
             raise CheckpointError(f"{json_path}: {e} Fix the file or {resave}.") from None
         n_features = meta.get("n_features_in")
@@ -623,9 +625,6 @@ class NNOA:
         self.history_, self.best_epoch_ = history, best_epoch
         for name, p in zip(_ARRAYS, best_params, strict=True):
             setattr(self, name + "_", p.cpu().numpy())
-
-
-_PARAM_NAMES = tuple(inspect.signature(NNOA.__init__).parameters)[1:]
 
 
 def _torch_forward(params, X):

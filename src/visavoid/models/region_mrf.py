@@ -68,6 +68,7 @@ from visavoid.models._checkpoint import (
     read_npz,
     write_checkpoint,
 )
+from visavoid.models._estimator import CheckedEstimator
 from visavoid.models.belief_propagation import association_potential, loopy_bp
 from visavoid.models.spiking import SpikingConfig, run_spiking
 from visavoid.perception.filter_bank import FilterBank, FilterBankConfig
@@ -252,23 +253,11 @@ def _logistic(C: float, *, l1: bool, class_weight, seed: int, tol: float, max_it
 
 
 # ------------------------------------------------------------------ the classifier
-_CLASSIFIER_PARAMS = (
-    "classes",
-    "bands",
-    "max_nonzero",
-    "C",
-    "cardinality",
-    "class_weight",
-    "max_samples",
-    "n_sweep",
-    "tol",
-    "max_iter",
-    "seed",
-)
-
-
-class RegionClassifier:
+class RegionClassifier(CheckedEstimator):
     """L1 logistic obstacle classifiers per class (and per horizontal band) on cell features.
+
+    A scikit-learn estimator (`get_params`, `set_params`, `clone`): the parameters are
+    stored as given and checked at once, by `__init__` and `set_params` (`ConfigError`).
 
     Args:
         classes: obstacle classes (names or `ObstacleClass` values); one model each.
@@ -326,14 +315,7 @@ class RegionClassifier:
         self.tol = tol
         self.max_iter = max_iter
         self.seed = seed
-
-    def get_params(self) -> dict[str, Any]:
-        """The hyperparameters, as given to `__init__`."""
-        return {name: getattr(self, name) for name in _CLASSIFIER_PARAMS}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"{type(self).__name__}({args})"
+        self._validate_params()
 
     # -- fitting ----------------------------------------------------------------------
     def fit(self, features, labels) -> RegionClassifier:
@@ -400,7 +382,6 @@ class RegionClassifier:
                 f"one has cardinality={self.cardinality}. Fit one with cardinality=None."
             )
         new = type(self)(**{**self.get_params(), "cardinality": cardinality})
-        new._validate_params()
         X, rows, y = _stack(features, labels, len(self.classes_), type(self).__name__)
         if X.shape[1] != self.n_features_in_:
             raise ValueError(
@@ -572,32 +553,40 @@ class RegionClassifier:
             [[len(np.unique(w[w != 0])) for w in per_class] for per_class in self.coef_]
         )
 
+    def __sklearn_is_fitted__(self) -> bool:
+        return hasattr(self, "coef_")
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "coef_"):
             raise NotFittedError(
                 f"This {type(self).__name__} instance is not fitted yet. Call 'fit' first."
             )
 
-    def _validate_params(self, owner: str | None = None) -> None:
-        own = owner or type(self).__name__
-        _class_names(self.classes)
-        check_range(own, "bands", self.bands, 1, kind=int)
-        if self.max_nonzero is not None:
-            check_range(own, "max_nonzero", self.max_nonzero, 0, kind=int)
-        check_range(own, "C", self.C, 0.0, low_open=True)
-        if self.cardinality is not None:
-            check_range(own, "cardinality", self.cardinality, 1, kind=int)
-        if self.class_weight not in ("balanced", None):
-            raise ConfigError(
-                f"The 'class_weight' parameter of {own} must be 'balanced' or None. "
-                f"Got {self.class_weight!r} instead."
-            )
-        if self.max_samples is not None:
-            check_range(own, "max_samples", self.max_samples, 2, kind=int)
-        check_range(own, "n_sweep", self.n_sweep, 0, kind=int)
-        check_range(own, "tol", self.tol, 0.0, low_open=True)
-        check_range(own, "max_iter", self.max_iter, 1, kind=int)
-        check_range(own, "seed", self.seed, 0, kind=int)
+    def _validate_params(self) -> None:
+        _validate_local(self, type(self).__name__)
+
+
+def _validate_local(est, own: str) -> None:
+    """Check the local model's parameters of `est` (a `RegionClassifier` or `RegionMRF`),
+    naming `own` in the error."""
+    _class_names(est.classes)
+    check_range(own, "bands", est.bands, 1, kind=int)
+    if est.max_nonzero is not None:
+        check_range(own, "max_nonzero", est.max_nonzero, 0, kind=int)
+    check_range(own, "C", est.C, 0.0, low_open=True)
+    if est.cardinality is not None:
+        check_range(own, "cardinality", est.cardinality, 1, kind=int)
+    if est.class_weight not in ("balanced", None):
+        raise ConfigError(
+            f"The 'class_weight' parameter of {own} must be 'balanced' or None. "
+            f"Got {est.class_weight!r} instead."
+        )
+    if est.max_samples is not None:
+        check_range(own, "max_samples", est.max_samples, 2, kind=int)
+    check_range(own, "n_sweep", est.n_sweep, 0, kind=int)
+    check_range(own, "tol", est.tol, 0.0, low_open=True)
+    check_range(own, "max_iter", est.max_iter, 1, kind=int)
+    check_range(own, "seed", est.seed, 0, kind=int)
 
 
 def _stack(features, labels, n_classes: int, owner: str):
@@ -700,24 +689,12 @@ class RegionPrediction:
     energy_pj: float | None = None
 
 
-_MRF_PARAMS = (
-    *_CLASSIFIER_PARAMS,
-    "inference",
-    "coupling",
-    "neighbourhood",
-    "unary",
-    "damping",
-    "bp_max_iter",
-    "epsilon",
-    "spiking",
-    "filter_bank",
-    "cell_threshold",
-    "prior_log_odds",
-)
-
-
-class RegionMRF:
+class RegionMRF(CheckedEstimator):
     """Local L1 logistic classifiers per obstacle class, smoothed by an MRF, OR-combined.
+
+    A scikit-learn estimator (`get_params`, `set_params`, `clone`): the parameters are
+    stored as given and checked at once, by `__init__` and `set_params` (`ConfigError`; the
+    inference parameters apply to a fitted model at once), and again by `fit`.
 
     Args:
         classes, bands, max_nonzero, C, cardinality, class_weight, max_samples, n_sweep, tol,
@@ -805,22 +782,7 @@ class RegionMRF:
         self.spiking = spiking
         self.filter_bank = filter_bank
         self.cell_threshold = cell_threshold
-
-    def get_params(self) -> dict[str, Any]:
-        """The hyperparameters, as given to `__init__`."""
-        return {name: getattr(self, name) for name in _MRF_PARAMS}
-
-    def set_params(self, **params) -> RegionMRF:
-        """Change hyperparameters (inference ones apply to a fitted model at once)."""
-        for name, value in params.items():
-            if name not in _MRF_PARAMS:
-                raise ConfigError(f"RegionMRF has no parameter {name!r}; it has {_MRF_PARAMS}.")
-            setattr(self, name, value)
-        return self
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"RegionMRF({args})"
+        self._validate_params()
 
     # -- features ---------------------------------------------------------------------
     @property
@@ -862,10 +824,8 @@ class RegionMRF:
         names = _class_names(self.classes)
         feats = [self._features(f) for f in features_list]
         labs = [self._labels(y, len(names), names) for y in labels_list]
-        local = RegionClassifier(**{k: getattr(self, k) for k in _CLASSIFIER_PARAMS})
-        self.local_ = local.fit(feats, labs)
-        self.classes_ = local.classes_
-        self.n_features_in_ = local.n_features_in_
+        self.local_ = local = self._local().fit(feats, labs)
+        self.classes_, self.n_features_in_ = local.classes_, local.n_features_in_
         return self
 
     def quantised(self, cardinality: int, features_list, labels_list) -> RegionMRF:
@@ -878,7 +838,7 @@ class RegionMRF:
         names = self.classes_
         feats = [self._features(f) for f in features_list]
         labs = [self._labels(y, len(names), names) for y in labels_list]
-        new = RegionMRF(**{**self.get_params(), "cardinality": cardinality})
+        new = type(self)(**{**self.get_params(), "cardinality": cardinality})
         new.local_ = self.local_.quantised(cardinality, feats, labs)
         new.classes_, new.n_features_in_ = self.classes_, self.n_features_in_
         return new
@@ -1029,18 +989,16 @@ class RegionMRF:
                 f"{visavoid.__version__} reads version {FORMAT_VERSION} only: load it with the "
                 f"visavoid that wrote it ({meta.get('visavoid_version')}) and {resave}."
             )
-        params = meta.get("params")
+        params, param_names = meta.get("params"), cls._get_param_names()
         if isinstance(params, dict):
             params = {"prior_log_odds": 0.0} | params  # models saved before the prior existed
-        if not isinstance(params, dict) or set(params) != set(_MRF_PARAMS):
+        if not isinstance(params, dict) or set(params) != set(param_names):
             got = sorted(params) if isinstance(params, dict) else params
             raise CheckpointError(
-                f"{json_path}: 'params' must hold exactly {sorted(_MRF_PARAMS)}, got {got}; "
-                f"{resave}."
+                f"{json_path}: 'params' must hold exactly {param_names}, got {got}; {resave}."
             )
         try:
             model = cls(**_params_from_json(params))
-            model._validate_params()
             names = _class_names(model.classes)
         except (TypeError, ValueError) as e:
             raise CheckpointError(f"{json_path}: {e} Fix the file or {resave}.") from None
@@ -1074,7 +1032,7 @@ class RegionMRF:
                 f"{npz_path}: 'scale' must be positive (it divides the features); the file is "
                 f"corrupt: {resave}."
             )
-        local = RegionClassifier(**{k: getattr(model, k) for k in _CLASSIFIER_PARAMS})
+        local = model._local()
         local.classes_, local.n_features_in_, local.C_ = names, n_f, chosen
         local.mean_, local.scale_ = arrays["mean"], arrays["scale"]
         local.coef_, local.intercept_ = arrays["coef"], arrays["intercept"]
@@ -1094,13 +1052,21 @@ class RegionMRF:
         return model
 
     # -- internals --------------------------------------------------------------------
+    def _local(self) -> RegionClassifier:
+        """An unfitted `RegionClassifier` of this model's local parameters."""
+        names = RegionClassifier._get_param_names()
+        return RegionClassifier(**{k: getattr(self, k) for k in names})
+
+    def __sklearn_is_fitted__(self) -> bool:
+        return hasattr(self, "local_")
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "local_"):
             raise NotFittedError("This RegionMRF instance is not fitted yet. Call 'fit' first.")
 
     def _validate_params(self) -> None:
         own = "RegionMRF"
-        RegionClassifier(**{k: getattr(self, k) for k in _CLASSIFIER_PARAMS})._validate_params(own)
+        _validate_local(self, own)
         for name, choices in (("inference", INFERENCES), ("unary", UNARIES)):
             if getattr(self, name) not in choices:
                 raise ConfigError(

@@ -30,7 +30,7 @@ import numpy as np
 from visavoid._validation import check_range
 
 if TYPE_CHECKING:
-    from visavoid.sim.robots.base import CameraConfig
+    from visavoid.robot.specs import CameraConfig
 
 _REPLICATE = cv2.BORDER_REPLICATE
 _DIS_PRESETS = {

@@ -1,26 +1,29 @@
 """The policy registry: names -> factories, so the CLI can list and build policies.
 
 A policy has `reset(seed)`, `act(obs) -> Command | Manoeuvre` and `info` (its last internal
-outputs). Factories take the robot config and keyword options.
+outputs). A policy registered with a typed config (`config_of`) is built from one: the
+config saved beside its model (`MODEL.policy.json`), if any, with the options given on top;
+the others take keyword options.
 
 >>> from visavoid.policies import make_policy, policy_names
 >>> "scripted" in policy_names()
 True
->>> from visavoid.sim.robots import PioneerConfig
+>>> from visavoid.robot.specs import PioneerConfig
 >>> make_policy("scripted", PioneerConfig()).speed_m_s
 0.2
 """
 
 from __future__ import annotations
 
-import difflib
 import inspect
 import re
 from collections.abc import Callable
+from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 from visavoid._validation import did_you_mean
-from visavoid.errors import ConfigError, UnknownOptionError
+from visavoid.core import config as configs
+from visavoid.errors import CheckpointError, ConfigError, InputNotFoundError, UnknownOptionError
 from visavoid.robot.interfaces import Command, Manoeuvre, Observation
 
 
@@ -38,7 +41,13 @@ class Policy(Protocol):
 _FACTORIES: dict[str, Callable[..., Policy]] = {}
 _LEARNED: set[str] = set()
 _OPTIONS_OF: dict[str, Callable[[], Callable]] = {}
+_CONFIG_OF: dict[str, Callable[[], type]] = {}
+_TASKS: dict[str, tuple[str, ...]] = {}
+#: the trial kinds (`visavoid.tasks`) by name: `evaluate --task`
+TASK_KINDS = ("ground", "course", "hover", "sequence")
 _NOT_OPTIONS = ("self", "robot_config", "angles_rad", "args", "kwargs")
+#: the `format` of a model's JSON file -> the policy that drives it
+_POLICY_OF_FORMAT = {"visavoid-cnn": "cnn", "visavoid.nnoa": "nnoa", "visavoid.region_mrf": "mrf"}
 
 
 def register_policy(
@@ -47,17 +56,27 @@ def register_policy(
     *,
     learned: bool = False,
     options_of: Callable[[], Callable] | None = None,
+    config_of: Callable[[], type] | None = None,
+    tasks: tuple[str, ...] = ("ground",),
 ) -> None:
-    """Register `factory(robot_config, **options) -> Policy` under `name`; a `learned` policy
-    takes a `model=PATH` option. `options_of()` returns the callable whose keyword
-    parameters are the options (for the error that lists them), imported only then."""
+    """Register a policy under `name`. With `config_of` (returning its typed config class,
+    imported only then) the factory is `factory(robot_config, config, model=PATH)`;
+    without, `factory(robot_config, **options)` and `options_of()` returns the callable
+    whose keyword parameters are the options (for the error that lists them). A `learned`
+    policy takes a `model=PATH` option. `tasks`: the trial kinds (of `TASK_KINDS`) it can
+    drive, its own first."""
     if name in _FACTORIES:
         raise ValueError(f"Policy {name!r} is registered twice.")
+    if not tasks or not set(tasks) <= set(TASK_KINDS):
+        raise ValueError(f"Policy {name!r}: tasks must be some of {TASK_KINDS}; got {tasks}.")
     _FACTORIES[name] = factory
+    _TASKS[name] = tuple(tasks)
     if learned:
         _LEARNED.add(name)
     if options_of is not None:
         _OPTIONS_OF[name] = options_of
+    if config_of is not None:
+        _CONFIG_OF[name] = config_of
 
 
 def is_learned(name: str) -> bool:
@@ -69,12 +88,31 @@ def policy_names() -> list[str]:
     return list(_FACTORIES)
 
 
+def policy_tasks(name: str) -> tuple[str, ...]:
+    """The trial kinds policy `name` drives, its own first.
+
+    >>> policy_tasks("cnn"), policy_tasks("constant")
+    (('course',), ('ground', 'course'))
+    """
+    if name not in _TASKS:
+        raise did_you_mean("Policy", name, _FACTORIES)
+    return _TASKS[name]
+
+
+def config_class(name: str) -> type | None:
+    """The typed config class of policy `name`, or None for one that takes keyword options."""
+    return _CONFIG_OF[name]() if name in _CONFIG_OF else None
+
+
 def policy_options(name: str) -> list[str]:
-    """The options policy `name` takes (keyword names), [] where it does not say.
+    """The options policy `name` takes (dotted paths of its config, or keyword names), []
+    where it does not say.
 
     >>> policy_options("constant")
     ['v_m_s', 'w_rad_s']
     """
+    if name in _CONFIG_OF:
+        return configs.options_of(config_class(name))
     if name not in _OPTIONS_OF:
         return []
     params = inspect.signature(_OPTIONS_OF[name]()).parameters.values()
@@ -82,14 +120,73 @@ def policy_options(name: str) -> list[str]:
     return [p.name for p in params if p.kind in kinds and p.name not in _NOT_OPTIONS]
 
 
+def model_policy(model) -> str:
+    """The policy that drives the model at `model`: the one its saved policy config names,
+    else the one its JSON's format belongs to.
+
+    Raises:
+        InputNotFoundError: no model there. CheckpointError: a file of no known model.
+    """
+    saved = configs.read_policy_config(model)
+    if saved is not None:
+        return saved[0]
+    from visavoid.models._checkpoint import checkpoint_paths, read_json
+
+    json_path, _ = checkpoint_paths(model)
+    if not json_path.is_file():
+        raise InputNotFoundError(
+            f"{json_path} not found: a model is MODEL.json with MODEL.npz beside it (as "
+            f"`visavoid train` writes them); check the path."
+        )
+    fmt = read_json(json_path, "the model").get("format")
+    if fmt not in _POLICY_OF_FORMAT:
+        raise CheckpointError(f"{json_path}: format {fmt!r} is not a model a policy drives.")
+    return _POLICY_OF_FORMAT[fmt]
+
+
+def policy_config(name: str, model=None, options: dict | None = None):
+    """The config policy `name` runs with: its defaults, or the config saved beside `model`
+    (`MODEL.policy.json`), with `options` on top (fields, dotted paths or groups), checked.
+
+    Raises:
+        ConfigError: the saved config belongs to another policy, or a bad value.
+        UnknownOptionError: an option the config lacks.
+    """
+    cls = config_class(name)
+    if cls is None:
+        raise ConfigError(f"The {name} policy has no typed config; it takes keyword options.")
+    cfg = cls()
+    saved = configs.read_policy_config(model) if model is not None else None
+    if saved is not None:
+        where = str(configs.policy_config_path(model))
+        if saved[0] != name:
+            raise ConfigError(
+                f"{where} configures the {saved[0]} policy, not {name}; run the model with "
+                f"`--policy {saved[0]}`."
+            )
+        cfg = configs.from_dict(cls, saved[1], where=where)
+    return configs.with_overrides(cfg, options or {})
+
+
+def resolve_config(name: str, model, config=None, options: dict | None = None):
+    """What a policy class built with `(robot_config, model, config=None, **options)` runs
+    with: `config` with `options` on top, or without one the config saved beside `model`
+    (else the defaults) with `options` on top (`policy_config`)."""
+    if config is None:
+        return policy_config(name, model, options)
+    return configs.with_overrides(config, options) if options else config
+
+
 def make_policy(name: str, robot_config, **options) -> Policy:
-    """Build policy `name` for a robot.
+    """Build policy `name` for a robot; a learned policy's model is `model=PATH`. A policy
+    with a typed config runs the one saved beside its model (else its defaults), or
+    `config=` if given, with the other options on top.
 
     Raises:
         UnknownNameError: no policy of that name (with the closest one).
         UnknownOptionError: an option the policy does not take (with the valid ones).
 
-    >>> from visavoid.sim.robots import PioneerConfig
+    >>> from visavoid.robot.specs import PioneerConfig
     >>> make_policy("constant", PioneerConfig(), v_ms=0.1)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -97,6 +194,16 @@ def make_policy(name: str, robot_config, **options) -> Policy:
     """
     if name not in _FACTORIES:
         raise did_you_mean("Policy", name, _FACTORIES)
+    if name in _CONFIG_OF:
+        model = options.pop("model", None)
+        if is_learned(name) and model is None:
+            raise ConfigError(
+                f"The {name} policy needs a trained model: pass model=PATH (on the command "
+                f"line: --model PATH, or the model's path as the policy; `visavoid train "
+                f"{name}` makes one)."
+            )
+        cfg = resolve_config(name, model, options.pop("config", None), options)
+        return _FACTORIES[name](robot_config, cfg, model=model)
     try:
         return _FACTORIES[name](robot_config, **options)
     except TypeError as e:
@@ -112,11 +219,15 @@ def unknown_option(name: str, option: str) -> UnknownOptionError:
     >>> str(unknown_option("constant", "v"))
     'The constant policy has no option `v`. Options: v_m_s, w_rad_s.'
     """
-    valid = policy_options(name)
-    close = difflib.get_close_matches(option, valid, n=1)
-    hint = f" Did you mean: `{close[0]}`?" if close else ""
-    listed = f" Options: {', '.join(valid)}." if valid else " It takes no options."
-    return UnknownOptionError(f"The {name} policy has no option `{option}`.{hint}{listed}")
+    return configs.unknown_option(f"the {name} policy", option, policy_options(name))
+
+
+def save_policy_config(model, name: str, cfg) -> Path:
+    """Save `cfg`, a config of policy `name`, beside the model at `model`
+    (`MODEL.policy.json`): `make_policy(name, ..., model=MODEL)` then starts from it."""
+    if not isinstance(cfg, config_class(name)):
+        raise ConfigError(f"{cfg!r} is not a config of the {name} policy.")
+    return configs.write_policy_config(model, name, cfg)
 
 
 def _scripted(robot_config, **options):
@@ -126,6 +237,14 @@ def _scripted(robot_config, **options):
     return ScriptedDriver(laser.angles_rad, **options)
 
 
+@configs.config("the constant policy")
+class ConstantConfig:
+    """The command the `constant` policy sends: forward speed (m/s) and yaw rate (rad/s)."""
+
+    v_m_s: float = 0.2
+    w_rad_s: float = 0.0
+
+
 class ConstantPolicy:
     """Always the same command: a baseline, and a way to drive into things on purpose."""
 
@@ -133,7 +252,8 @@ class ConstantPolicy:
     expert = False
 
     def __init__(self, v_m_s: float = 0.2, w_rad_s: float = 0.0):
-        self.command = Command(v_m_s, w_rad_s)
+        self.config = ConstantConfig(v_m_s, w_rad_s)
+        self.command = Command(self.config.v_m_s, self.config.w_rad_s)
         self.info: dict = {}
 
     def reset(self, seed: int | None = None) -> None:
@@ -149,37 +269,13 @@ def _vff(robot_config, **options):
     return VFFNavigator.for_robot(robot_config, **options)
 
 
-def _nnoa(robot_config, **options):
-    from visavoid.policies.nnoa import NNOAPolicy
+def _learned(module: str, cls: str):
+    def factory(robot_config, config, *, model):
+        import importlib
 
-    if "model" not in options:
-        raise ConfigError(
-            "The nnoa policy needs a trained model: pass model=PATH "
-            "(on the command line: --model PATH)."
-        )
-    return NNOAPolicy(robot_config, **options)
+        return getattr(importlib.import_module(module), cls)(robot_config, model, config)
 
-
-def _mrf(robot_config, **options):
-    from visavoid.policies.mrf import MRFPolicy
-
-    if "model" not in options:
-        raise ConfigError(
-            "The mrf policy needs a trained region model: pass model=PATH "
-            "(on the command line: --model PATH; `visavoid train mrf` makes one)."
-        )
-    return MRFPolicy(robot_config, **options)
-
-
-def _cnn(robot_config, **options):
-    from visavoid.policies.cnn import CNNPolicy
-
-    if "model" not in options:
-        raise ConfigError(
-            "The cnn policy needs a trained model: pass model=PATH "
-            "(on the command line: --model PATH; `visavoid train cnn` makes one)."
-        )
-    return CNNPolicy(robot_config, **options)
+    return factory
 
 
 def _of(module: str, attr: str) -> Callable[[], Callable]:
@@ -191,20 +287,36 @@ def _of(module: str, attr: str) -> Callable[[], Callable]:
     return target
 
 
+#: the ground robots' laser and constant drivers run in the course tests too
+_BOTH = ("ground", "course")
 register_policy(
-    "scripted", _scripted, options_of=_of("visavoid.experts.scripted", "ScriptedDriver")
+    "scripted",
+    _scripted,
+    options_of=_of("visavoid.experts.scripted", "ScriptedDriver"),
+    tasks=_BOTH,
 )
-register_policy("vff", _vff, options_of=_of("visavoid.experts.vff", "VFFConfig"))
+register_policy("vff", _vff, options_of=_of("visavoid.experts.vff", "VFFConfig"), tasks=_BOTH)
 register_policy(
     "vff-nofailsafe",
     lambda robot_config, **o: _vff(robot_config, failsafe=False, **o),
     options_of=_of("visavoid.experts.vff", "VFFConfig"),
+    tasks=_BOTH,
 )
-register_policy("nnoa", _nnoa, learned=True, options_of=_of("visavoid.policies.nnoa", "NNOAPolicy"))
-register_policy("mrf", _mrf, learned=True, options_of=_of("visavoid.policies.mrf", "MRFPolicy"))
-register_policy("cnn", _cnn, learned=True, options_of=_of("visavoid.policies.cnn", "CNNPolicy"))
+for _name, _module, _cls, _tasks in (
+    ("nnoa", "visavoid.policies.nnoa", "NNOAPolicy", ("ground",)),
+    ("mrf", "visavoid.policies.mrf", "MRFPolicy", ("hover", "sequence")),
+    ("cnn", "visavoid.policies.cnn", "CNNPolicy", ("course",)),
+):
+    register_policy(
+        _name,
+        _learned(_module, _cls),
+        learned=True,
+        config_of=_of(_module, _cls.replace("Policy", "PolicyConfig")),
+        tasks=_tasks,
+    )
 register_policy(
     "constant",
-    lambda robot_config, **options: ConstantPolicy(**options),
-    options_of=lambda: ConstantPolicy,
+    lambda robot_config, config, model=None: ConstantPolicy(config.v_m_s, config.w_rad_s),
+    config_of=lambda: ConstantConfig,
+    tasks=_BOTH,
 )

@@ -25,10 +25,12 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field, field_validator
 
-from visavoid._validation import check_range
+from visavoid.core.config import config
 from visavoid.errors import ConfigError
 from visavoid.robot.interfaces import MANOEUVRES, Manoeuvre, Observation
 
@@ -138,6 +140,29 @@ def choose(scores: dict[str, float], order: Sequence[str], threshold: float) -> 
     return best, False
 
 
+def _names(value):
+    """Comma-separated text as a tuple of names; anything else as given."""
+    if isinstance(value, str):
+        return tuple(v.strip() for v in value.split(",") if v.strip())
+    return value
+
+
+@config("the mrf policy")
+class MRFPolicyConfig:
+    """How the `mrf` policy picks a manoeuvre (the fields of `MRFPolicy`'s options)."""
+
+    classes: tuple[str, ...] | None = None
+    threshold: Annotated[float, Field(gt=0, le=1)] = 0.1
+    order: tuple[str, ...] | None = None
+    masks: dict[str, tuple[float, float, float, float]] | None = None
+    inference: Literal["bp", "paper", "spiking", "local"] | None = None
+
+    @field_validator("classes", "order", mode="before")
+    @classmethod
+    def _split(cls, value):
+        return _names(value)
+
+
 class MRFPolicy:
     """Pick a manoeuvre from one camera image with a trained region MRF.
 
@@ -149,11 +174,13 @@ class MRFPolicy:
         threshold: a manoeuvre is safe when less than this share of its mask is obstacle.
         order: the preference order (comma-separated text or a list of manoeuvres); None
             for `preference_order(classes)`.
-        masks: the (manoeuvre, mask) library: `ManoeuvreMask`s, or a mapping manoeuvre ->
-            (left, right, top, bottom) box that replaces those manoeuvres' default masks
-            (JSON-able, for `visavoid evaluate --options`); None for `DEFAULT_MASKS`.
+        masks: a mapping manoeuvre -> (left, right, top, bottom) box that replaces those
+            manoeuvres' masks in `DEFAULT_MASKS` (or `ManoeuvreMask`s); None for the
+            defaults.
         inference: override the model's MRF inference ("bp", "paper", "spiking", or
             "local" for the local classifier alone).
+        config: the settings as one `MRFPolicyConfig` (its fields are the options above);
+            without it, the config saved beside the model, with the options on top.
 
     `info` after `act`: `scores` (manoeuvre -> obstacle share, the worst over the classes),
     `per_class` (class -> manoeuvre -> share), `safe` (manoeuvre -> bool), `order`,
@@ -170,25 +197,22 @@ class MRFPolicy:
     expert = False
 
     def __init__(
-        self,
-        robot_config,
-        model: str | Path,
-        *,
-        classes: str | Sequence[str] | None = None,
-        threshold: float = 0.1,
-        order: str | Sequence[str] | None = None,
-        masks: Sequence[ManoeuvreMask] | dict | None = None,
-        inference: str | None = None,
+        self, robot_config, model: str | Path, config: MRFPolicyConfig | None = None, **options
     ):
         from visavoid.models.region_mrf import RegionMRF
 
+        if isinstance(options.get("masks"), (list, tuple)):
+            options["masks"] = {m.manoeuvre: m.box for m in options["masks"]}
+        from visavoid.policies import resolve_config
+
+        self.config = config = resolve_config("mrf", model, config, options)
+        classes, threshold, order = config.classes, config.threshold, config.order
+        masks, inference = config.masks, config.inference
         self.model = RegionMRF.load(model)
         self.local_only = inference == "local"
         if inference is not None and not self.local_only:
             self.model.set_params(inference=inference)
             self.model._validate_params()
-        if isinstance(classes, str):
-            classes = [c.strip() for c in classes.split(",") if c.strip()]
         self.classes = tuple(self.model.classes_ if classes is None else classes)
         missing = [c for c in self.classes if c not in self.model.classes_]
         if missing or not self.classes:
@@ -196,10 +220,7 @@ class MRFPolicy:
                 f"MRFPolicy: the model {model} has classifiers for {list(self.model.classes_)}; "
                 f"classes {list(self.classes)} are not all among them."
             )
-        check_range("MRFPolicy", "threshold", threshold, 0.0, 1.0, low_open=True)
         self.threshold = float(threshold)
-        if isinstance(order, str):
-            order = [m.strip() for m in order.split(",") if m.strip()]
         self.order = tuple(preference_order(self.classes) if order is None else order)
         for name in self.order:
             Manoeuvre(name)

@@ -9,8 +9,23 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Annotated
 
+from pydantic import Field
+
+from visavoid.core.config import config
 from visavoid.robot.interfaces import Command, Observation
+
+
+@config("the nnoa policy")
+class NNOAPolicyConfig:
+    """How the `nnoa` policy drives a trained network (`NNOAPolicy`'s options)."""
+
+    speed_m_s: Annotated[float, Field(gt=0, le=2)] = 0.2
+    recovery_turn_deg: Annotated[float, Field(gt=0, le=360)] = 45.0
+    recovery_rate_deg_s: Annotated[float, Field(gt=0, le=180)] = 15.0
+    recovery_margin: Annotated[float, Field(ge=0, le=2)] = 0.0
+    recovery_votes: Annotated[int, Field(ge=1, le=100)] = 1
 
 
 class NNOAPolicy:
@@ -27,6 +42,8 @@ class NNOAPolicy:
             (tanh units) to count as a vote.
         recovery_votes: consecutive votes that start a recovery turn; one false alarm at
             10 Hz costs a whole turn, so a single vote is easily too eager.
+        config: the settings as one `NNOAPolicyConfig` (its fields are the options above);
+            without it, the config saved beside the model, with the options on top.
 
     Raises:
         CheckpointError: the model files are missing or invalid.
@@ -36,17 +53,8 @@ class NNOAPolicy:
     expert = False
 
     def __init__(
-        self,
-        robot_config,
-        model: str | Path,
-        *,
-        speed_m_s: float = 0.2,
-        recovery_turn_deg: float = 45.0,
-        recovery_rate_deg_s: float = 15.0,
-        recovery_margin: float = 0.0,
-        recovery_votes: int = 1,
+        self, robot_config, model: str | Path, config: NNOAPolicyConfig | None = None, **options
     ):
-        from visavoid._validation import check_range
         from visavoid.errors import CheckpointError
         from visavoid.models.nnoa import NNOA
         from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
@@ -64,8 +72,12 @@ class NNOAPolicy:
                 f"{sidecar}: cannot read the flow settings of the model "
                 f"({exc}); retrain it with `visavoid train nnoa`."
             ) from exc
-        check_range("NNOAPolicy", "recovery_margin", recovery_margin, 0.0, 2.0)
-        check_range("NNOAPolicy", "recovery_votes", recovery_votes, 1, kind=int)
+        from visavoid.policies import resolve_config
+
+        self.config = config = resolve_config("nnoa", model, config, options)
+        speed_m_s, recovery_turn_deg = config.speed_m_s, config.recovery_turn_deg
+        recovery_rate_deg_s = config.recovery_rate_deg_s
+        recovery_margin, recovery_votes = config.recovery_margin, config.recovery_votes
         self.recovery_margin = recovery_margin
         self.recovery_votes = recovery_votes
         self.period_s = robot_config.control_period_s

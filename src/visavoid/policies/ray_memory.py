@@ -21,21 +21,12 @@ import math
 
 import numpy as np
 
-from visavoid.data.key_samples import (
-    RAY_COUNT,
-    RAY_MAX_M,
-    RAY_ORIGIN_M,
-    RAY_SPAN_DEG,
-    SIDE_CLEAR_M,
-    ray_bearings_rad,
-)
+from visavoid.data.key_samples import RAY_COUNT, RAY_MAX_M, RAY_ORIGIN_M, ray_bearings_rad
 from visavoid.errors import ConfigError
 
-#: points from different frames this near each other are one obstacle seen again
-CONFIRM_RADIUS_M = 0.1
-#: `clearance(confirm=k)` checks only points this near a body point (farther ones are
-#: clipped to the side scale's far end anyway)
-CONFIRM_REACH_M = SIDE_CLEAR_M
+#: a ray whose range reads under this share of `RAY_MAX_M` ended on an obstacle (an obstacle
+#: leaves FumeBot's view 0.5-0.67 m ahead of the axle, so it was last seen well within it)
+HIT_BELOW = 0.95
 
 
 class RayMemory:
@@ -47,10 +38,8 @@ class RayMemory:
             obstacle leaves the view at FumeBot's speed).
         radius_m: points farther from the axle than this are dropped.
         hit_below: a ray whose scaled range is under this ended on an obstacle (1 = the
-            ray saw nothing within `RAY_MAX_M`).
-        max_bearing_deg: only rays at most this far off the axis add points (28, the
-            default, is every ray; the outer rays look along the frame's last few pixel
-            columns, where an obstacle shows only a sliver and its range is a guess).
+            ray saw nothing within `RAY_MAX_M`; the default, 0.95, keeps what ended nearer
+            than 1.425 m).
 
     Raises:
         ValueError: a non-positive hold, radius or hit level.
@@ -60,8 +49,7 @@ class RayMemory:
         self,
         hold_s: float = 3.0,
         radius_m: float = 2.0,
-        hit_below: float = 0.95,
-        max_bearing_deg: float = RAY_SPAN_DEG / 2,
+        hit_below: float = HIT_BELOW,
     ):
         for name, value in (("hold_s", hold_s), ("radius_m", radius_m)):
             if not value > 0:
@@ -69,13 +57,7 @@ class RayMemory:
         if not 0 < hit_below <= 1:
             raise ConfigError(f"The ray memory's hit_below must be in (0, 1]. Got {hit_below}.")
         self.hold_s, self.radius_m, self.hit_below = float(hold_s), float(radius_m), hit_below
-        if not 0 <= max_bearing_deg <= RAY_SPAN_DEG / 2:
-            raise ConfigError(
-                f"The ray memory's max_bearing_deg must be in [0, {RAY_SPAN_DEG / 2}] (the "
-                f"rays' reach). Got {max_bearing_deg}."
-            )
         b = ray_bearings_rad()
-        self._used = np.abs(np.degrees(b)) <= max_bearing_deg + 1e-9
         self._dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
         self.reset()
 
@@ -83,8 +65,6 @@ class RayMemory:
         """Forget every point."""
         self.points = np.zeros((0, 2))
         self.ages_s = np.zeros(0)
-        self.frames = np.zeros(0, np.int64)  # which `add` each point came from
-        self._added = 0
 
     def add(self, ranges: np.ndarray) -> None:
         """Remember where the rays that hit something ended: `ranges` (RAY_COUNT,) on the
@@ -92,7 +72,7 @@ class RayMemory:
         ranges = np.asarray(ranges, np.float64).reshape(-1)
         if len(ranges) != RAY_COUNT:
             raise ValueError(f"Expected {RAY_COUNT} ray ranges, got {len(ranges)}.")
-        hit = (ranges < self.hit_below) & self._used
+        hit = ranges < self.hit_below
         self.place(np.asarray(RAY_ORIGIN_M) + self._dirs[hit] * (ranges[hit, None] * RAY_MAX_M))
 
     def place(self, new: np.ndarray) -> None:
@@ -101,8 +81,6 @@ class RayMemory:
         new = np.asarray(new, np.float64).reshape(-1, 2)
         self.points = np.concatenate([self.points, new])
         self.ages_s = np.concatenate([self.ages_s, np.zeros(len(new))])
-        self.frames = np.concatenate([self.frames, np.full(len(new), self._added)])
-        self._added += 1
 
     def move(self, v_m_s: float, w_rad_s: float, dt_s: float) -> None:
         """The robot drove `dt_s` seconds at forward speed `v_m_s` and yaw rate `w_rad_s`
@@ -121,7 +99,6 @@ class RayMemory:
         self.ages_s = self.ages_s + dt_s
         keep = (self.ages_s <= self.hold_s) & (np.hypot(*self.points.T) <= self.radius_m)
         self.points, self.ages_s = self.points[keep], self.ages_s[keep]
-        self.frames = self.frames[keep]
 
     def time_to_contact(
         self,
@@ -169,52 +146,13 @@ class RayMemory:
         hit = np.flatnonzero(inside[:, ~inside[0]].any(axis=1))
         return float(round(t[hit[0]], 9)) if len(hit) else math.inf
 
-    def out_of_view(self, hfov_deg: float = 62.2) -> np.ndarray:
-        """(m,) bool: which points lie outside the camera's horizontal view (the camera at
-        `RAY_ORIGIN_M`, looking ahead): those the network can no longer see."""
-        rel = self.points - np.asarray(RAY_ORIGIN_M)
-        bearing = np.abs(np.arctan2(rel[:, 1], rel[:, 0]))
-        return bearing > math.radians(hfov_deg) / 2
-
-    def confirmed(
-        self, frames: int, among: np.ndarray | None = None, radius_m: float = CONFIRM_RADIUS_M
-    ) -> np.ndarray:
-        """(m,) bool: which points have points from at least `frames` different frames
-        (their own included) within `radius_m` (with `among`, a bool mask, only those
-        points are checked; the others are False). An obstacle is seen again frame after
-        frame where odometry carries it; a misread ray's phantom is seen once or twice."""
-        m = len(self.points)
-        idx = np.arange(m) if among is None else np.flatnonzero(among)
-        out = np.zeros(m, bool)
-        if frames <= 1:
-            out[idx] = True
-            return out
-        if not len(idx):
-            return out
-        p, q = self.points, self.points[idx]
-        near = np.hypot(q[:, None, 0] - p[None, :, 0], q[:, None, 1] - p[None, :, 1])
-        rows, cols = np.nonzero(near <= radius_m)
-        seen = np.zeros((len(idx), self._added), bool)  # point idx[i] has one from frame j
-        seen[rows, self.frames[cols]] = True
-        out[idx] = seen.sum(axis=1) >= frames
-        return out
-
-    def clearance(
-        self, body_points: np.ndarray, *, unseen_only: bool = False, confirm: int = 1
-    ) -> np.ndarray:
+    def clearance(self, body_points: np.ndarray) -> np.ndarray:
         """(n,) distance from each of `body_points` ((n, 2), robot frame, m) to the nearest
-        remembered point (with `unseen_only`, of those out of view; with `confirm` k > 1,
-        of those `confirmed` by k frames); inf with none."""
+        remembered point; inf with none."""
         q = np.asarray(body_points, np.float64)
-        keep = self.out_of_view() if unseen_only else np.ones(len(self.points), bool)
-        if confirm > 1 and len(self.points):
-            d = np.hypot(
-                q[:, None, 0] - self.points[None, :, 0], q[:, None, 1] - self.points[None, :, 1]
-            )
-            keep &= d.min(axis=0) <= CONFIRM_REACH_M  # only these could matter to the guard
-            keep = self.confirmed(confirm, among=keep)
-        pts = self.points[keep]
-        if not len(pts):
+        if not len(self.points):
             return np.full(len(q), np.inf)
-        d = np.hypot(q[:, None, 0] - pts[None, :, 0], q[:, None, 1] - pts[None, :, 1])
+        d = np.hypot(
+            q[:, None, 0] - self.points[None, :, 0], q[:, None, 1] - self.points[None, :, 1]
+        )
         return d.min(axis=1)

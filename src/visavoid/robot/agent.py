@@ -18,7 +18,8 @@ A "capture" command sets the frames sent: their size (resized on the robot), gre
 colour (grey frames go as one-channel images, about a third smaller), and frames per
 second (at most the cycle rate; the motors still run every cycle).
 
-The agent needs only numpy, OpenCV and pyzmq, plus the backend's own packages.
+The agent needs only numpy, OpenCV and pyzmq, plus the backend's own packages: importing
+this module imports neither MuJoCo nor the simulator (`SimBackend` imports them when made).
 """
 
 from __future__ import annotations
@@ -30,8 +31,10 @@ from typing import Protocol
 import numpy as np
 
 from visavoid.errors import ConfigError
+from visavoid.robot.fumebot_keys import keys_command  # also kept for `robot.agent.keys_command`
 from visavoid.robot.interfaces import Command
 from visavoid.robot.link import AgentLink, Message
+from visavoid.robot.specs import AerialConfig, robot_config
 
 log = logging.getLogger("visavoid.agent")
 
@@ -48,22 +51,6 @@ class Backend(Protocol):
     def readings(self) -> dict[str, float]: ...
 
     def close(self) -> None: ...
-
-
-def keys_command(keys: str, config=None) -> Command:
-    """The FumeBot motion of a set of held WASD keys (W and S cancel, as do A and D).
-
-    >>> keys_command("WA").v_m_s > 0, keys_command("WA").w_rad_s > 0, keys_command("WS")
-    (True, True, Command(v_m_s=0.0, w_rad_s=0.0))
-    """
-    from visavoid.sim.robots.fumebot import FUMEBOT_MOTIONS, motion_command
-
-    fwd = ("W" in keys) - ("S" in keys)
-    turn = ("A" in keys) - ("D" in keys)
-    if fwd == 0 and turn == 0:
-        return STOP
-    name = next(k for k, v in FUMEBOT_MOTIONS.items() if v == (fwd, turn))
-    return motion_command(name, config)
 
 
 def command_of(msg: Message, config=None) -> Command:
@@ -284,8 +271,7 @@ class SimBackend:
     """
 
     def __init__(self, world, robot="pioneer", *, seed: int = 0, start=None, sources=()):
-        from visavoid.robot.sim_robot import make_sim_robot
-        from visavoid.sim.robots import AerialConfig, robot_config
+        from visavoid.sim.sim_robot import make_sim_robot  # the simulator, only when asked for
 
         config = robot_config(robot) if isinstance(robot, str) else robot
         if isinstance(config, AerialConfig):

@@ -5,7 +5,7 @@ and left and right wheel speeds φ1, φ2 (rad/s). Inverse: `φ1 = (v - l θ') / 
 `φ2 = (v + l θ') / r`. When a wheel would exceed the limit, both are scaled by the same
 factor, so the turn radius is kept (the paper's firmware does the same in rpm).
 
->>> from visavoid.sim.robots import FumeBotConfig
+>>> from visavoid.robot.specs import FumeBotConfig
 >>> left, right, executed = wheel_speeds(Command(0.25, math.radians(60)), FumeBotConfig())
 >>> round(rpm(right), 1), round(executed.v_m_s, 3)  # 57.8 rpm asked, 41 allowed
 (41.0, 0.177)

@@ -3,7 +3,8 @@
 Every closed-loop use (trials of each kind, data collection, dataset aggregation, videos,
 `visavoid drive`, remote evaluation) is `rollout(robot, policy, task, hooks=...)`; what
 differs comes in as the task (start, stop rule, metrics) and the hooks (record, label,
-film, count).
+film, count). The Gymnasium environment, whose caller chooses each action, advances the
+same loop one step at a time (`Rollout`).
 
 >>> from visavoid.core import Hook
 >>> from visavoid.tasks import FixedSteps
@@ -24,6 +25,82 @@ import time
 from collections.abc import Sequence
 
 from visavoid.core.step import Hook, Step, Task
+
+
+class Rollout:
+    """The loop's state, advanced one action at a time: what `rollout` runs, and what a
+    caller that owns the loop drives (the Gymnasium environment, whose `step(action)` is
+    the agent's). `start()` once, then `step(action)` until it says done, then `end()`.
+
+    Attributes:
+        observation: the observation the next action answers (None before `start`).
+        last: the last `Step` (None before the first).
+    """
+
+    def __init__(self, robot, task: Task, *, hooks: Sequence[Hook] = (), close: bool = False):
+        self.robot, self.task, self.hooks, self.close = robot, task, tuple(hooks), close
+        self.observation = None
+        self.last: Step | None = None
+        self._started: list = []
+        self._index = 0
+        self._ended = False
+
+    def start(self):
+        """The task's first observation; the hooks' `on_start` sees it."""
+        obs = self.task.start(self.robot)
+        for hook in self.hooks:
+            if hasattr(hook, "on_start"):
+                hook.on_start(obs)
+            self._started.append(hook)
+        self.observation = obs
+        return obs
+
+    def step(self, action, *, info: dict | None = None, act_s: float = 0.0) -> tuple[Step, bool]:
+        """Apply `action` (chosen for `observation`), observe, and hand the `Step` to the
+        hooks then the task; (the step, whether the task says stop). `info`: the policy's
+        outputs for this action (copied); `act_s`: how long choosing it took."""
+        if self.observation is None:
+            raise RuntimeError("Rollout.step before start().")
+        t1 = time.perf_counter()
+        executed = self.robot.apply(action)
+        t2 = time.perf_counter()
+        after = self.robot.observe()
+        t3 = time.perf_counter()
+        step = Step(
+            index=self._index,
+            t_s=self.observation.t_s,
+            observation=self.observation,
+            action=action,
+            executed=executed,
+            info=dict(info) if info else {},
+            next_observation=after,
+            act_s=act_s,
+            apply_s=t2 - t1,
+            observe_s=t3 - t2,
+        )
+        self.last = step
+        for hook in self.hooks:
+            if hasattr(hook, "on_step"):
+                hook.on_step(step)
+        done = bool(self.task.update(self.robot, step))
+        if not done:
+            self.observation = self.task.next_observation(self.robot, step)
+            self._index += 1
+        return step, done
+
+    def end(self, error: BaseException | None = None):
+        """The hooks that started get `on_end(last, error)` (each once), the robot is closed
+        when asked; the task's metrics."""
+        if not self._ended:
+            self._ended = True
+            try:
+                for hook in self._started:
+                    if hasattr(hook, "on_end"):
+                        hook.on_end(self.last, error)
+            finally:
+                if self.close:
+                    self.robot.close()
+        return self.task.metrics() if error is None else None
 
 
 def rollout(
@@ -57,56 +134,23 @@ def rollout(
         Whatever the policy, the robot, a hook or the task raised; hooks that were started
         get `on_end(last_step, error)` first, and with `close` the robot is closed.
     """
-    started: list = []
-    last: Step | None = None
+    run = Rollout(robot, task, hooks=hooks, close=close)
     error: BaseException | None = None
     try:
         if seed is not None:
             policy.reset(seed)
-        obs = task.start(robot)
-        for hook in hooks:
-            if hasattr(hook, "on_start"):
-                hook.on_start(obs)
-            started.append(hook)
-        index = 0
+        obs = run.start()
         while True:
             t0 = time.perf_counter()
             action = policy.act(obs)
-            t1 = time.perf_counter()
-            executed = robot.apply(action)
-            t2 = time.perf_counter()
-            after = robot.observe()
-            t3 = time.perf_counter()
-            info = getattr(policy, "info", None)
-            step = Step(
-                index=index,
-                t_s=obs.t_s,
-                observation=obs,
-                action=action,
-                executed=executed,
-                info=dict(info) if info else {},
-                next_observation=after,
-                act_s=t1 - t0,
-                apply_s=t2 - t1,
-                observe_s=t3 - t2,
-            )
-            last = step
-            for hook in hooks:
-                if hasattr(hook, "on_step"):
-                    hook.on_step(step)
-            if task.update(robot, step):
+            act_s = time.perf_counter() - t0
+            _, done = run.step(action, info=getattr(policy, "info", None), act_s=act_s)
+            if done:
                 break
-            obs = task.next_observation(robot, step)
-            index += 1
+            obs = run.observation
     except BaseException as exc:
         error = exc
         raise
     finally:
-        try:
-            for hook in started:
-                if hasattr(hook, "on_end"):
-                    hook.on_end(last, error)
-        finally:
-            if close:
-                robot.close()
+        run.end(error)
     return task.metrics()

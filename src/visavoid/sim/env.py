@@ -19,11 +19,42 @@ import numpy as np
 from gymnasium import spaces
 
 from visavoid.robot.interfaces import MANOEUVRES, Command, Manoeuvre, Observation
-from visavoid.robot.sim_robot import make_sim_robot
-from visavoid.sim.robots import AerialConfig, robot_config
+from visavoid.robot.specs import AerialConfig, robot_config
+from visavoid.sim.sim_robot import make_sim_robot
 from visavoid.sim.worlds import make_world
 
 COLLISION_PENALTY = 10.0  #: reward lost on a collision, which also ends the episode
+
+
+class EpisodeTask:
+    """The environment's task: start where `reset` says; after each step, the reward (the
+    distance travelled, minus `COLLISION_PENALTY` on a collision), termination (a
+    collision) and truncation (`max_steps`)."""
+
+    def __init__(self, seed: int | None, start: int, max_steps: int):
+        self.seed, self.start_index, self.max_steps = seed, start, max_steps
+        self.steps, self.reward, self.terminated, self.truncated = 0, 0.0, False, False
+
+    def start(self, robot) -> Observation:
+        self.steps = 0
+        return robot.reset(seed=self.seed, start=self.start_index)
+
+    def update(self, robot, step) -> bool:
+        before, after = step.observation.truth, step.next_observation.truth
+        moved = math.hypot(
+            *(after.pose[:2] - before.pose[:2]), after.altitude_m - before.altitude_m
+        )
+        self.steps += 1
+        self.terminated = bool(after.collision)
+        self.reward = moved - (COLLISION_PENALTY if self.terminated else 0.0)
+        self.truncated = self.steps >= self.max_steps
+        return self.terminated or self.truncated
+
+    def next_observation(self, robot, step) -> Observation:
+        return step.next_observation
+
+    def metrics(self) -> dict:
+        return {"steps": self.steps, "terminated": self.terminated, "truncated": self.truncated}
 
 
 class VisavoidEnv(gym.Env):
@@ -85,7 +116,7 @@ class VisavoidEnv(gym.Env):
             obs_spaces["gyro_rad_s"] = spaces.Box(-np.inf, np.inf, (3,), np.float32)
             obs_spaces["odometry"] = spaces.Box(-np.inf, np.inf, (2,), np.float32)
         self.observation_space = spaces.Dict(obs_spaces)
-        self._steps = 0
+        self._run = None  # the episode's `Rollout`
         self._last: Observation | None = None
 
     def _convert(self, obs: Observation) -> dict:
@@ -111,32 +142,34 @@ class VisavoidEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; `seed` picks the start pose, `options={"start": i}` fixes it."""
+        from visavoid.runtime import Rollout
+
         super().reset(seed=seed)
         start = (options or {}).get("start")
         if start is None:
             start = int(self.np_random.integers(len(self.world.starts)))
-        obs = self.robot.reset(seed=seed, start=start)
-        self._steps, self._last = 0, obs
+        if self._run is not None:
+            self._run.end()
+        self._task = EpisodeTask(seed, start, self.max_steps)
+        self._run = Rollout(self.robot, self._task)
+        obs = self._last = self._run.start()
         return self._convert(obs), self._info(obs)
 
     def step(self, action):
-        if self._last is None:
+        """One step of the episode's rollout (`visavoid.runtime.Rollout`): the action is
+        applied, the robot observed, and `EpisodeTask` scores the step."""
+        if self._run is None:
             raise RuntimeError("Call reset() before step().")
-        before = self._last.truth.pose[:2].copy()
-        alt_before = self._last.truth.altitude_m
         if self.aerial:
-            executed = self.robot.apply(Manoeuvre(MANOEUVRES[int(action)]))
+            command = Manoeuvre(MANOEUVRES[int(action)])
         else:
             a = np.asarray(action, dtype=np.float64).reshape(2)
-            executed = self.robot.apply(Command(float(a[0]), float(a[1])))
-        obs = self.robot.observe()
-        self._steps += 1
-        self._last = obs
-        moved = math.hypot(*(obs.truth.pose[:2] - before), obs.truth.altitude_m - alt_before)
-        terminated = bool(obs.truth.collision)
-        reward = moved - (COLLISION_PENALTY if terminated else 0.0)
-        truncated = self._steps >= self.max_steps
-        return self._convert(obs), float(reward), terminated, truncated, self._info(obs, executed)
+            command = Command(float(a[0]), float(a[1]))
+        step, _ = self._run.step(command)
+        obs = self._last = step.next_observation
+        t = self._task
+        info = self._info(obs, step.executed)
+        return self._convert(obs), float(t.reward), t.terminated, t.truncated, info
 
     def render(self):
         if self.render_mode == "rgb_array" and self._last is not None:
@@ -144,6 +177,8 @@ class VisavoidEnv(gym.Env):
         return None
 
     def close(self) -> None:
+        if self._run is not None:
+            self._run.end()
         self.robot.close()
 
 

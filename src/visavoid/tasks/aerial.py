@@ -170,7 +170,7 @@ class HoverTask:
     """
 
     def __init__(self, spec: AerialTrialSpec):
-        from visavoid.sim.robots import AerialConfig
+        from visavoid.robot.specs import AerialConfig
         from visavoid.sim.worlds import make_world
 
         world = make_world(spec.world_name, spec.world_seed)

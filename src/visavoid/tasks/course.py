@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from visavoid.core.step import Step
-from visavoid.data.key_driving import DEFAULT_FPS, fumebot_config, switch_rate_hz
-from visavoid.experts.key_operator import KEYS
+from visavoid.robot.fumebot_keys import DEFAULT_FPS, KEYS, fumebot_config, switch_rate_hz
 
 START_KINDS = ("entrance", "wall45", "wall90", "gate0.6", "gate1.2")
 
@@ -175,7 +174,7 @@ def in_view(points: np.ndarray, pose: np.ndarray, camera, max_range_m: float = 8
     """True when any of `points` ((n, 2), m) lies inside the horizontal field of view of
     `camera` on a robot at `pose` ([x, y, yaw]); occlusion is ignored.
 
-    >>> from visavoid.sim.robots.fumebot import FumeBotConfig
+    >>> from visavoid.robot.specs import FumeBotConfig
     >>> cam = FumeBotConfig().cameras[0]
     >>> in_view(np.array([[2.0, 0.0]]), np.zeros(3), cam), in_view(np.array([[0.0, 1.0]]),
     ...     np.zeros(3), cam)
@@ -200,7 +199,7 @@ def out_of_view_s(points: np.ndarray, poses: np.ndarray, camera, fps: float) -> 
     `poses` ((n, 3), one per frame, the last the present); 0 when in view now, the whole
     span (n - 1 frames) when never.
 
-    >>> from visavoid.sim.robots.fumebot import FumeBotConfig
+    >>> from visavoid.robot.specs import FumeBotConfig
     >>> cam = FumeBotConfig().cameras[0]
     >>> poses = np.array([[0.0, 0.0, 0.0]] * 3 + [[0.0, 0.0, 1.6]] * 2)  # turned away
     >>> out_of_view_s(np.array([[2.0, 0.0]]), poses, cam, fps=20.0)

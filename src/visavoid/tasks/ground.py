@@ -3,7 +3,7 @@
 `TrialSpec` names the trial, `GroundTask` runs it (start pose, stop at the time limit or the
 first collision, the `TrialResult` metrics) under `visavoid.runtime.rollout`.
 
->>> from visavoid.sim.robots import PioneerConfig
+>>> from visavoid.robot.specs import PioneerConfig
 >>> spec = TrialSpec(policy="constant", world="corridor", duration_s=0.5)
 >>> task = GroundTask(spec, world=None, robot_config=PioneerConfig())
 >>> task.n_steps, task.start_pose

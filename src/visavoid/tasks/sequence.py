@@ -77,7 +77,7 @@ class SequenceTask:
         execution_noise_m: float = 0.0,
         max_steps: int = 12,
     ):
-        from visavoid.sim.robots import AerialConfig
+        from visavoid.robot.specs import AerialConfig
         from visavoid.sim.worlds import make_world
 
         if max_steps < 1:

@@ -42,7 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from visavoid.errors import ConfigError
-from visavoid.experts.key_operator import KEYS
+from visavoid.robot.fumebot_keys import KEYS, fumebot_config, gray_input, keys_command, motion_key
+from visavoid.robot.specs import FumeBotConfig
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +53,6 @@ WARN_EVERY_S = 5.0  #: a repeated receive problem is logged at most this often, 
 FILE_ONLY = ("notify_command", "notify_webhook", "allowed_hosts")
 
 SHIFT_FACTOR = 1.2  #: Shift drives this much faster (within the robot's speed limit)
-_KEYS_OF_MOTION = {"WA": "W+A", "W": "W", "WD": "W+D"}
 #: the keys a ground robot drives for each aerial manoeuvre (the mrf policy in the UI)
 MANOEUVRE_KEYS = {"forward": "W", "diagonal-left": "WA", "diagonal-right": "WD", "up": ""}
 
@@ -279,19 +279,6 @@ def check_types(raw: dict, *, partial: bool = False) -> None:
         raise SettingsTypeError(f"Setting {name!r}: {err['msg']}; got {shown}.") from None
 
 
-def motion_key(keys: str) -> str | None:
-    """The CNN key of a set of held keys ('WA' -> 'W+A'), or None for any other motion.
-
-    >>> motion_key("AW"), motion_key("W"), motion_key("S"), motion_key("")
-    ('W+A', 'W', None, None)
-    """
-    fwd = ("W" in keys) - ("S" in keys)
-    turn = ("A" in keys) - ("D" in keys)
-    if fwd != 1:
-        return None
-    return _KEYS_OF_MOTION["W" + {1: "A", 0: "", -1: "D"}[turn]]
-
-
 class UISession:
     """The UI's connection to one robot agent.
 
@@ -319,8 +306,6 @@ class UISession:
         token: str | None = None,
         data_root=None,
     ):
-        from visavoid.sim.robots.fumebot import FumeBotConfig
-
         settings.check()
         self.settings = settings
         self.config = robot_config or FumeBotConfig()
@@ -706,7 +691,6 @@ class UISession:
     # ---- driving ----------------------------------------------------------------------
     def command(self):
         """The command of the held keys: Ctrl brakes, Shift is faster."""
-        from visavoid.robot.agent import keys_command
         from visavoid.robot.interfaces import Command
 
         if self.ctrl:
@@ -796,7 +780,6 @@ class UISession:
             self._send(self.command())
 
     def _autopilot_step(self, images: dict, now: float) -> None:
-        from visavoid.robot.agent import keys_command
         from visavoid.robot.interfaces import Manoeuvre, Observation
 
         gyro = float((self.telemetry.get("readings") or {}).get("gyro_z_rad_s", 0.0))
@@ -841,7 +824,7 @@ class UISession:
 
     def _record(self, image: np.ndarray, now: float) -> None:
         from visavoid.data import Recorder
-        from visavoid.data.key_driving import fumebot_config, gray_input, key_meta
+        from visavoid.data.key_driving import key_meta
         from visavoid.robot.interfaces import Command, Observation
 
         key = None if self.autopilot else motion_key(self.keys)

@@ -1,4 +1,9 @@
-"""Simulated robots: configs (dataclasses with units in field names) and their MJCF.
+"""Simulated robots: the MJCF of each robot spec (`visavoid.sim.robots.mjcf`).
+
+The specs themselves (config dataclasses with units in field names) live in
+`visavoid.robot.specs`, which imports neither MuJoCo nor the simulator; they and FumeBot's
+motions (`visavoid.robot.fumebot_keys`) are re-exported here, kept for the code that
+imports them from this older path.
 
 >>> from visavoid.sim.robots import robot_config, robot_names
 >>> robot_names()
@@ -9,37 +14,20 @@
 
 from __future__ import annotations
 
-from visavoid._validation import did_you_mean
-from visavoid.sim.robots.aerial import AerialConfig
-from visavoid.sim.robots.base import (
+# kept for the older import path (`from visavoid.sim.robots import PioneerConfig` ...)
+from visavoid.robot.fumebot_keys import FUMEBOT_MOTIONS, motion_command
+from visavoid.robot.specs import (
+    AerialConfig,
     CameraConfig,
     DiffDriveConfig,
+    FumeBotConfig,
     LaserConfig,
     PanTiltConfig,
+    PioneerConfig,
     ThermalCameraConfig,
+    robot_config,
+    robot_names,
 )
-from visavoid.sim.robots.fumebot import FUMEBOT_MOTIONS, FumeBotConfig, motion_command
-from visavoid.sim.robots.pioneer import PioneerConfig
-
-_CONFIGS = {"pioneer": PioneerConfig, "fumebot": FumeBotConfig, "aerial": AerialConfig}
-
-
-def robot_names() -> list[str]:
-    """Names of the simulated robots."""
-    return list(_CONFIGS)
-
-
-def robot_config(name: str, **overrides):
-    """The default config of robot `name`, with field `overrides`.
-
-    Raises:
-        UnknownNameError: for an unknown robot.
-        TypeError: for an unknown field.
-    """
-    if name not in _CONFIGS:
-        raise did_you_mean("Robot", name, _CONFIGS)
-    return _CONFIGS[name](**overrides)
-
 
 __all__ = [
     "FUMEBOT_MOTIONS",

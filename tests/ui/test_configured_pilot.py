@@ -1,0 +1,72 @@
+"""A pilot configured once (`visavoid configure`) runs as configured, with no options, from
+the web UI's autopilot and over the robot link (`evaluate --robot tcp://...`)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from tests.models.test_cnn import _learnable
+from tests.robot.test_link import TOKEN
+from tests.ui.test_ui import _wait, agent  # noqa: F401 - the agent fixture
+
+from visavoid.cli import main
+
+pytestmark = pytest.mark.slow
+
+GUARDED = [
+    "--policy.threshold", "0",
+    "--policy.memory.hold_s", "5",
+    "--policy.guard.veto_m", "0.2",
+    "--policy.guard.sweep_s", "1",
+    "--policy.guard.brake_s", "0.25",
+]  # fmt: skip
+
+
+@pytest.fixture
+def pilot(tmp_path):
+    """A tiny CNN with a ray range head, configured with the guards of the notes' pilot."""
+    from visavoid.data.key_samples import RAY_COUNT
+    from visavoid.models.cnn import CNNPilot
+
+    s = _learnable(n_episodes=2)
+    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
+    path = tmp_path / "pilot"
+    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(path)
+    assert main(["configure", str(path), *GUARDED]) == 0
+    return path
+
+
+def test_the_ui_autopilot_runs_the_configured_pilot(agent, pilot, tmp_path):  # noqa: F811
+    from visavoid.policies import policy_config
+    from visavoid.robot.specs import robot_config
+    from visavoid.ui import UISession, UISettings
+
+    address, _ = agent
+    session = UISession(
+        UISettings(agent=address, out=str(tmp_path)), robot_config("fumebot"), token=TOKEN
+    )
+    try:
+        assert _wait(lambda: session.status()["frames"] > 0, timeout_s=30)
+        session.set_autopilot(True, "cnn", str(pilot))
+        assert session.policy.config == policy_config("cnn", pilot)
+        assert session.policy.config.guard.brake_s == 0.25 and session.policy.threshold == 0
+        assert [g.name for g in session.policy.guards.guards] == ["veto", "sweep", "brake"]
+        # it drives: each frame the policy acts, its ray memory and the sweep check report
+        assert _wait(lambda: "contact_s" in session.policy_info, timeout_s=30)
+        assert session.policy_info["mode"] in ("drive", "guard", "brake")
+    finally:
+        session.close()
+
+
+def test_evaluate_drives_it_over_the_link(agent, pilot, tmp_path, monkeypatch):  # noqa: F811
+    address, _ = agent
+    out = tmp_path / "remote"
+    monkeypatch.setenv("VISAVOID_LINK_TOKEN", TOKEN)  # the agent's token
+    args = ["evaluate", "--policies", str(pilot), "--robot", address, "--remote-robot",
+            "fumebot", "--seconds", "1", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    row = json.loads((out / "results.json").read_text())["remote"]["pilot"]
+    assert row["policy"] == "cnn" and row["steps"] == 10
+    assert row["config"]["guard"]["brake_s"] == 0.25 and row["config"]["memory"]["hold_s"] == 5
