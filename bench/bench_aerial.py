@@ -27,8 +27,8 @@ def main() -> None:
     args = parser.parse_args()
     pin_one_core()
 
-    from visavoid.robot.sim_robot import make_sim_robot
     from visavoid.sim.render import import_mujoco
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     mujoco = import_mujoco()

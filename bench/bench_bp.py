@@ -42,8 +42,8 @@ def main() -> None:
     pin_one_core()
 
     from visavoid.errors import ConvergenceWarning
-    from visavoid.models.belief_propagation import association_potential, loopy_bp, loopy_bp_naive
-    from visavoid.models.spiking import SpikingConfig, run_spiking
+    from visavoid.mrf.belief_propagation import association_potential, loopy_bp, loopy_bp_naive
+    from visavoid.mrf.spiking import SpikingConfig, run_spiking
 
     warnings.simplefilter("ignore", ConvergenceWarning)  # fixed iteration counts on purpose
     p = smooth_map(0, (60, 80), gain=2.0, noise=1.0)

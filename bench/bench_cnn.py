@@ -38,7 +38,7 @@ from _timing import pin_one_core  # noqa: E402
 def _pilot(arch: str, memory: str = "none", **kwargs):
     import torch
 
-    from visavoid.models.cnn import CNNPilot, build_network
+    from visavoid.fumebot.cnn import CNNPilot, build_network
 
     pilot = CNNPilot(arch, memory, seq_len=8, **kwargs)
     torch.manual_seed(0)
@@ -90,7 +90,7 @@ def training(rounds: int) -> dict:
     import torch
     from torch import nn
 
-    from visavoid.data.key_samples import KeySamples
+    from visavoid.fumebot.samples import KeySamples
 
     rng = np.random.default_rng(0)
     n = 32 * 8

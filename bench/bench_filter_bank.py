@@ -48,7 +48,7 @@ def main() -> None:
 
     import cv2
 
-    from visavoid.perception.filter_bank import FilterBank, _reference_transform
+    from visavoid.mrf.filter_bank import FilterBank, _reference_transform
 
     cv2.setNumThreads(1)
     bank = FilterBank()

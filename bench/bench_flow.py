@@ -34,9 +34,9 @@ def main() -> None:
 
     import cv2
 
-    from visavoid.perception import FlowConfig, FlowPipeline
+    from visavoid.flow.optical_flow import FlowConfig, FlowPipeline
     from visavoid.robot import Command
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     cv2.setNumThreads(1)

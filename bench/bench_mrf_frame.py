@@ -54,7 +54,7 @@ def median_ms(fn, items, rounds: int) -> float:
 
 def average_f1(labels, truth_px, cell_px) -> float:
     from visavoid.cli.train_mrf import class_scores
-    from visavoid.evaluation.region_metrics import cells_to_pixels
+    from visavoid.mrf.metrics import cells_to_pixels
 
     pred = cells_to_pixels(np.stack(labels), cell_px, truth_px.shape[-2:])
     scores = class_scores(pred, truth_px, CLASSES)
@@ -71,11 +71,11 @@ def main() -> None:
     args = parser.parse_args()
     pin_one_core()
 
-    from visavoid.data.labelled_images import render_labelled_images, train_val_split
     from visavoid.errors import ConvergenceWarning
-    from visavoid.models.belief_propagation import loopy_bp_naive
-    from visavoid.models.region_mrf import RegionMRF, class_value, logit_unary
-    from visavoid.models.spiking import SpikingConfig, run_spiking
+    from visavoid.mrf.belief_propagation import loopy_bp_naive
+    from visavoid.mrf.images import render_labelled_images, train_val_split
+    from visavoid.mrf.region_mrf import RegionMRF, class_value, logit_unary
+    from visavoid.mrf.spiking import SpikingConfig, run_spiking
 
     warnings.simplefilter("ignore", ConvergenceWarning)
     t0 = time.perf_counter()
@@ -108,7 +108,7 @@ def main() -> None:
     smooth_ms = median_ms(lambda p: model.set_params(inference="bp").smooth(p), probs, args.rounds)
     # the per-node Python BP: the same sum-product update, one frame's four classes, a
     # fixed 20 iterations for both (the vectorised one timed the same way)
-    from visavoid.models.belief_propagation import loopy_bp
+    from visavoid.mrf.belief_propagation import loopy_bp
 
     def vec(p):
         for c in range(len(CLASSES)):

@@ -71,7 +71,7 @@ def main() -> None:
 
     import torch
 
-    from visavoid.models import NNOA, within_tolerance
+    from visavoid.flow.nnoa import NNOA, within_tolerance
 
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)

@@ -30,7 +30,7 @@ def main() -> None:
 
     from visavoid.data import DatasetMeta, Recorder
     from visavoid.robot import Command
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     robot = make_sim_robot(make_world("office", 0), "pioneer", seed=0, start=0)

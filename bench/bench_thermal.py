@@ -38,9 +38,9 @@ def main() -> None:
     import cv2
 
     from visavoid.robot.link import encode_frame
-    from visavoid.robot.sim_robot import SimRobot
+    from visavoid.robot.specs import FumeBotConfig
     from visavoid.robot.thermal import blend, colourize, to_grey
-    from visavoid.sim.robots import FumeBotConfig
+    from visavoid.sim.sim_robot import SimRobot
     from visavoid.sim.worlds import make_world
     from visavoid.ui.overlays import obstacle_overlay
 

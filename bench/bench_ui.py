@@ -81,7 +81,7 @@ def main() -> None:
     import uvicorn
 
     from visavoid.robot.link import free_address
-    from visavoid.sim.robots import robot_config
+    from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
     from visavoid.ui.server import make_app
 

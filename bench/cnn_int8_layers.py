@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 
 
 def test_set(pilot, test_frames: int):
-    from visavoid.data.key_samples import load_key_samples, undersample
+    from visavoid.fumebot.samples import load_key_samples, undersample
 
     meta = pilot.meta_
     if "dataset" not in meta:
@@ -67,8 +67,8 @@ def main() -> None:
     from torch import nn
     from torch.ao.quantization import quantize_dynamic
 
-    from visavoid.models.cnn import CNNPilot
-    from visavoid.models.cnn_nets import _unfold_convs
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.cnn_nets import _unfold_convs
 
     torch.set_num_threads(1)
     pilot = CNNPilot.load(args.model)

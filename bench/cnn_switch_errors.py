@@ -30,8 +30,8 @@ def main() -> None:
     import torch
 
     from visavoid.cli.train_cnn import _near_switches
-    from visavoid.data.key_samples import frames_from_switch, load_key_samples
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.samples import frames_from_switch, load_key_samples
 
     torch.set_num_threads(1)
     distances = (0, 1, 2, 3, 5)

@@ -28,13 +28,9 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=25, help="collisions to replay")
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
-    from visavoid.evaluation.course_trials import (
-        CourseTrialSpec,
-        _hit_points,
-        course_test,
-        run_course_trial,
-    )
+    from visavoid.evaluation.course_trials import CourseTrialSpec, course_test, run_course_trial
     from visavoid.sim.worlds import make_world
+    from visavoid.tasks.course import _hit_points
 
     results = json.loads(args.results.read_text())
     options = json.loads(results.get("config", {}).get("options") or "{}").get(args.label, {})

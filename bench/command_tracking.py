@@ -14,8 +14,8 @@ SCHEDULE = [(0.2, 0.0), (0.2, 15.0), (0.2, -15.0), (0.0, 30.0), (0.3, -45.0), (0
 
 def main() -> None:
     from visavoid.robot import Command
-    from visavoid.robot.sim_robot import SimRobot
-    from visavoid.sim.robots import FumeBotConfig, PioneerConfig
+    from visavoid.robot.specs import FumeBotConfig, PioneerConfig
+    from visavoid.sim.sim_robot import SimRobot
     from visavoid.sim.worlds.custom import custom_world
 
     world = custom_world(size_m=(40.0, 40.0), starts=[(20.0, 20.0, 0.0)])

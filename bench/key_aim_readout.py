@@ -43,8 +43,8 @@ def heading_errors(data: Path) -> dict[int, np.ndarray]:
     import h5py
 
     from visavoid.data import Dataset
-    from visavoid.data.key_driving import fumebot_config
-    from visavoid.experts.key_operator import KEYS, CourseOperator
+    from visavoid.fumebot.driving import fumebot_config
+    from visavoid.fumebot.operator import KEYS, CourseOperator
     from visavoid.sim.worlds import make_world
 
     ds = Dataset(data)
@@ -147,8 +147,8 @@ def main(argv: list[str] | None = None) -> dict:
     if args.epochs < 1 or args.threads < 1 or not args.aim_weight > 0:
         raise SystemExit("--epochs and --threads must be at least 1, --aim-weight above 0.")
 
-    from visavoid.data.key_samples import episode_split, load_key_samples
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.samples import episode_split, load_key_samples
 
     errs = heading_errors(args.data)
     samples = load_key_samples(args.data, sorted(errs))

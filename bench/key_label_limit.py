@@ -24,10 +24,10 @@ BINS = np.arange(-40, 41, 1.0)  # heading error bins, degrees
 
 
 def drive(lag: int, slip: float, release: float | None, episodes: int):
-    from visavoid.data.key_driving import fumebot_config
-    from visavoid.experts.key_operator import KEYS, CourseOperator
-    from visavoid.robot.sim_robot import make_sim_robot
-    from visavoid.sim.robots.fumebot import motion_command
+    from visavoid.fumebot.driving import fumebot_config
+    from visavoid.fumebot.operator import KEYS, CourseOperator
+    from visavoid.robot.fumebot_keys import motion_command
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     errs, keys, prev, lagged = [], [], [], []

@@ -29,8 +29,8 @@ import numpy as np
 def main(argv: list[str] | None = None) -> dict:
     import h5py
 
-    from visavoid.data.key_driving import fumebot_config
-    from visavoid.experts.key_operator import KEYS, CourseOperator
+    from visavoid.fumebot.driving import fumebot_config
+    from visavoid.fumebot.operator import KEYS, CourseOperator
     from visavoid.sim.worlds import make_world
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

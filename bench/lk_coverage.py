@@ -23,7 +23,7 @@ def main() -> None:
     import cv2
 
     from visavoid.robot import Command
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world, registry
 
     ys, xs = np.mgrid[0:24, 0:64]

@@ -49,7 +49,7 @@ def card_name(card) -> str:
 
 def load_sets(args):
     """{name: (train LabelledImages, test LabelledImages)}."""
-    from visavoid.data.labelled_images import (
+    from visavoid.mrf.images import (
         load_labelled_folder,
         render_labelled_images,
         train_val_split,
@@ -75,7 +75,7 @@ def load_sets(args):
 
 def scores(labels_cells, truth_px, cell_px):
     """Per-class and OR-combined pixel scores of (N, C, h, w) cell labels."""
-    from visavoid.evaluation.region_metrics import (
+    from visavoid.mrf.metrics import (
         cells_to_pixels,
         per_class_precision_recall,
         precision_recall,
@@ -104,9 +104,9 @@ def summarise(per) -> dict:
 
 def run_set(name, train, test, args, out_dir):
     from visavoid.errors import ConvergenceWarning
-    from visavoid.evaluation.region_metrics import cell_pr_curve, plot_pr_curves
-    from visavoid.models.region_mrf import RegionMRF, cell_labels, class_value
-    from visavoid.perception.filter_bank import FilterBank
+    from visavoid.mrf.filter_bank import FilterBank
+    from visavoid.mrf.metrics import cell_pr_curve, plot_pr_curves
+    from visavoid.mrf.region_mrf import RegionMRF, cell_labels, class_value
 
     t0 = time.perf_counter()
     bank = FilterBank()

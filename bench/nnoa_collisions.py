@@ -23,7 +23,7 @@ def replay(job: tuple) -> dict | None:
     """Re-run one trial; the moment before its first collision, or None if it stayed clear."""
     world_name, world_seed, start, seed, options, seconds = job
     from visavoid.policies import make_policy
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     robot = make_sim_robot(make_world(world_name, world_seed), "pioneer", seed=seed, start=start)

@@ -22,9 +22,9 @@ SETTINGS = ("failsafe", "no-failsafe", "failsafe+wall")
 def trial(world_name: str, world_seed: int, index: int, setting: str, seconds: float) -> dict:
     """One run: distance driven, distance at the first collision (or None), minimum laser
     range, share of steps in the fail-safe."""
-    from visavoid.experts.vff import WALL_FOLLOW_STRENGTHS, VFFNavigator
-    from visavoid.robot.sim_robot import SimRobot
-    from visavoid.sim.robots import PioneerConfig
+    from visavoid.flow.vff import WALL_FOLLOW_STRENGTHS, VFFNavigator
+    from visavoid.robot.specs import PioneerConfig
+    from visavoid.sim.sim_robot import SimRobot
     from visavoid.sim.worlds import make_world
 
     world = make_world(world_name, world_seed)

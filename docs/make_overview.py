@@ -18,7 +18,7 @@ def main() -> None:
 
     from visavoid.evaluation.plots import CLASS_COLOURS, draw_map
     from visavoid.robot import Command
-    from visavoid.robot.sim_robot import make_sim_robot
+    from visavoid.sim.sim_robot import make_sim_robot
     from visavoid.sim.worlds import make_world
 
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), dpi=100)

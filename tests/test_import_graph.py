@@ -41,7 +41,15 @@ KNOWN_CYCLES: dict[tuple[str, ...], str] = {}
 
 #: what the robot agent, the link and the web UI must not load unless a simulated or
 #: learned part is asked for
-ROBOT_SIDE_FORBIDDEN = ("mujoco", "torch", "visavoid.sim", "visavoid.policies", "visavoid.models")
+ROBOT_SIDE_FORBIDDEN = (
+    "mujoco",
+    "torch",
+    "visavoid.sim",
+    "visavoid.policies",
+    "visavoid.flow",
+    "visavoid.mrf",
+    "visavoid.fumebot",
+)
 #: the robot side: every module of `visavoid.robot` and `visavoid.ui`, and their commands
 ROBOT_SIDE_EXTRA = ("visavoid.cli.robot_agent", "visavoid.cli.ui")
 
@@ -228,8 +236,7 @@ def test_the_graph_sees_the_project():
     pairs = {(package_of(i.importer), package_of(i.target)) for i in imports}
     assert ("visavoid.sim", "visavoid.robot") in pairs  # the simulator builds on robot specs
     assert ("visavoid.evaluation", "visavoid.tasks") in pairs
-    sim_robot = [i for i in imports if i.importer == "visavoid.robot.sim_robot"]
-    assert not [i for i in sim_robot if i.target.startswith("visavoid.sim")]  # deferred only
+    assert ("visavoid.fumebot", "visavoid.robot") in pairs  # the pilot reads the vocabulary
 
 
 def _robot_side_modules() -> list[str]:
@@ -276,32 +283,35 @@ def test_the_robot_side_probe_sees_what_a_module_loads():
     ]
 
 
-def test_old_import_paths_still_answer():
-    """Moved names answer at their old paths (kept for code not yet moved to the new ones)."""
-    from visavoid.data import key_driving
-    from visavoid.experts import key_operator
-    from visavoid.robot import aerial, agent, fumebot_keys, sim_robot, specs
-    from visavoid.sim import aerial_robot
-    from visavoid.sim import robots as sim_robots
-    from visavoid.sim import sim_robot as new_sim_robot
-    from visavoid.sim.robots import aerial as aerial_spec
-    from visavoid.sim.robots import base, fumebot, pioneer
+@pytest.mark.parametrize(
+    "old",
+    [
+        "visavoid.models",
+        "visavoid.perception",
+        "visavoid.robot.sim_robot",
+        "visavoid.robot.aerial",
+        "visavoid.sim.robots.fumebot",
+        "visavoid.data.key_driving",
+        "visavoid.experts.key_operator",
+        "visavoid.policies.cnn",
+    ],
+)
+def test_each_part_has_one_home(old):
+    """The paper modules live in their paper's package (`visavoid.flow`, `visavoid.mrf`,
+    `visavoid.fumebot`), the robot specs and FumeBot's vocabulary in `visavoid.robot`, the
+    simulated robots in `visavoid.sim`; no second home answers for them."""
+    import importlib
 
-    assert sim_robot.SimRobot is new_sim_robot.SimRobot
-    assert sim_robot.make_sim_robot is new_sim_robot.make_sim_robot
-    assert aerial.AerialSimRobot is aerial_robot.AerialSimRobot
-    assert key_operator.KEYS is fumebot_keys.KEYS is key_driving.KEYS
-    assert agent.keys_command is fumebot_keys.keys_command
-    assert key_driving.gray_input is fumebot_keys.gray_input
-    assert key_driving.fumebot_config is fumebot_keys.fumebot_config
-    assert fumebot.motion_command is sim_robots.motion_command is fumebot_keys.motion_command
-    assert fumebot.FUMEBOT_MOTIONS is fumebot_keys.FUMEBOT_MOTIONS
-    assert fumebot.FumeBotConfig is sim_robots.FumeBotConfig is specs.FumeBotConfig
-    assert base.CameraConfig is specs.CameraConfig and pioneer.PioneerConfig is specs.PioneerConfig
-    assert aerial_spec.AerialConfig is specs.AerialConfig
-    assert sim_robots.robot_config is specs.robot_config
-    with pytest.raises(AttributeError, match="has no attribute 'Nothing'"):
-        sim_robot.Nothing  # noqa: B018
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module(old)
+
+
+def test_the_registry_builds_each_learned_policy_from_its_papers_package():
+    from visavoid.policies import config_class
+
+    assert config_class("nnoa").__module__ == "visavoid.flow.policy"
+    assert config_class("mrf").__module__ == "visavoid.mrf.policy"
+    assert config_class("cnn").__module__ == "visavoid.fumebot.policy"
 
 
 # ------------------------------------------------------------ the checker on made-up trees

@@ -33,8 +33,8 @@ MRF_ARGS = ["train", "mrf", "--images", "16", "--bands", "1", "--classes", "pole
 def nnoa_within_5(model, data) -> tuple[float, int]:
     """(share of the test set's driving samples within ±5 °/s, epochs trained) of the NNOA
     model saved at `model`, on the flow samples of `data/test`, recomputed from the files."""
-    from visavoid.data.flow_samples import load_flow_samples
-    from visavoid.models.nnoa import NNOA, within_tolerance
+    from visavoid.flow.nnoa import NNOA, within_tolerance
+    from visavoid.flow.samples import load_flow_samples
 
     net = NNOA.load(model)
     test = load_flow_samples(data / "test", recovery=net.recovery)
@@ -45,8 +45,8 @@ def nnoa_within_5(model, data) -> tuple[float, int]:
 
 def key_test_samples(model, data, **heads):
     """(the CNN saved at `model`, the samples of the episodes it held out of `data`)."""
-    from visavoid.data.key_samples import load_key_samples
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.samples import load_key_samples
 
     net = CNNPilot.load(model)
     return net, load_key_samples(data, net.meta_["test_episodes"], **heads)

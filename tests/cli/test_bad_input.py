@@ -9,7 +9,7 @@ import pytest
 
 from visavoid.cli import collect, collect_keys, main, train
 from visavoid.data import Dataset, Recorder
-from visavoid.data.key_driving import fumebot_config, key_meta
+from visavoid.fumebot.driving import fumebot_config, key_meta
 
 
 def _error(capsys) -> str:
@@ -102,7 +102,7 @@ def _digest(*paths) -> str:
 
 
 def test_an_interrupted_cnn_run_keeps_the_old_model_and_resumes(tmp_path, monkeypatch):
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.fumebot.cnn import CNNPilot
 
     data = _collect(tmp_path / "keys") and tmp_path / "keys"
     out = tmp_path / "models" / "cnn"
@@ -160,7 +160,7 @@ def _episodes(root) -> dict:
 
 
 def test_a_stopped_collection_resumes_to_what_an_unbroken_run_records(tmp_path, monkeypatch):
-    import visavoid.data.key_driving as key_driving
+    import visavoid.fumebot.driving as key_driving
 
     whole = _collect(tmp_path / "whole")
     real, calls = key_driving.write_key_episode, []

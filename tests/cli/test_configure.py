@@ -8,18 +8,18 @@ import json
 
 import numpy as np
 import pytest
-from tests.models.test_cnn import _learnable
+from tests.fumebot.test_cnn import _learnable
 
 from visavoid.cli import main
-from visavoid.data.key_driving import fumebot_config
-from visavoid.models.cnn import CNNPilot
+from visavoid.fumebot.cnn import CNNPilot
+from visavoid.fumebot.driving import fumebot_config
 from visavoid.policies import make_policy
 
 
 @pytest.fixture(scope="module")
 def pilot(tmp_path_factory):
     """A tiny memoryless CNN with a ray range head."""
-    from visavoid.data.key_samples import RAY_COUNT
+    from visavoid.fumebot.samples import RAY_COUNT
 
     s = _learnable(n_episodes=2)
     s.rays = np.ones((len(s), RAY_COUNT), np.float32)

@@ -10,7 +10,7 @@ from tests.cli.helpers import TINY, nnoa_within_5
 from visavoid.cli import collect, evaluate, train
 from visavoid.data import Dataset
 from visavoid.policies import make_policy
-from visavoid.sim.robots import PioneerConfig
+from visavoid.robot.specs import PioneerConfig
 
 
 @pytest.mark.slow

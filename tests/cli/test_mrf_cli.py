@@ -9,7 +9,7 @@ import pytest
 from tests.cli.helpers import MRF_ARGS, recall_of
 
 from visavoid.cli import main
-from visavoid.models.region_mrf import RegionMRF
+from visavoid.mrf.region_mrf import RegionMRF
 
 
 @pytest.mark.slow

@@ -9,7 +9,6 @@ import warnings
 import numpy as np
 import pytest
 
-from visavoid.data.labelled_images import render_labelled_images
 from visavoid.evaluation.aerial_trials import (
     AerialTrialResult,
     AerialTrialSpec,
@@ -20,7 +19,8 @@ from visavoid.evaluation.aerial_trials import (
     table_two,
     table_two_markdown,
 )
-from visavoid.models.region_mrf import RegionMRF
+from visavoid.mrf.images import render_labelled_images
+from visavoid.mrf.region_mrf import RegionMRF
 from visavoid.robot.interfaces import MANOEUVRES, Manoeuvre
 from visavoid.robot.specs import AerialConfig
 from visavoid.sim.aerial_robot import AerialSimRobot

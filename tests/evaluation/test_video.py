@@ -119,8 +119,8 @@ def _tiny_nnoa(folder):
     import math
     from dataclasses import asdict
 
-    from visavoid.models.nnoa import NNOA
-    from visavoid.perception.optical_flow import FlowConfig
+    from visavoid.flow.nnoa import NNOA
+    from visavoid.flow.optical_flow import FlowConfig
 
     rng = np.random.default_rng(0)
     X = rng.normal(1.0, 0.5, (60, 1536)).astype(np.float32)

@@ -115,15 +115,15 @@ def collect_flow(root: Path, backend: str, episodes=FLOW_EPISODES) -> dict:
     `backend` ("lk" or "dis"), written as a flow-sample dataset at `root` and read back
     with the paper's filters and mirroring."""
     from visavoid.data import Recorder
-    from visavoid.data.flow_samples import (
+    from visavoid.flow.optical_flow import FlowConfig
+    from visavoid.flow.samples import (
         EpisodeSpec,
         collect,
         load_flow_samples,
         sample_meta,
         write_episode,
     )
-    from visavoid.perception.optical_flow import FlowConfig
-    from visavoid.sim.robots import PioneerConfig
+    from visavoid.robot.specs import PioneerConfig
 
     flow = FlowConfig(backend=backend)
     specs = [
@@ -160,14 +160,14 @@ def collect_keys(root: Path) -> dict:
     """Key-driving episodes of the scripted course operator (`visavoid collect-keys`),
     written as a key-driving dataset at `root` and read back as training samples."""
     from visavoid.data import Recorder
-    from visavoid.data.key_driving import (
+    from visavoid.fumebot.driving import (
         KeyEpisodeSpec,
         drive_episode,
         fumebot_config,
         key_meta,
         write_key_episode,
     )
-    from visavoid.data.key_samples import load_key_samples
+    from visavoid.fumebot.samples import load_key_samples
 
     out: dict = {"episodes": []}
     config = fumebot_config(20.0, KEY_RAW_SIZE)
@@ -199,7 +199,7 @@ def collect_keys(root: Path) -> dict:
 
 def render_images() -> tuple[dict, object]:
     """Rendered labelled images of the aerial robot (`visavoid train mrf`'s data)."""
-    from visavoid.data.labelled_images import render_labelled_images
+    from visavoid.mrf.images import render_labelled_images
 
     images = render_labelled_images(16, ("poles", "fences"), seed=3)
     record = {"n": len(images.images), "images": images.images, "labels": images.labels}
@@ -217,8 +217,8 @@ def train_nnoa(flow_root: Path, out: Path) -> dict:
     """The NNOA heading network (`visavoid train nnoa`), RPROP for 15 epochs, saved at
     `out` with its flow settings (for the `nnoa` policy)."""
     from visavoid.data import Dataset
-    from visavoid.data.flow_samples import load_flow_samples
-    from visavoid.models.nnoa import NNOA
+    from visavoid.flow.nnoa import NNOA
+    from visavoid.flow.samples import load_flow_samples
 
     train = load_flow_samples(flow_root)
     with warnings.catch_warnings():
@@ -241,7 +241,7 @@ def train_nnoa(flow_root: Path, out: Path) -> dict:
 def train_region_mrf(images, out: Path) -> dict:
     """The region MRF (`visavoid train mrf`): L1 logistic pole and fence classifiers on the
     rendered images, saved at `out`; outputs on two of the images."""
-    from visavoid.models.region_mrf import RegionMRF
+    from visavoid.mrf.region_mrf import RegionMRF
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
@@ -274,8 +274,8 @@ def fixed_gray_inputs() -> np.ndarray:
 def train_cnn(keys_root: Path, out: Path) -> dict:
     """The FumeBot CNN, small architecture (`visavoid train cnn --arch small`), 3 epochs on
     one thread, saved at `out`."""
-    from visavoid.data.key_samples import load_key_samples
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.samples import load_key_samples
 
     samples = load_key_samples(keys_root)
     pilot = CNNPilot("small", epochs=3, seed=0, threads=1).fit(samples)
@@ -295,8 +295,8 @@ def train_cnn(keys_root: Path, out: Path) -> dict:
 def train_cnn_rays(keys_root: Path, out: Path) -> dict:
     """The FumeBot CNN with a ray range head (`visavoid train cnn --arch small --ray-weight
     3`), 1 epoch on one thread, saved at `out`: the model the guard cases drive."""
-    from visavoid.data.key_samples import load_key_samples
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.samples import load_key_samples
 
     samples = load_key_samples(keys_root, rays=True)
     pilot = CNNPilot("small", epochs=1, seed=0, threads=1, ray_weight=3.0).fit(samples)
@@ -322,9 +322,9 @@ def guard_replay(model: Path) -> dict:
     """The guarded `cnn` policy fed 120 fixed random frames while the robot reports driving
     0.25 m/s and turning 0.4 rad/s (gyro and odometry): each frame's key, mode, motion,
     side clearances, remembered points and times to contact."""
-    from visavoid.policies.cnn import CNNPolicy
+    from visavoid.fumebot.policy import CNNPolicy
     from visavoid.robot.interfaces import Observation, Odometry
-    from visavoid.sim.robots.fumebot import FumeBotConfig
+    from visavoid.robot.specs import FumeBotConfig
 
     config = FumeBotConfig()
     policy = CNNPolicy(config, model, **GUARDED)
@@ -452,8 +452,8 @@ def sequence_flight(policy: str, model: Path) -> dict:
         TruthPolicy,
         fly_sequence,
     )
-    from visavoid.policies.mrf import MRFPolicy
-    from visavoid.sim.robots import AerialConfig
+    from visavoid.mrf.policy import MRFPolicy
+    from visavoid.robot.specs import AerialConfig
 
     make = {
         "mrf": lambda: MRFPolicy(AerialConfig(), model, classes=SEQUENCE_CLASSES),

@@ -5,7 +5,7 @@ import pytest
 
 from visavoid.errors import UnknownOptionError, VisavoidError
 from visavoid.policies import is_learned, make_policy, policy_names, policy_options
-from visavoid.sim.robots import PioneerConfig
+from visavoid.robot.specs import PioneerConfig
 
 
 @pytest.mark.parametrize("name", policy_names(), ids=policy_names())

@@ -8,7 +8,7 @@ import pytest
 
 from visavoid.evaluation.aerial_sequence import ForwardPolicy, TruthPolicy
 from visavoid.evaluation.aerial_trials import AerialTrialSpec
-from visavoid.models.region_mrf import class_value
+from visavoid.mrf.region_mrf import class_value
 from visavoid.robot.interfaces import MANOEUVRES
 from visavoid.runtime import StepLog, rollout
 from visavoid.sim.aerial_robot import AerialSimRobot

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from tests.models.test_cnn import _learnable
+from tests.fumebot.test_cnn import _learnable
 from tests.robot.test_link import TOKEN
 from tests.ui.test_ui import _wait, agent  # noqa: F401 - the agent fixture
 
@@ -27,8 +27,8 @@ GUARDED = [
 @pytest.fixture
 def pilot(tmp_path):
     """A tiny CNN with a ray range head, configured with the guards of the notes' pilot."""
-    from visavoid.data.key_samples import RAY_COUNT
-    from visavoid.models.cnn import CNNPilot
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.samples import RAY_COUNT
 
     s = _learnable(n_episodes=2)
     s.rays = np.ones((len(s), RAY_COUNT), np.float32)

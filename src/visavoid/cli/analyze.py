@@ -40,8 +40,8 @@ def run(cfg: Config) -> dict:
     check_out_folder(cfg.out)
     if cfg.model_kind == "courses":
         return run_courses(cfg)
-    from visavoid.evaluation.nnoa_weights import save_analysis
-    from visavoid.models.nnoa import NNOA
+    from visavoid.flow.nnoa import NNOA
+    from visavoid.flow.weights import save_analysis
 
     result = save_analysis(NNOA.load(cfg.model), cfg.out)
     print("neuron contribution   no. of neurons (paper: 2, 2, 3, 1)")

@@ -62,14 +62,14 @@ class Config:
 
 def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: int, bar) -> dict:
     from visavoid.data import Recorder
-    from visavoid.data.flow_samples import (
+    from visavoid.flow.optical_flow import FlowConfig
+    from visavoid.flow.samples import (
         collect,
         plan_episodes,
         sample_meta,
         usable,
         write_episode,
     )
-    from visavoid.perception.optical_flow import FlowConfig
     from visavoid.robot.specs import PioneerConfig
 
     flow = FlowConfig(backend=cfg.backend)

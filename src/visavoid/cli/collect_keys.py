@@ -171,7 +171,7 @@ def run(cfg: Config) -> dict:
     from tqdm import tqdm
 
     from visavoid.data import Recorder
-    from visavoid.data.key_driving import (
+    from visavoid.fumebot.driving import (
         collect_key_episodes,
         fumebot_config,
         key_meta,

@@ -557,8 +557,8 @@ def run_sequence(cfg: Config) -> dict:
         sequence_markdown,
         sequence_table,
     )
+    from visavoid.mrf.policy import MRFPolicy
     from visavoid.policies import make_policy
-    from visavoid.policies.mrf import MRFPolicy
     from visavoid.robot.specs import AerialConfig
 
     entries = _entries(cfg)

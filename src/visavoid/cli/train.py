@@ -172,8 +172,8 @@ def run(cfg: Config) -> dict:
     if cfg.data is None:
         cfg.data = Path("visavoid-flow")
     from visavoid.data.dataset import Dataset
-    from visavoid.data.flow_samples import concat_samples, load_flow_samples
-    from visavoid.models.nnoa import NNOA, plot_error_histogram, within_tolerance
+    from visavoid.flow.nnoa import NNOA, plot_error_histogram, within_tolerance
+    from visavoid.flow.samples import concat_samples, load_flow_samples
 
     if not 0 < cfg.extra_weight <= 10:
         raise ConfigError(f"--extra-weight must be in (0, 10]. Got {cfg.extra_weight}.")
@@ -274,7 +274,7 @@ def check_new_model(out: Path, *, overwrite: bool, resume: bool = False, cnn: bo
     Raises:
         FileExistsError: naming the file and the flag that allows it.
     """
-    from visavoid.models._checkpoint import checkpoint_paths
+    from visavoid.core.checkpoint import checkpoint_paths
 
     json_path, npz_path = checkpoint_paths(out)
     base = json_path.with_name(json_path.name[: -len(".json")])  # what cnn.py names them

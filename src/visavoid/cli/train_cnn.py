@@ -19,8 +19,10 @@ def run(cfg) -> dict:
 
     The test accuracy is over the test frames as they come (mostly W: the real share of
     each key when driving), and balanced (the mean of the per-key accuracies)."""
+    from visavoid.core.checkpoint import checkpoint_paths
     from visavoid.data import Dataset
-    from visavoid.data.key_samples import (
+    from visavoid.fumebot.cnn import CNNPilot, partial_model_path
+    from visavoid.fumebot.samples import (
         class_counts,
         concat_samples,
         episode_split,
@@ -28,8 +30,6 @@ def run(cfg) -> dict:
         load_key_samples,
         undersample,
     )
-    from visavoid.models._checkpoint import checkpoint_paths
-    from visavoid.models.cnn import CNNPilot, partial_model_path
 
     data = cfg.data if cfg.data is not None else Path("visavoid-keys")
     try:
@@ -206,8 +206,8 @@ def run(cfg) -> dict:
 
 def _check_same_data(out, meta: dict) -> None:
     """A resumed run must train on what the saved run trained on."""
-    from visavoid.models._checkpoint import checkpoint_paths, read_json
-    from visavoid.models.cnn import partial_model_path
+    from visavoid.core.checkpoint import checkpoint_paths, read_json
+    from visavoid.fumebot.cnn import partial_model_path
 
     json_path, _ = checkpoint_paths(out)
     partial, _ = checkpoint_paths(partial_model_path(out))

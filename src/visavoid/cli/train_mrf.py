@@ -28,7 +28,7 @@ def class_scores(pred_px: np.ndarray, truth_px: np.ndarray, classes) -> dict:
     Per class (on the images whose truth shows it), the average over the classes shown (an
     undefined precision counting 0) and the OR-combined map against every obstacle pixel.
     """
-    from visavoid.evaluation.region_metrics import per_class_precision_recall, precision_recall
+    from visavoid.mrf.metrics import per_class_precision_recall, precision_recall
 
     per = per_class_precision_recall(pred_px, truth_px, classes, only_images_with_class=True)
     out = {k: v.to_dict() for k, v in per.items()}
@@ -63,15 +63,15 @@ def markdown_rows(rows: dict, classes) -> str:
 
 def run(cfg) -> dict:
     """Fit, score and save; return the report (also written to `OUT.report.json`)."""
-    from visavoid.data.labelled_images import (
+    from visavoid.errors import ConvergenceWarning
+    from visavoid.mrf.filter_bank import FilterBankConfig
+    from visavoid.mrf.images import (
         load_labelled_folder,
         render_labelled_images,
         train_val_split,
     )
-    from visavoid.errors import ConvergenceWarning
-    from visavoid.evaluation.region_metrics import cell_pr_curve, cells_to_pixels, plot_pr_curves
-    from visavoid.models.region_mrf import RegionMRF, class_value
-    from visavoid.perception.filter_bank import FilterBankConfig
+    from visavoid.mrf.metrics import cell_pr_curve, cells_to_pixels, plot_pr_curves
+    from visavoid.mrf.region_mrf import RegionMRF, class_value
 
     classes = tuple(c.strip() for c in cfg.classes.split(",") if c.strip())
     if not classes:
@@ -138,7 +138,7 @@ def run(cfg) -> dict:
     truth = np.stack([test.labels == int(class_value(c)) for c in classes], axis=1)
     cell = bank.config.cell_px
     shape = test.labels.shape[1:]
-    from visavoid.models.region_mrf import shift_log_odds
+    from visavoid.mrf.region_mrf import shift_log_odds
 
     local, shifted, smoothed, spikes, energy, infer_ms = [], [], [], [], [], []
     with warnings.catch_warnings():

@@ -43,7 +43,7 @@ class TruthPolicy:
     expert = True
 
     def __init__(self, classes=SEQUENCE_CLASSES, *, threshold: float = 0.1, order=None):
-        from visavoid.policies.mrf import DEFAULT_MASKS, preference_order
+        from visavoid.mrf.policy import DEFAULT_MASKS, preference_order
 
         self.classes = tuple(classes)
         self.threshold = float(threshold)
@@ -55,7 +55,7 @@ class TruthPolicy:
         self.info = {}
 
     def act(self, obs) -> Manoeuvre:
-        from visavoid.policies.mrf import choose, truth_scores
+        from visavoid.mrf.policy import choose, truth_scores
 
         if obs.truth is None or not obs.truth.labels:
             raise ValueError("TruthPolicy reads the simulator's labels; this robot has none.")

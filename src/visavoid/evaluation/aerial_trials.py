@@ -185,7 +185,7 @@ def save_trial_sheet(path, shots, *, title: str | None = None, columns: int = 4)
     from matplotlib.patches import Rectangle
 
     from visavoid.evaluation.plots import _save
-    from visavoid.evaluation.region_metrics import cells_to_pixels
+    from visavoid.mrf.metrics import cells_to_pixels
 
     if not shots:
         raise ValueError("save_trial_sheet needs at least one trial.")
@@ -203,7 +203,7 @@ def save_trial_sheet(path, shots, *, title: str | None = None, columns: int = 4)
         shown = image.astype(np.float32) / 255.0
         shown[obstacle] = 0.5 * shown[obstacle] + 0.5 * np.array([1.0, 0.1, 0.6])
         ax.imshow(shown)
-        from visavoid.policies.mrf import DEFAULT_MASKS
+        from visavoid.mrf.policy import DEFAULT_MASKS
 
         for mask in DEFAULT_MASKS:
             if mask.manoeuvre not in result.order:

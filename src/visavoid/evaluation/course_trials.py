@@ -34,7 +34,7 @@ from visavoid.tasks.course import (
 
 def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
     """Run one course trial in this process."""
-    from visavoid.experts.key_operator import CourseOperator
+    from visavoid.fumebot.operator import CourseOperator
     from visavoid.policies import make_policy
     from visavoid.runtime import rollout
     from visavoid.sim.sim_robot import make_sim_robot

@@ -557,7 +557,7 @@ def record_trial(
     """
     from tqdm import tqdm
 
-    from visavoid.perception.optical_flow import FlowConfig, FlowPipeline
+    from visavoid.flow.optical_flow import FlowConfig, FlowPipeline
     from visavoid.policies import make_policy
     from visavoid.robot.specs import DiffDriveConfig, robot_config
     from visavoid.runtime import Progress, rollout

@@ -130,7 +130,7 @@ def model_policy(model) -> str:
     saved = configs.read_policy_config(model)
     if saved is not None:
         return saved[0]
-    from visavoid.models._checkpoint import checkpoint_paths, read_json
+    from visavoid.core.checkpoint import checkpoint_paths, read_json
 
     json_path, _ = checkpoint_paths(model)
     if not json_path.is_file():
@@ -264,7 +264,7 @@ class ConstantPolicy:
 
 
 def _vff(robot_config, **options):
-    from visavoid.experts.vff import VFFNavigator
+    from visavoid.flow.vff import VFFNavigator
 
     return VFFNavigator.for_robot(robot_config, **options)
 
@@ -295,17 +295,17 @@ register_policy(
     options_of=_of("visavoid.experts.scripted", "ScriptedDriver"),
     tasks=_BOTH,
 )
-register_policy("vff", _vff, options_of=_of("visavoid.experts.vff", "VFFConfig"), tasks=_BOTH)
+register_policy("vff", _vff, options_of=_of("visavoid.flow.vff", "VFFConfig"), tasks=_BOTH)
 register_policy(
     "vff-nofailsafe",
     lambda robot_config, **o: _vff(robot_config, failsafe=False, **o),
-    options_of=_of("visavoid.experts.vff", "VFFConfig"),
+    options_of=_of("visavoid.flow.vff", "VFFConfig"),
     tasks=_BOTH,
 )
 for _name, _module, _cls, _tasks in (
-    ("nnoa", "visavoid.policies.nnoa", "NNOAPolicy", ("ground",)),
-    ("mrf", "visavoid.policies.mrf", "MRFPolicy", ("hover", "sequence")),
-    ("cnn", "visavoid.policies.cnn", "CNNPolicy", ("course",)),
+    ("nnoa", "visavoid.flow.policy", "NNOAPolicy", ("ground",)),
+    ("mrf", "visavoid.mrf.policy", "MRFPolicy", ("hover", "sequence")),
+    ("cnn", "visavoid.fumebot.policy", "CNNPolicy", ("course",)),
 ):
     register_policy(
         _name,

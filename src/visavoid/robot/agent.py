@@ -31,7 +31,7 @@ from typing import Protocol
 import numpy as np
 
 from visavoid.errors import ConfigError
-from visavoid.robot.fumebot_keys import keys_command  # also kept for `robot.agent.keys_command`
+from visavoid.robot.fumebot_keys import keys_command
 from visavoid.robot.interfaces import Command
 from visavoid.robot.link import AgentLink, Message
 from visavoid.robot.specs import AerialConfig, robot_config

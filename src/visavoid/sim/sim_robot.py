@@ -2,8 +2,7 @@
 
 `SimRobot` drives a differential-drive base (Pioneer, FumeBot) through MuJoCo physics;
 `AerialSimRobot` flies the kinematic aerial robot. `make_sim_robot` builds either from a
-world and a robot name. (Their old home, `visavoid.robot.sim_robot` and
-`visavoid.robot.aerial`, still answers for older code.)
+world and a robot name.
 
 >>> from visavoid.sim.worlds import make_world
 >>> robot = make_sim_robot(make_world("office", seed=0), "pioneer", seed=0)

@@ -191,7 +191,7 @@ class HoverTask:
 
     def make_policy(self):
         """The spec's `MRFPolicy` (its class only, with `per_class`); kept as `policy`."""
-        from visavoid.policies.mrf import MRFPolicy
+        from visavoid.mrf.policy import MRFPolicy
 
         options = dict(self.spec.policy_options)
         if self.spec.per_class:
@@ -230,7 +230,7 @@ class HoverTask:
         return step.next_observation
 
     def metrics(self) -> AerialTrialResult:
-        from visavoid.policies.mrf import truth_scores
+        from visavoid.mrf.policy import truth_scores
 
         policy, step, spec = self.policy, self.step, self.spec
         if policy is None:
@@ -271,8 +271,8 @@ class HoverTask:
 def _add_flank(world, spec: AerialTrialSpec, config) -> str | None:
     """Move a copy of an obstacle of the trial's class onto one diagonal's path; return the
     diagonal, or None (a horizontal class, or no placement keeps the start clear)."""
-    from visavoid.models.region_mrf import class_value
-    from visavoid.policies.mrf import VERTICAL_CLASSES
+    from visavoid.mrf.policy import VERTICAL_CLASSES
+    from visavoid.mrf.region_mrf import class_value
 
     if spec.klass not in VERTICAL_CLASSES:
         return None
@@ -308,9 +308,9 @@ def _map_quality(info: dict, labels_px: np.ndarray, policy) -> tuple[float, floa
     """(share of true obstacle pixels found, share of free pixels called obstacle) in the
     union of the default masks of the order's manoeuvres (the same region whatever masks a
     run gives the policy); found is 1.0 when there is no obstacle there."""
-    from visavoid.evaluation.region_metrics import cells_to_pixels
-    from visavoid.models.region_mrf import class_value
-    from visavoid.policies.mrf import DEFAULT_MASKS
+    from visavoid.mrf.metrics import cells_to_pixels
+    from visavoid.mrf.policy import DEFAULT_MASKS
+    from visavoid.mrf.region_mrf import class_value
 
     h, w = labels_px.shape
     view = np.zeros((h, w), bool)

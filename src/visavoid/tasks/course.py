@@ -260,7 +260,7 @@ class CourseTask:
     """
 
     def __init__(self, spec: CourseTrialSpec):
-        from visavoid.experts.key_operator import CourseOperator
+        from visavoid.fumebot.operator import CourseOperator
         from visavoid.sim.worlds import make_world
 
         self.spec = spec

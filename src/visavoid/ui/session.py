@@ -824,7 +824,7 @@ class UISession:
 
     def _record(self, image: np.ndarray, now: float) -> None:
         from visavoid.data import Recorder
-        from visavoid.data.key_driving import key_meta
+        from visavoid.fumebot.driving import key_meta
         from visavoid.robot.interfaces import Command, Observation
 
         key = None if self.autopilot else motion_key(self.keys)

@@ -1,0 +1,163 @@
+"""What the FumeBot CNN reads: its input planes from recorded samples or a live episode.
+
+Memory (`MEMORY`, FumeBot paper Sections 4.3-4.4):
+- "none": the current frame;
+- "concat": the paper's snapshot memory: the bottom halves (80x30) of the frame
+  `past_frames` back (top) and of the current frame (bottom), one 80x60 image;
+- "stack": the frames `stack_offsets` back as channels;
+- "recurrent": the last `seq_len` frames (every `seq_stride`-th), oldest first, for the
+  recurrent network, trained on windows inside one episode.
+
+Action memory (`prev_key`, with memory none, concat or stack): the key pressed at the
+previous frame as three more input planes (one-hot, constant over the image). Training reads
+the operator's previous key (W at an episode's first frame); driving, the pilot's own.
+
+Past frames are clamped to the episode's first frame, in training (`KeySamples.past`) and
+while driving (`InputLayout.from_history`) alike, so that both give the same input.
+
+>>> layout = InputLayout("stack", stack_offsets=(0, 2), prev_key=True)
+>>> layout.in_channels, layout.history_frames
+(5, 2)
+>>> frames = [np.full((60, 80), v, np.uint8) for v in (1, 2, 3)]
+>>> x = layout.from_history(frames, prev_key=0)
+>>> x.shape, x[0, :2, 0, 0].tolist(), x[0, 2:, 0, 0].tolist()
+((1, 5, 60, 80), [3, 1], [255, 0, 0])
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from visavoid.fumebot.cnn_nets import H, W
+from visavoid.fumebot.samples import SIDE_POINTS_M, KeySamples
+from visavoid.robot.fumebot_keys import KEYS
+
+MEMORY = ("none", "concat", "stack", "recurrent")
+
+
+def previous_keys(samples: KeySamples, idx: np.ndarray) -> np.ndarray:
+    """The key of the frame before each sample `idx` in its episode (W at the first)."""
+    idx = np.asarray(idx)
+    first = samples.frame[idx] == 0
+    return np.where(first, KEYS.index("W"), samples.key[idx - (~first)]).astype(np.int64)
+
+
+def with_key_planes(x: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """`x` (n, C, 60, 80) uint8 with 3 one-hot planes of `keys` (n,) after its C planes."""
+    planes = np.zeros((len(x), len(KEYS), H, W), np.uint8)
+    planes[np.arange(len(x)), np.asarray(keys, np.int64)] = 255
+    return np.concatenate([x, planes], axis=1)
+
+
+@dataclass(frozen=True)
+class InputLayout:
+    """The input of a CNN pilot with `memory` (one of `MEMORY`) and its settings (as for
+    `CNNPilot`): uint8 planes, (n, C, 60, 80), or (n, T, 60, 80) frames for "recurrent"."""
+
+    memory: str = "none"
+    past_frames: int = 10
+    stack_offsets: tuple[int, ...] = (0, 5, 10)
+    seq_len: int = 8
+    seq_stride: int = 2
+    prev_key: bool = False
+
+    @property
+    def in_channels(self) -> int:
+        """Input planes: the frames (stacked for "stack"), then 3 key planes with
+        `prev_key`."""
+        frames = len(self.stack_offsets) if self.memory == "stack" else 1
+        return frames + (len(KEYS) if self.prev_key else 0)
+
+    @property
+    def history_frames(self) -> int:
+        """Past frames (besides the current one) the model reads."""
+        return {
+            "none": 0,
+            "concat": self.past_frames,
+            "stack": max(self.stack_offsets),
+            "recurrent": (self.seq_len - 1) * self.seq_stride,
+        }[self.memory]
+
+    def new_history(self) -> deque:
+        """A frame buffer long enough for this memory."""
+        return deque(maxlen=self.history_frames + 1)
+
+    def _backs(self) -> list[int]:
+        """Frames back of each frame of a recurrent window, oldest first."""
+        return [(self.seq_len - 1 - k) * self.seq_stride for k in range(self.seq_len)]
+
+    def of_samples(
+        self, samples: KeySamples, idx: np.ndarray, prev_keys: np.ndarray | None = None
+    ) -> np.ndarray:
+        """uint8 inputs of samples `idx`; with `prev_key` the last 3 planes hold the previous
+        key (`prev_keys`, default the recorded one: `previous_keys`)."""
+        idx = np.asarray(idx)
+        g = samples.gray
+        if self.memory == "none":
+            x = g[idx][:, None]
+        elif self.memory == "concat":
+            past = g[samples.past(idx, self.past_frames)]
+            x = np.concatenate([past[:, H // 2 :], g[idx][:, H // 2 :]], axis=1)[:, None]
+        elif self.memory == "stack":
+            x = np.stack([g[samples.past(idx, o)] for o in self.stack_offsets], axis=1)
+        else:
+            x = np.stack([g[samples.past(idx, b)] for b in self._backs()], axis=1)
+        if self.prev_key:
+            keys = previous_keys(samples, idx) if prev_keys is None else prev_keys
+            x = with_key_planes(x, keys)
+        return x
+
+    def from_history(self, frames: list[np.ndarray], prev_key: int | None = None) -> np.ndarray:
+        """The (1, ...) input from the (60, 80) frames seen so far in this episode (newest
+        last); `prev_key` (the index of the key pressed at the previous frame, None = W)
+        feeds a `prev_key` model.
+
+        Raises:
+            ValueError: `prev_key` is not a key index."""
+        n = len(frames)
+
+        def back(k):
+            return frames[max(0, n - 1 - k)]
+
+        if self.memory == "none":
+            x = frames[-1][None, None]
+        elif self.memory == "concat":
+            x = np.concatenate([back(self.past_frames)[H // 2 :], frames[-1][H // 2 :]])[None, None]
+        elif self.memory == "stack":
+            x = np.stack([back(o) for o in self.stack_offsets])[None]
+        else:
+            x = np.stack([back(b) for b in self._backs()])[None]
+        if self.prev_key:
+            k = KEYS.index("W") if prev_key is None else int(prev_key)
+            if not 0 <= k < len(KEYS):
+                raise ValueError(f"prev_key must be a key index 0..{len(KEYS) - 1}. Got {k}.")
+            x = with_key_planes(x, np.array([k]))
+        return x
+
+    def mirrored(self, x, y, side, flip, rays=None):
+        """Samples `flip` mirrored left to right: frames flipped, W+A and W+D swapped (in the
+        label and the previous-key planes), left and right side targets swapped, the rays'
+        order reversed. Returns (x, y, side), or (x, y, side, rays) when given `rays`."""
+        if rays is not None:
+            x, y, side = self.mirrored(x, y, side, flip)
+            if flip.any():
+                rays = rays.copy()
+                rays[flip] = rays[flip][:, ::-1]
+            return x, y, side, rays
+        if not flip.any():
+            return x, y, side
+        x, y = x.copy(), y.copy()
+        x[flip] = x[flip][..., ::-1]
+        y[flip] = len(KEYS) - 1 - y[flip]  # W+A <-> W+D, W stays
+        if self.prev_key:
+            planes = x[flip]
+            planes[:, -len(KEYS) :] = planes[:, -len(KEYS) :][:, ::-1]
+            x[flip] = planes
+        if side is not None:
+            half = len(SIDE_POINTS_M) // 2  # the left points, then the right in the same order
+            side = side.copy()
+            side[flip] = np.concatenate([side[flip][:, half:], side[flip][:, :half]], axis=1)
+        return x, y, side

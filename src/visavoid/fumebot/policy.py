@@ -1,0 +1,220 @@
+"""The `cnn` policy: the FumeBot CNN pilot presses one of W+A, W, W+D each frame.
+
+As in the paper, the class scores are rounded to a one-hot key; when no class is clearly
+preferred (the highest score under `threshold`) the prediction is rejected and the robot
+stops. Memory models read the frames of the current episode from a buffer that `reset`
+empties; an action-memory model (`prev_key`) reads the key this policy pressed at the
+previous frame (W after a stop or a reset, as the robot then is not turning).
+
+With `memory.hold_s` > 0 (a model with a ray range head, `visavoid train cnn
+--ray-weight`) the policy keeps the obstacle points the head sees in a `RayMemory`, carried
+by the gyro and wheel odometry for that many seconds, and its guards (`visavoid.policies.
+guards`: veto, path check, sweep check, brake) may change the network's key by what the
+memory holds, including what has left the camera's view.
+
+The settings are one typed config, `CNNPolicyConfig`, saved beside a model
+(`MODEL.policy.json`, `visavoid configure`) and loaded with it by `make_policy`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field
+
+from visavoid.core.config import config
+from visavoid.errors import ConfigError
+from visavoid.fumebot.guards import GuardConfig, GuardPipeline, GuardView
+from visavoid.fumebot.ray_memory import RayMemory
+from visavoid.fumebot.samples import SIDE_CLEAR_M, SIDE_POINTS_M
+from visavoid.robot.fumebot_keys import KEYS, gray_input, motion_command
+from visavoid.robot.interfaces import Command, Observation
+from visavoid.robot.specs import FumeBotConfig
+
+_POINTS = np.asarray(SIDE_POINTS_M)
+_LEFT = _POINTS[:, 1] > 0  # the robot's left (+y): W+A turns towards it
+_AHEAD = _POINTS[:, 0] > 0
+
+
+@config("the cnn policy's memory")
+class MemoryConfig:
+    """The ray memory (`RayMemory`).
+
+    Attributes:
+        hold_s: keep the obstacle points the ray head sees this many seconds (0: no memory;
+            5 in the notes). Needs a model with a ray range head.
+        yaw: what turns the memory: "gyro" (the body's yaw rate: wheel odometry under-reads
+            FumeBot's turns by about 15 % in the simulator, as skidding wheels do) or
+            "odometry" (for a robot without a gyro).
+    """
+
+    hold_s: Annotated[float, Field(ge=0, le=60)] = 0.0
+    yaw: Literal["gyro", "odometry"] = "gyro"
+
+
+@config("the cnn policy")
+class CNNPolicyConfig:
+    """How the `cnn` policy drives a trained model.
+
+    Attributes:
+        threshold: the highest class score must reach this, else the robot stops (the
+            paper's rejection of uncertain predictions); 0 never rejects.
+        int8: run the dense layers in int8 (dynamic quantisation): faster on a CPU.
+        runtime: "torch", or "onnx" for ONNX Runtime (the `onnx` extra; feedforward
+            models), int8 or float32 as `int8` says.
+        camera: camera to read (default: the robot's first).
+        memory: the ray memory (`MemoryConfig`).
+        guard: the guards that read it (`visavoid.fumebot.guards.GuardConfig`).
+    """
+
+    threshold: Annotated[float, Field(ge=0, le=1)] = 0.5
+    int8: bool = False
+    runtime: Literal["torch", "onnx"] = "torch"
+    camera: str | None = None
+    memory: MemoryConfig = dataclasses.field(default_factory=MemoryConfig)
+    guard: GuardConfig = dataclasses.field(default_factory=GuardConfig)
+
+    def __post_init__(self):
+        if self.guard.any and not self.memory.hold_s:
+            raise ValueError(
+                "the guards read the ray memory; set memory.hold_s > 0 (with a model "
+                "trained with --ray-weight), or turn the guards off."
+            )
+
+
+class CNNPolicy:
+    """Frames of the robot's first camera -> a FumeBot key -> a velocity command.
+
+    Args:
+        robot_config: the robot; its first camera feeds the network. On a robot other than
+            FumeBot the keys map to FumeBot's motions at their default speeds.
+        model: path of a model written by `visavoid train cnn`.
+        config: the settings (`CNNPolicyConfig`); without it, the config saved beside the
+            model (`MODEL.policy.json`), else the defaults. Keyword arguments set its
+            fields on top (`threshold=0`, `memory={"hold_s": 5}`, `guard=GuardConfig(
+            veto_m=0.2)`, `**{"guard.brake_s": 0.25}`).
+
+    Attributes:
+        config: the settings it runs with.
+        info: {"scores": {key: score}, "key": pressed key or None, "rejected": bool,
+            "mode": "drive", "rejected", "guard" (a guard changed the key) or "brake",
+            "guards": names of the guards that changed it, "infer_ms": float,
+            "motion": the FumeBot motion driven}; with the ray memory also "side":
+            {"left", "right"} (the clearances the guards read, on the side scale),
+            "remembered" (its point count) and, with the sweep check, "contact_s".
+
+    Raises:
+        CheckpointError: the model files are missing or invalid.
+        ConfigError: a bad setting, a ray memory for a model without a ray head, or a
+            camera the robot does not have.
+    """
+
+    name = "cnn"
+    expert = False
+
+    def __init__(
+        self, robot_config, model: str | Path, config: CNNPolicyConfig | None = None, **options
+    ):
+        from visavoid.fumebot.cnn import CNNPilot
+        from visavoid.policies import resolve_config
+
+        self.config = config = resolve_config("cnn", model, config, options)
+        cameras = [c.name for c in robot_config.cameras]
+        if not cameras:
+            raise ConfigError("The cnn policy needs a robot with a camera.")
+        if config.camera is not None and config.camera not in cameras:
+            raise ConfigError(f"Camera {config.camera!r} is not on the robot; it has {cameras}.")
+        self.camera = config.camera or cameras[0]
+        self.pilot = CNNPilot.load(model)
+        if config.runtime == "onnx":
+            self.pilot = self.pilot.onnx(int8=config.int8)
+        elif config.int8:
+            self.pilot = self.pilot.quantized()
+        self.threshold = config.threshold
+        if config.memory.hold_s and not self.pilot.ray_outputs:
+            raise ConfigError(
+                f"{model}: memory.hold_s needs a model with a ray range head; train one with "
+                f"`visavoid train cnn --ray-weight 3`, or set memory.hold_s 0."
+            )
+        self.memory = RayMemory(hold_s=config.memory.hold_s) if config.memory.hold_s else None
+        self.guards = GuardPipeline.from_config(config.guard)
+        self.robot_config = (
+            robot_config if isinstance(robot_config, FumeBotConfig) else FumeBotConfig()
+        )
+        self.info: dict = {}
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode: forget the past frames and what the memory holds."""
+        self._frames = self.pilot.new_history()
+        self._prev_key: int | None = None
+        self._view: GuardView | None = None
+        self._reasons: list[str] = []
+        self._last_t: float | None = None
+        self._last_cmd = Command(0.0, 0.0)
+        if self.memory is not None:
+            self.memory.reset()
+        self.info = {}
+
+    def decide(self, image: np.ndarray) -> tuple[str | None, np.ndarray]:
+        """(key or None when rejected or braked, (3,) scores) for the next RGB frame."""
+        self._frames.append(gray_input(image))
+        x = self.pilot.input_from_history(list(self._frames), self._prev_key)
+        scores, heads = self.pilot.outputs_of_inputs(x)
+        scores = scores[0]
+        best = int(scores.argmax())
+        key = KEYS[best] if scores[best] >= self.threshold else None
+        self._view, self._reasons = None, []
+        if self.memory is not None:
+            self.memory.add(heads["rays"][0])
+            side = np.clip(self.memory.clearance(_POINTS) / SIDE_CLEAR_M, 0, 1)
+            left, right = (float(side[_AHEAD & m].min()) for m in (_LEFT, ~_LEFT))
+            self._view = GuardView(scores, (left, right), self.memory, self.robot_config)
+            key, self._reasons = self.guards(key, self._view)
+        self._prev_key = None if key is None else KEYS.index(key)
+        return key, scores
+
+    def act(self, obs: Observation) -> Command:
+        if self.camera not in obs.images:
+            raise ValueError(
+                f"The cnn policy reads camera {self.camera!r}, but the observation has "
+                f"{sorted(obs.images)}."
+            )
+        t0 = time.perf_counter()
+        if self.memory is not None:  # carry what was seen by how far the robot went
+            dt = 0.0 if self._last_t is None else obs.t_s - self._last_t
+            moved = obs.odometry if obs.odometry is not None else self._last_cmd
+            w = float(obs.gyro_rad_s[2]) if self.config.memory.yaw == "gyro" else moved.w_rad_s
+            self.memory.move(moved.v_m_s, w, dt)
+            self._last_t = obs.t_s
+        key, scores = self.decide(obs.images[self.camera])
+        braked = "brake" in self._reasons
+        self.info = {
+            "scores": {k: round(float(s), 4) for k, s in zip(KEYS, scores, strict=True)},
+            "key": key,
+            "rejected": key is None and not braked,
+            "mode": (
+                "brake"
+                if braked
+                else "rejected"
+                if key is None
+                else ("guard" if self._reasons else "drive")
+            ),
+            "guards": list(self._reasons),
+            "infer_ms": round((time.perf_counter() - t0) * 1000, 3),
+        }
+        if self._view is not None:
+            left, right = self._view.side
+            self.info["side"] = {"left": round(left, 4), "right": round(right, 4)}
+            self.info["remembered"] = len(self.memory.points)
+            if self._view.contact_s is not None:
+                self.info["contact_s"] = self._view.contact_s
+        self.info["motion"] = key
+        self._last_cmd = (
+            Command(0.0, 0.0) if key is None else motion_command(key, self.robot_config)
+        )
+        return self._last_cmd
