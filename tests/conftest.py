@@ -12,6 +12,18 @@ import pytest
 from visavoid.sim.worlds.custom import custom_world as hand_world
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+#: session fixtures that cost a pipeline run each: the tests that use them share one worker
+SHARED_RUNS = ("tiny_demo", "mrf_pole_fence")
+
+
+def pytest_collection_modifyitems(config, items):
+    """With pytest-xdist (`-n auto --dist loadgroup`, the README's test command), keep each
+    module's tests on one worker (its module-scoped fixtures are built once), and every test
+    of a shared pipeline run (`SHARED_RUNS`) on one worker too."""
+    for item in items:
+        shared = [f for f in SHARED_RUNS if f in getattr(item, "fixturenames", ())]
+        group = "shared-runs" if shared else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(autouse=True)
