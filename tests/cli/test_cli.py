@@ -43,7 +43,7 @@ def test_worlds_lists_every_world_with_a_description(capsys):
 )
 def test_view_writes_map_and_camera_views(tmp_path, world, robot, variant):
     out = view.run(
-        view.Config(world=world, seed=2, out=tmp_path / "v.png", robot=robot, variant=variant)
+        view.Config(world=world, world_seed=2, out=tmp_path / "v.png", robot=robot, variant=variant)
     )
     img = _png_size(out)
     assert img.shape[1] > 1000 and img.std() > 20

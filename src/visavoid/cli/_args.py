@@ -38,6 +38,34 @@ def opt(
     return dataclasses.field(default=default, metadata=meta)
 
 
+#: what the shared options mean, the same in every command that has them
+SEED_HELP = "seed of the random draws other than the world layouts"
+WORLD_SEED_HELP = "seed of the world layout"
+WORKERS_HELP = "worker processes, 1..64"
+PROGRESS_HELP = "show a progress bar"
+
+
+def seed_opt(draws: str, default: int = 0):
+    """`--seed`: every random draw of the command but the world layouts (`draws` names them:
+    start poses, sensor noise, slips, initial weights...)."""
+    return opt(default, f"{SEED_HELP}: {draws}")
+
+
+def world_seed_opt(note: str = "", default: int = 0):
+    """`--world-seed`: the world layout (`note`: e.g. the first of a range)."""
+    return opt(default, WORLD_SEED_HELP + (f" ({note})" if note else ""))
+
+
+def workers_opt(default: int = 2):
+    """`--workers`: worker processes (checked by `check_workers`)."""
+    return opt(default, WORKERS_HELP)
+
+
+def progress_opt():
+    """`--progress/--no-progress`."""
+    return opt(True, PROGRESS_HELP)
+
+
 def add_arguments(parser: argparse.ArgumentParser, config_cls) -> None:
     """Add one option per field of `config_cls` (underscores become dashes)."""
     hints = typing.get_type_hints(config_cls)

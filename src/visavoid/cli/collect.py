@@ -24,7 +24,10 @@ from visavoid.cli._args import (
     check_workers,
     opt,
     prefixed,
+    progress_opt,
     reuse_failed_collection,
+    seed_opt,
+    workers_opt,
 )
 from visavoid.errors import ConfigError
 
@@ -40,8 +43,8 @@ class Config:
     seconds: float = opt(60.0, "simulated seconds per episode")
     sample_hz: float = opt(3.0, "samples per simulated second")
     backend: str = opt("lk", "flow backend", choices=["lk", "dis"])
-    workers: int = opt(2, "worker processes")
-    seed: int = opt(0, "seed of the perturbation draws")
+    workers: int = workers_opt()
+    seed: int = seed_opt("the perturbation draws (the worlds are seeds 0 and up, test 1000 and up)")
     driver: Path | None = opt(
         None,
         "an NNOA model that drives while the expert only labels (dataset aggregation, "
@@ -54,7 +57,7 @@ class Config:
         "--driver.recovery_votes 3)",
         dotted=("driver",),
     )
-    progress: bool = opt(True, "show a progress bar")
+    progress: bool = progress_opt()
     overwrite: bool = opt(
         False, "collect anew into an --out that holds an earlier collection (it is removed)"
     )

@@ -27,7 +27,11 @@ from visavoid.cli._args import (
     check_workers,
     opt,
     prefixed,
+    progress_opt,
     reuse_failed_collection,
+    seed_opt,
+    workers_opt,
+    world_seed_opt,
 )
 from visavoid.errors import ConfigError
 
@@ -58,8 +62,8 @@ class Config:
         "the operator's aim moves continuously with the robot (blended over the four plan "
         "cells around it) instead of jumping at plan-cell edges",
     )
-    world_seed: int = opt(0, "first world seed (evaluation uses 1000 and up)")
-    seed: int = opt(0, "seed of the starts and slips")
+    world_seed: int = world_seed_opt("the first; evaluation uses 1000 and up")
+    seed: int = seed_opt("the starts and the operator's slips")
     driver: Path | None = opt(
         None,
         "a CNN model that drives while the operator only labels (dataset aggregation, DAgger: "
@@ -72,7 +76,7 @@ class Config:
         "--driver.memory.hold_s 5 --driver.guard.veto_m 0.2: a ray-memory pilot drives)",
         dotted=("driver",),
     )
-    workers: int = opt(2, "worker processes")
+    workers: int = workers_opt()
     compression: str = opt("lzf", "image compression in the episode files", choices=["lzf", "none"])
     resume: bool = opt(
         False,
@@ -80,7 +84,7 @@ class Config:
         "collect.json): its finished episodes are kept and not driven again; give the same "
         "options as before",
     )
-    progress: bool = opt(True, "show a progress bar")
+    progress: bool = progress_opt()
 
 
 #: written when a collection starts: the options that decide which episodes it drives

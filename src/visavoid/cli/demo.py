@@ -36,7 +36,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import check_seconds, check_workers, opt
+from visavoid.cli._args import (
+    check_seconds,
+    check_workers,
+    opt,
+    progress_opt,
+    seed_opt,
+    workers_opt,
+    world_seed_opt,
+)
 from visavoid.errors import ConfigError, OutputExistsError
 from visavoid.sim.worlds import world_names
 
@@ -85,10 +93,10 @@ CNN_REPORT = ("train_frames", "test_frames", "epochs", "seconds", "test_accuracy
 class Config:
     out: Path = opt(Path("visavoid-demo"), "folder for everything the demo writes")
     world: str = opt("office", "world of the scripted-driver recording", choices=world_names)
-    seed: int = opt(
-        0,
-        "seed of the recording's world and episode, the collection, the training "
-        "and the trial starts",
+    seed: int = seed_opt(
+        "the recording's episode, the collection, the training and the trial starts (the "
+        "recording and the collection drive in world layouts of this seed too; the trials in "
+        "those of --world-seed)"
     )
     steps: int = opt(300, "control steps of 0.1 s of the scripted-driver recording")
     train_samples: int = opt(6000, "usable training samples to collect (mirrored included)")
@@ -101,7 +109,9 @@ class Config:
     recovery: bool = opt(True, "also train and run the recovery variant (the video then shows it)")
     trials: int = opt(4, "closed-loop trials per policy and world")
     trial_seconds: float = opt(30.0, "simulated seconds per trial")
-    world_seed: int = opt(500, "first world seed of the trials (layouts the collection never saw)")
+    world_seed: int = world_seed_opt(
+        "the first of the trials: layouts the collection never saw", default=500
+    )
     video_seconds: float = opt(30.0, "simulated seconds of the lab video")
     mrf: bool = opt(True, "also run the single-image MRF pipeline (region model, aerial trials)")
     mrf_images: int = opt(120, "labelled images rendered for the region model (80/20 split)")
@@ -120,9 +130,9 @@ class Config:
     )
     cnn_seconds: float = opt(60.0, "longest operator drive and course trial, simulated s")
     cnn_trials: int = opt(2, "course trials per corridor test and pilot")
-    workers: int = opt(2, "worker processes for the collection and the trials")
+    workers: int = workers_opt()
     quick: bool = opt(False, "smoke-test scale for the stage options left at their defaults")
-    progress: bool = opt(True, "show progress bars")
+    progress: bool = progress_opt()
 
 
 def _apply_quick(cfg: Config) -> Config:
@@ -232,6 +242,7 @@ def _record(cfg: Config) -> dict:
         drive.Config(
             out=dataset_dir,
             world=cfg.world,
+            world_seed=cfg.seed,
             seed=cfg.seed,
             robot="pioneer",
             episodes=1,

@@ -12,7 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.cli._args import check_count, check_out_folder, opt
+from visavoid.cli._args import (
+    check_count,
+    check_out_folder,
+    opt,
+    progress_opt,
+    seed_opt,
+    world_seed_opt,
+)
 from visavoid.cli.view import world_options
 from visavoid.sim.worlds import world_names
 
@@ -21,7 +28,8 @@ from visavoid.sim.worlds import world_names
 class Config:
     out: Path = opt(Path("visavoid-data"), "dataset folder to create or append to")
     world: str = opt("office", "world name (see `visavoid worlds`)", choices=world_names)
-    seed: int = opt(0, "world seed; episode e starts from a pose drawn with seed*1000+e")
+    world_seed: int = world_seed_opt()
+    seed: int = seed_opt("the start poses (episode e: seed*1000+e) and the sensor noise")
     robot: str = opt("pioneer", "ground robot", choices=["pioneer", "fumebot"])
     episodes: int = opt(2, "episodes to record")
     steps: int = opt(300, "control steps (0.1 s each) per episode at most")
@@ -29,7 +37,7 @@ class Config:
     variant: str | None = opt(None, "world variant, for worlds that have one")
     stop_on_collision: bool = opt(True, "end an episode at its first collision")
     durable: bool = opt(False, "fsync each finished episode (survives a power cut; slower)")
-    progress: bool = opt(True, "show a progress bar")
+    progress: bool = progress_opt()
 
 
 @dataclass
@@ -61,7 +69,7 @@ def run(cfg: Config) -> DriveSummary:
     check_count("--episodes", cfg.episodes, 1)
     check_count("--steps", cfg.steps, 1, 36_000, "0.1 s each: at most an hour an episode")
     check_out_folder(cfg.out)
-    world = make_world(cfg.world, cfg.seed, **world_options(cfg.world, cfg.variant))
+    world = make_world(cfg.world, cfg.world_seed, **world_options(cfg.world, cfg.variant))
     summary = DriveSummary(out=cfg.out, world=world)
     with make_sim_robot(world, cfg.robot, seed=cfg.seed) as robot:
         summary.robot_config = robot.config
@@ -89,7 +97,7 @@ def run(cfg: Config) -> DriveSummary:
                 policy.reset(ep_seed)
                 with rec.episode(
                     world=cfg.world,
-                    world_seed=cfg.seed,
+                    world_seed=cfg.world_seed,
                     episode_seed=ep_seed,
                     driver=cfg.driver,
                     start=str(robot.start_pose),

@@ -30,7 +30,16 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import check_out_folder, check_seconds, check_workers, opt
+from visavoid.cli._args import (
+    check_out_folder,
+    check_seconds,
+    check_workers,
+    opt,
+    progress_opt,
+    seed_opt,
+    workers_opt,
+    world_seed_opt,
+)
 from visavoid.errors import ConfigError
 from visavoid.evaluation.course_trials import COURSE_TESTS
 from visavoid.sim.worlds import world_names
@@ -44,11 +53,13 @@ class Config:
         short="--policy",
     )
     world: str = opt("office", "world to run in", choices=world_names)
-    world_seed: int = opt(0, "first world seed; trial i runs in world seed + i // starts_per_world")
+    world_seed: int = world_seed_opt(
+        "the first: trial i runs in world seed + i // starts_per_world"
+    )
     starts_per_world: int = opt(10, "trials per world seed before moving to the next seed")
     trials: int = opt(10, "trials per policy")
     seconds: float = opt(60.0, "simulated seconds per trial")
-    seed: int = opt(0, "seed of the random start poses and of the policies")
+    seed: int = seed_opt("the start poses, the sensor noise and the policies")
     robot: str | None = opt(
         None,
         "pioneer, fumebot or aerial (default: aerial for mrf, else pioneer); or "
@@ -97,10 +108,10 @@ class Config:
         "every entry)",
         dotted=("LABEL", "policy"),
     )
-    workers: int = opt(2, "worker processes")
+    workers: int = workers_opt()
     maps: int = opt(3, "how many starts get a map with every policy's path")
     out: Path = opt(Path("visavoid-eval"), "folder for results.json and the maps")
-    progress: bool = opt(True, "show a progress bar")
+    progress: bool = progress_opt()
 
 
 def build_specs(cfg: Config) -> list:

@@ -33,7 +33,7 @@ import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import opt, world_seed_opt
 from visavoid.errors import ConfigError, InputNotFoundError
 
 TOKEN_ENV = "VISAVOID_LINK_TOKEN"
@@ -61,7 +61,7 @@ class Config:
     thermal: str = opt("", "hardware: a Lepton UVC thermal camera's index or device (none: no)")
     baud: int = opt(115200, "hardware: serial line speed")
     world: str = opt("office", "sim: world", choices=_world_names)
-    world_seed: int = opt(0, "sim: world seed")
+    world_seed: int = world_seed_opt("sim backend")
     robot: str = opt("pioneer", "sim: ground robot", choices=["pioneer", "fumebot"])
     start: int = opt(0, "sim: index of the world's start pose")
     sources: str = opt(

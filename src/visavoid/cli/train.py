@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.cli._args import check_out_folder, opt
+from visavoid.cli._args import check_out_folder, opt, seed_opt
 from visavoid.errors import ConfigError, OutputExistsError
 
 
@@ -63,7 +63,9 @@ class Config:
     n_hidden: int = opt(8, "hidden neurons")
     max_epochs: int = opt(500, "RPROP epochs at most")
     patience: int = opt(30, "early-stopping patience, epochs")
-    seed: int = opt(0, "initialisation seed (mrf: also of the rendered images and split)")
+    seed: int = seed_opt(
+        "the initial weights and the batch order (mrf: also the rendered images and the split)"
+    )
     images: int = opt(120, "mrf: labelled images to render (80/20 split per world)")
     labelled: Path | None = opt(
         None,

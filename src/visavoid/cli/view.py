@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import opt
+from visavoid.cli._args import opt, seed_opt, world_seed_opt
 from visavoid.errors import ConfigError
 from visavoid.robot.specs import robot_names
 from visavoid.sim.worlds import world_names
@@ -23,7 +23,8 @@ class Config:
     world: str = opt(
         "office", "world name (see `visavoid worlds`)", positional=True, choices=world_names
     )
-    seed: int = opt(0, "world seed")
+    world_seed: int = world_seed_opt()
+    seed: int = seed_opt("the sensor noise of the robot shown")
     out: Path = opt(Path("view.png"), "PNG file to write")
     robot: str = opt("pioneer", "robot whose cameras are shown", choices=robot_names)
     variant: str | None = opt(None, "world variant, for worlds that have one")
@@ -51,7 +52,7 @@ def run(cfg: Config) -> Path:
     if cfg.out.suffix.lower() != ".png":
         raise ConfigError(f"--out must name a .png file. Got {str(cfg.out)!r}.")
     world = make_world(
-        cfg.world, cfg.seed, randomize=cfg.randomize, **world_options(cfg.world, cfg.variant)
+        cfg.world, cfg.world_seed, randomize=cfg.randomize, **world_options(cfg.world, cfg.variant)
     )
     with make_sim_robot(world, cfg.robot, seed=cfg.seed, start=cfg.start) as robot:
         path = save_view(
@@ -59,7 +60,7 @@ def run(cfg: Config) -> Path:
             world,
             robot.observe(),
             robot.config,
-            title=f"{cfg.world} (seed {cfg.seed}), {cfg.robot} at start {cfg.start}",
+            title=f"{cfg.world} (seed {cfg.world_seed}), {cfg.robot} at start {cfg.start}",
         )
     print(f"wrote {path}")
     return path
