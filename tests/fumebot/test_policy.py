@@ -80,6 +80,10 @@ def test_keys_become_fumebot_motions_with_their_scores(model):
     for _ in range(4):  # the memory needs the past frames to see the bar in both halves
         policy.act(Observation(0.0, {"front": _frame(65)}))
     assert policy.info["key"] == "W+A"
+    decision = policy.decide(Observation(0.0, {"front": _frame(65)}))  # the typed record
+    assert decision.action == motion_command("W+A", config) and decision.mode == "drive"
+    assert set(decision.scores) == {"W+A", "W", "W+D"} and decision.info["key"] == "W+A"
+    assert decision.as_info() == policy.info
 
 
 def test_an_uncertain_prediction_is_rejected_and_the_robot_stops(model):

@@ -192,3 +192,41 @@ def test_step_is_frozen():
     step = Step(0, 0.0, obs, Command(0, 0), Command(0, 0), {}, obs)
     with pytest.raises(AttributeError):
         step.index = 1
+
+
+def test_a_policys_decision_is_the_steps_record_and_act_is_not_called():
+    """A policy with `decide` gives the rollout a typed `Decision`: the step keeps its
+    action, mode and scores (and the rest of its info), and `act` is never asked."""
+    from visavoid.core import Decision
+
+    class Deciding:
+        def decide(self, obs):
+            mode = "slow" if obs.t_s < 0.15 else "fast"
+            return Decision(Command(0.1, 0.0), mode=mode, scores={"go": 0.9}, info={"k": 1})
+
+        def act(self, obs):
+            raise AssertionError("rollout must use decide")
+
+    log = StepLog()
+    rollout(LineRobot(), Deciding(), FixedSteps(3), hooks=[log])
+    assert [s.info["mode"] for s in log.steps] == ["slow", "slow", "fast"]
+    assert all(s.info == {"k": 1, "mode": s.info["mode"], "scores": {"go": 0.9}} for s in log.steps)
+    assert [s.action for s in log.steps] == [Command(0.1, 0.0)] * 3
+
+
+def test_the_environment_steps_the_same_loop():
+    """`VisavoidEnv.step` advances a `Rollout`: the reward is the distance of the step and
+    the episode's steps are counted by its task."""
+    import gymnasium as gym
+
+    import visavoid.sim.env  # noqa: F401 - registers the ids
+
+    env = gym.make("visavoid/Ground-v0", world="corridor", robot="pioneer", max_steps=3)
+    env.reset(seed=0, options={"start": 0})
+    rewards = [env.step(np.array([0.2, 0.0], np.float32))[1] for _ in range(2)]
+    inner = env.unwrapped
+    assert inner._run.last.index == 1 and inner._task.steps == 2
+    assert all(0.01 < r < 0.03 for r in rewards)  # 0.2 m/s for 0.1 s
+    *_, truncated, _ = env.step(np.array([0.2, 0.0], np.float32))
+    assert truncated
+    env.close()

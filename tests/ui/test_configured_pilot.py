@@ -56,6 +56,7 @@ def test_the_ui_autopilot_runs_the_configured_pilot(agent, pilot, tmp_path):  # 
         # it drives: each frame the policy acts, its ray memory and the sweep check report
         assert _wait(lambda: "contact_s" in session.policy_info, timeout_s=30)
         assert session.policy_info["mode"] in ("drive", "guard", "brake")
+        assert isinstance(session.policy_info["guards"], list)  # which guards changed the key
     finally:
         session.close()
 

@@ -4,6 +4,6 @@ Nothing here imports MuJoCo, torch or the simulator: a robot agent, a remote cli
 test can use these types without them.
 """
 
-from visavoid.core.step import Hook, Step, Task
+from visavoid.core.step import Decision, Hook, Step, Task
 
-__all__ = ["Hook", "Step", "Task"]
+__all__ = ["Decision", "Hook", "Step", "Task"]

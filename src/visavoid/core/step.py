@@ -1,5 +1,5 @@
-"""What one control step was (`Step`), what watches steps (`Hook`), and what decides when a
-rollout ends and what it measured (`Task`).
+"""What a policy chose (`Decision`), what one control step was (`Step`), what watches steps
+(`Hook`), and what decides when a rollout ends and what it measured (`Task`).
 
 `visavoid.runtime.rollout` is the loop that makes the steps; this module only names them.
 """
@@ -7,11 +7,53 @@ rollout ends and what it measured (`Task`).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
     from visavoid.robot.interfaces import Command, Manoeuvre, Observation
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What a policy chose for one observation, and why: `policy.decide(obs)`.
+
+    Attributes:
+        action: the `Command` or `Manoeuvre` to apply.
+        mode: what the policy did ("drive", "guard", "brake", "rejected", "recovery",
+            "turn"...), None for a policy without modes.
+        scores: how it scored its choices (key -> score, manoeuvre -> obstacle share,
+            heading outputs), None when it has none.
+        info: everything else it reports for this decision (internal outputs for plots,
+            overlays and tables: the key pressed, the flow field, times to contact...).
+
+    >>> from visavoid.robot.interfaces import Command
+    >>> d = Decision(Command(0.2, 0.0), mode="drive", info={"key": "W"})
+    >>> d.as_info()
+    {'key': 'W', 'mode': 'drive'}
+    >>> Decision.from_info(Command(0.2, 0.0), {"mode": "turn", "bias": 0.1}).mode
+    'turn'
+    """
+
+    action: Command | Manoeuvre
+    mode: str | None = None
+    scores: Any = None
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def as_info(self) -> dict:
+        """`info` with `mode` and `scores` where set: the flat record a `Step` keeps."""
+        out = dict(self.info)
+        if self.mode is not None:
+            out["mode"] = self.mode
+        if self.scores is not None:
+            out["scores"] = self.scores
+        return out
+
+    @classmethod
+    def from_info(cls, action, info: Mapping[str, Any] | None) -> Decision:
+        """A decision from an action and a flat record (`mode` and `scores` lifted out)."""
+        rest = dict(info or {})
+        return cls(action, rest.pop("mode", None), rest.pop("scores", None), rest)
 
 
 @dataclass(frozen=True)
@@ -25,10 +67,10 @@ class Step:
         observation: what the policy acted on.
         action: what the policy chose (`Command` or `Manoeuvre`).
         executed: what the robot executed after its limits (`Robot.apply`'s answer).
-        info: a shallow copy of the policy's `info` after `act` (mode, key, scores...);
-            empty for a policy without one.
+        info: the policy's `Decision` as a flat record (`Decision.as_info`: mode, scores
+            and the rest); empty for a policy that reports nothing.
         next_observation: the robot's observation after the step.
-        act_s: wall time of `policy.act`, s.
+        act_s: wall time of the policy's decision (`decide`, or `act`), s.
         apply_s: wall time of `robot.apply`, s.
         observe_s: wall time of reading `next_observation`, s.
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from visavoid.core.step import Decision
 from visavoid.robot.interfaces import Manoeuvre
 from visavoid.tasks.sequence import SequenceResult, SequenceTask
 
@@ -65,6 +66,10 @@ class TruthPolicy:
         self.info = {"scores": scores, "chosen": chosen, "all_unsafe": not safe}
         return Manoeuvre(chosen)
 
+    def decide(self, obs) -> Decision:
+        action = self.act(obs)
+        return Decision.from_info(action, self.info)
+
 
 class ForwardPolicy:
     """Always forward: the policy that never looks."""
@@ -82,6 +87,9 @@ class ForwardPolicy:
         self.info = {"chosen": "forward"}
         return Manoeuvre("forward")
 
+    def decide(self, obs) -> Decision:
+        return Decision(self.act(obs), info={"chosen": "forward"})
+
 
 def fly_sequence(
     policy,
@@ -92,7 +100,8 @@ def fly_sequence(
     seed: int = 0,
     max_steps: int = 12,
 ) -> SequenceResult:
-    """Fly `policy` (anything with `act(obs) -> Manoeuvre`) over the sequence course."""
+    """Fly `policy` (a `decide(obs)` or `act(obs)` giving a `Manoeuvre`) over the sequence
+    course."""
     from visavoid.runtime import rollout
     from visavoid.sim.aerial_robot import AerialSimRobot
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.core.step import Decision
 from visavoid.experts import read_scan
 from visavoid.robot.interfaces import Command, Observation
 
@@ -66,6 +67,15 @@ class ScriptedDriver:
         self._drift = 0.0
 
     def act(self, obs: Observation) -> Command:
+        """The action of `decide(obs)`."""
+        return self.decide(obs).action
+
+    def decide(self, obs: Observation) -> Decision:
+        """The command for the scan as a `Decision`."""
+        action = self._act(obs)
+        return Decision.from_info(action, self.info)
+
+    def _act(self, obs: Observation) -> Command:
         scan = read_scan(obs, self.angles_rad, "ScriptedDriver")
         w_max = math.radians(self.yaw_rate_max_deg_s)
         front = np.abs(self.angles_rad) < math.radians(35)

@@ -14,6 +14,7 @@ from typing import Annotated
 from pydantic import Field
 
 from visavoid.core.config import config
+from visavoid.core.step import Decision
 from visavoid.robot.interfaces import Command, Observation
 
 
@@ -95,6 +96,16 @@ class NNOAPolicy:
         self._votes = 0
 
     def act(self, obs: Observation) -> Command:
+        """The action of `decide(obs)`."""
+        return self.decide(obs).action
+
+    def decide(self, obs: Observation) -> Decision:
+        """The command for the next observation as a `Decision`: mode "start", "drive" or
+        "recovery", the network's outputs as scores, the flow field in `info`."""
+        action = self._act(obs)
+        return Decision.from_info(action, self.info)
+
+    def _act(self, obs: Observation) -> Command:
         if self._turning > 0:
             self._turning -= 1
             self.info = {"mode": "recovery", "heading_deg_s": 0.0}

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.core.step import Decision
 from visavoid.errors import ConfigError
 from visavoid.experts import read_scan
 from visavoid.robot.interfaces import Command, Observation
@@ -226,6 +227,15 @@ class VFFNavigator:
         self._mode = "drive"
 
     def act(self, obs: Observation) -> Command:
+        """The action of `decide(obs)`."""
+        return self.decide(obs).action
+
+    def decide(self, obs: Observation) -> Decision:
+        """The command for the scan as a `Decision` (its mode, the forces in `info`)."""
+        action = self._act(obs)
+        return Decision.from_info(action, self.info)
+
+    def _act(self, obs: Observation) -> Command:
         """The command for one control step, from the laser scan in `obs`.
 
         Raises:

@@ -28,6 +28,7 @@ import numpy as np
 from scipy import ndimage
 
 from visavoid._validation import check_range
+from visavoid.core.step import Decision
 from visavoid.errors import ConfigError
 from visavoid.robot.fumebot_keys import KEYS, motion_command
 from visavoid.robot.interfaces import Command, Observation
@@ -253,6 +254,15 @@ class CourseOperator:
         return key
 
     def act(self, obs: Observation) -> Command:
+        """The action of `decide(obs)`."""
+        return self.decide(obs).action
+
+    def decide(self, obs: Observation) -> Decision:
+        """The key's command as a `Decision` (the key, the planned key and the aim in `info`)."""
+        action = self._act(obs)
+        return Decision.from_info(action, self.info)
+
+    def _act(self, obs: Observation) -> Command:
         """The velocity command of `press(obs.truth.pose)` (the Policy protocol)."""
         if obs.truth is None:
             raise ValueError(

@@ -27,6 +27,7 @@ import numpy as np
 from pydantic import Field
 
 from visavoid.core.config import config
+from visavoid.core.step import Decision
 from visavoid.errors import ConfigError
 from visavoid.fumebot.guards import GuardConfig, GuardPipeline, GuardView
 from visavoid.fumebot.ray_memory import RayMemory
@@ -160,7 +161,7 @@ class CNNPolicy:
             self.memory.reset()
         self.info = {}
 
-    def decide(self, image: np.ndarray) -> tuple[str | None, np.ndarray]:
+    def choose_key(self, image: np.ndarray) -> tuple[str | None, np.ndarray]:
         """(key or None when rejected or braked, (3,) scores) for the next RGB frame."""
         self._frames.append(gray_input(image))
         x = self.pilot.input_from_history(list(self._frames), self._prev_key)
@@ -179,6 +180,13 @@ class CNNPolicy:
         return key, scores
 
     def act(self, obs: Observation) -> Command:
+        """The command of `decide(obs)`."""
+        return self.decide(obs).action
+
+    def decide(self, obs: Observation) -> Decision:
+        """The key for the next frame as a `Decision`: the FumeBot motion's command, the
+        mode ("drive", "guard", "brake" or "rejected"), the rounded key scores, and in
+        `info` the key, the guards that changed it and the memory's readings."""
         if self.camera not in obs.images:
             raise ValueError(
                 f"The cnn policy reads camera {self.camera!r}, but the observation has "
@@ -191,7 +199,7 @@ class CNNPolicy:
             w = float(obs.gyro_rad_s[2]) if self.config.memory.yaw == "gyro" else moved.w_rad_s
             self.memory.move(moved.v_m_s, w, dt)
             self._last_t = obs.t_s
-        key, scores = self.decide(obs.images[self.camera])
+        key, scores = self.choose_key(obs.images[self.camera])
         braked = "brake" in self._reasons
         self.info = {
             "scores": {k: round(float(s), 4) for k, s in zip(KEYS, scores, strict=True)},
@@ -217,4 +225,4 @@ class CNNPolicy:
         self._last_cmd = (
             Command(0.0, 0.0) if key is None else motion_command(key, self.robot_config)
         )
-        return self._last_cmd
+        return Decision.from_info(self._last_cmd, self.info)

@@ -31,6 +31,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from visavoid.core.config import config
+from visavoid.core.step import Decision
 from visavoid.errors import ConfigError
 from visavoid.robot.interfaces import MANOEUVRES, Manoeuvre, Observation
 
@@ -269,6 +270,16 @@ class MRFPolicy:
         return labels, prediction, ms
 
     def act(self, obs: Observation) -> Manoeuvre:
+        """The action of `decide(obs)`."""
+        return self.decide(obs).action
+
+    def decide(self, obs: Observation) -> Decision:
+        """The manoeuvre for the image as a `Decision`: its scores (manoeuvre -> obstacle share)
+        and in `info` the maps, the safe set and the timings."""
+        action = self._act(obs)
+        return Decision.from_info(action, self.info)
+
+    def _act(self, obs: Observation) -> Manoeuvre:
         from visavoid.mrf.metrics import cells_to_pixels
 
         t0 = time.perf_counter()

@@ -1,7 +1,8 @@
 """The policy registry: names -> factories, so the CLI can list and build policies.
 
-A policy has `reset(seed)`, `act(obs) -> Command | Manoeuvre` and `info` (its last internal
-outputs). A policy registered with a typed config (`config_of`) is built from one: the
+A policy has `reset(seed)`, `decide(obs) -> Decision` (the action, the mode, the scores
+and the rest it reports), `act(obs)` (the action alone) and `info` (the last decision as a
+flat record). A policy registered with a typed config (`config_of`) is built from one: the
 config saved beside its model (`MODEL.policy.json`), if any, with the options given on top;
 the others take keyword options.
 
@@ -23,17 +24,23 @@ from typing import Protocol, runtime_checkable
 
 from visavoid._validation import did_you_mean
 from visavoid.core import config as configs
+from visavoid.core.step import Decision
 from visavoid.errors import CheckpointError, ConfigError, InputNotFoundError, UnknownOptionError
 from visavoid.robot.interfaces import Command, Manoeuvre, Observation
 
 
 @runtime_checkable
 class Policy(Protocol):
-    """Maps observations to commands."""
+    """Maps observations to decisions: `decide(obs)` is a `Decision` (the action, the mode,
+    the scores and the rest of what the policy reports), `act(obs)` its action alone, for
+    callers that need no more; `info` keeps the last decision as a flat record
+    (`Decision.as_info`) for interactive use."""
 
     info: dict
 
     def reset(self, seed: int | None = None) -> None: ...
+
+    def decide(self, obs: Observation) -> Decision: ...
 
     def act(self, obs: Observation) -> Command | Manoeuvre: ...
 
@@ -261,6 +268,9 @@ class ConstantPolicy:
 
     def act(self, obs: Observation) -> Command:
         return self.command
+
+    def decide(self, obs: Observation) -> Decision:
+        return Decision(self.command)
 
 
 def _vff(robot_config, **options):

@@ -114,14 +114,15 @@ def rollout(
 ):
     """Drive `robot` with `policy` until `task` says stop; return `task.metrics()`.
 
-    Each step: the policy acts on the observation, the robot applies the action and is
-    observed again; the `Step` goes to every hook's `on_step` (in `hooks` order), then to
-    `task.update`, which ends the rollout by returning True. The policy then sees
-    `task.next_observation(robot, step)`.
+    Each step: the policy decides on the observation (`policy.decide(obs)`, a `Decision`;
+    a policy with only `act(obs)` gives the action and its `info`), the robot applies the
+    action and is observed again; the `Step` goes to every hook's `on_step` (in `hooks`
+    order), then to `task.update`, which ends the rollout by returning True. The policy
+    then sees `task.next_observation(robot, step)`.
 
     Args:
         robot: a `visavoid.robot.Robot` (`observe`, `apply`, `close`).
-        policy: anything with `act(obs)`; its `info` dict, if any, is copied into each step.
+        policy: a `Policy` (`decide(obs) -> Decision`), or anything with `act(obs)`.
         task: the `visavoid.core.Task` (start, stop rule, metrics).
         hooks: `visavoid.core.Hook`s; a hook may leave out any of its methods.
         seed: when given, `policy.reset(seed)` before the start.
@@ -140,11 +141,17 @@ def rollout(
         if seed is not None:
             policy.reset(seed)
         obs = run.start()
+        decide = getattr(policy, "decide", None)
         while True:
             t0 = time.perf_counter()
-            action = policy.act(obs)
+            if decide is not None:
+                decision = decide(obs)
+                action, info = decision.action, decision.as_info()
+            else:  # a plain callable policy: `act` and, if it has one, its `info`
+                action = policy.act(obs)
+                info = getattr(policy, "info", None)
             act_s = time.perf_counter() - t0
-            _, done = run.step(action, info=getattr(policy, "info", None), act_s=act_s)
+            _, done = run.step(action, info=info, act_s=act_s)
             if done:
                 break
             obs = run.observation

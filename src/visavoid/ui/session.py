@@ -786,7 +786,11 @@ class UISession:
         obs = Observation(t_s=now, images=images,
                           gyro_rad_s=np.array([0.0, 0.0, gyro], np.float32))  # fmt: skip
         try:
-            cmd = self.policy.act(obs)
+            if hasattr(self.policy, "decide"):
+                decision = self.policy.decide(obs)
+                cmd, info = decision.action, decision.as_info()
+            else:  # a plain callable policy: `act` and, if it has one, its `info`
+                cmd, info = self.policy.act(obs), dict(getattr(self.policy, "info", {}))
             if isinstance(cmd, Manoeuvre):  # an aerial manoeuvre on a ground robot
                 cmd = keys_command(MANOEUVRE_KEYS[cmd.name], self.config)
         except Exception as exc:  # a policy failure stops the robot, never the UI
@@ -795,11 +799,12 @@ class UISession:
             self.autopilot = False
             self._send(self.command())
             return
-        self._overlay_info = dict(getattr(self.policy, "info", {}))
-        self.policy_info = {
-            k: v
-            for k, v in getattr(self.policy, "info", {}).items()
+        self._overlay_info = info
+        self.policy_info = {  # what the page shows: plain values (the cnn's guards: a list)
+            k: (list(v) if isinstance(v, tuple) else v)
+            for k, v in info.items()
             if isinstance(v, (str, int, float, bool, dict, type(None)))
+            or (isinstance(v, (list, tuple)) and all(isinstance(x, (str, int, float)) for x in v))
         }
         if not self.ctrl:
             self._send(cmd)
