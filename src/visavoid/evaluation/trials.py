@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -53,27 +52,12 @@ def run_trials(
 
 
 def run_parallel(fn, specs: Sequence, *, workers: int = 2, progress: bool = True, desc: str):
-    """`[fn(spec) for spec in specs]` in `workers` processes (1: here), with a progress bar."""
-    from tqdm import tqdm
+    """`[fn(spec) for spec in specs]` in `workers` processes (1: here), with a progress bar
+    (`visavoid.runtime.pool.run_all`, the one pool)."""
+    from visavoid.runtime.pool import run_all
 
     check_range(f"run {desc}", "workers", workers, 1, kind=int)
-    results: list = []
-    with tqdm(total=len(specs), unit="trial", disable=not progress, desc=desc) as bar:
-        if workers == 1:
-            for spec in specs:
-                results.append(fn(spec))
-                bar.update(1)
-            return results
-        import multiprocessing
-        import sys
-
-        # a forked child of a process whose torch thread pool has run can hang in it
-        context = multiprocessing.get_context("spawn" if "torch" in sys.modules else None)
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            for result in pool.map(fn, specs):
-                results.append(result)
-                bar.update(1)
-    return results
+    return run_all(fn, specs, workers=workers, progress=progress, desc=desc)
 
 
 def random_starts(

@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.runtime.pool import imap
 
 MODE_DRIVE, MODE_FAILSAFE = 0, 1
 RECOVERY_NONE, RECOVERY_LEFT, RECOVERY_RIGHT = 0, 1, 2  # the NNOA model's recovery labels
@@ -316,17 +316,12 @@ def collect(
             last.append(spec)
         else:
             groups.append([spec])
-    if workers == 1:
-        for group in groups:
-            yield from zip(group, _run_group(group), strict=True)
-        return
-    pool = ProcessPoolExecutor(max_workers=workers)
-    futures = [pool.submit(_run_group, group) for group in groups]
+    done = imap(_run_group, groups, workers=workers)  # the one pool (`runtime.pool`)
     try:
-        for group, future in zip(groups, futures, strict=True):
-            yield from zip(group, future.result(), strict=True)
+        for group, samples in zip(groups, done, strict=True):
+            yield from zip(group, samples, strict=True)
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        done.close()  # cancels the groups not started
 
 
 def usable(

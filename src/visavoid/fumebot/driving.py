@@ -292,20 +292,15 @@ def plan_key_episodes(
 def collect_key_episodes(specs: Sequence[KeyEpisodeSpec], workers: int = 2) -> Iterator:
     """(spec, frames) for each spec, in spec order, driven by `workers` processes (1: here);
     results stream, so the caller can write each episode as it arrives."""
-    from concurrent.futures import ProcessPoolExecutor
+    from visavoid.runtime.pool import imap
 
-    if workers <= 1:
-        for spec in specs:
-            yield spec, drive_episode(spec)
-        return
-    import multiprocessing
-
-    # a forked child of a process that has run torch can hang in its thread pool: workers
-    # that run a network start fresh
-    uses_torch = any(s.driver is not None for s in specs)
-    context = multiprocessing.get_context("spawn" if uses_torch else None)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        yield from zip(specs, pool.map(drive_episode, specs), strict=True)
+    specs = list(specs)
+    uses_torch = any(s.driver is not None for s in specs)  # workers that run a network
+    done = imap(drive_episode, specs, workers=max(1, workers), uses_torch=uses_torch)
+    try:
+        yield from zip(specs, done, strict=True)
+    finally:
+        done.close()
 
 
 def frames_ago(seconds: float, fps: float) -> int:
