@@ -53,8 +53,7 @@ def median_ms(fn, items, rounds: int) -> float:
 
 
 def average_f1(labels, truth_px, cell_px) -> float:
-    from visavoid.cli.train_mrf import class_scores
-    from visavoid.mrf.metrics import cells_to_pixels
+    from visavoid.mrf.metrics import cells_to_pixels, class_scores
 
     pred = cells_to_pixels(np.stack(labels), cell_px, truth_px.shape[-2:])
     scores = class_scores(pred, truth_px, CLASSES)

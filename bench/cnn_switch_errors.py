@@ -29,8 +29,8 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import torch
 
-    from visavoid.cli.train_cnn import _near_switches
     from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.metrics import switch_scores
     from visavoid.fumebot.samples import frames_from_switch, load_key_samples
 
     torch.set_num_threads(1)
@@ -51,11 +51,11 @@ def main() -> None:
         right = predicted == test.key
         repeat = CNNPilot.previous_keys(test, np.arange(len(test))) == test.key
         cells = [f"{right[d == k].mean():.1%}" for k in distances]
-        near = _near_switches(d, test.key, predicted)
+        near = switch_scores(d, test.key, predicted)
         print(
             f"| {path} | {len(test)} | {right.mean():.2%} | {repeat.mean():.2%} | "
             + " | ".join(cells)
-            + f" | {right[d >= 10].mean():.1%} | {near['test_errors_near_switches']:.1%} |"
+            + f" | {right[d >= 10].mean():.1%} | {near['errors_near_switches']:.1%} |"
         )
 
 

@@ -1,21 +1,30 @@
-"""Tests of the obstacle-map metrics: precision/recall and the paper's 3x5 cell curve."""
+"""Tests of the obstacle-map metrics: precision/recall, Table I rows, the paper's 3x5 cell
+curve, and the held-out maps of `visavoid train mrf`."""
 
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from visavoid.mrf.metrics import (
+    HeldOutMaps,
     PRScore,
+    any_cell_pr_curve,
     cell_occupancy,
     cell_pr_curve,
     cells_to_pixels,
+    class_masks,
+    class_scores,
+    held_out_maps,
+    markdown_rows,
     per_class_precision_recall,
     plot_pr_curves,
     precision_recall,
 )
+from visavoid.mrf.region_mrf import class_value
 
 
 def test_precision_recall_against_hand_counts():
@@ -134,3 +143,105 @@ def test_plot_pr_curves_writes_a_png(tmp_path):
     d = curves["mrf"].to_dict()
     assert set(d) == {"thresholds", "precision", "recall", "tp", "fp", "fn"}
     assert len(d["recall"]) == 21
+
+
+def _table_case():
+    """2 images of 1x4 px, classes a, b, c: a shows in image 0, b in image 1, c nowhere."""
+    truth = np.zeros((2, 3, 1, 4), bool)
+    pred = np.zeros_like(truth)
+    truth[0, 0, 0, :2] = True  # a: px 0 and 1 of image 0
+    truth[1, 1, 0, 0] = True  # b: px 0 of image 1
+    pred[0, 0, 0, [0, 3]] = True  # a: 1 tp, 1 fp, 1 fn in image 0
+    pred[1, 0, 0, 2] = True  # a in image 1, which shows no a: not counted for a
+    pred[0, 2, 0, 2] = True  # c, which shows nowhere: not counted for c, nor in the average
+    return pred, truth
+
+
+def test_a_table_row_against_hand_counts():
+    pred, truth = _table_case()
+    row = class_scores(pred, truth, ["a", "b", "c"])
+    assert list(row) == ["a", "b", "c", "average", "any"]
+    assert row["a"] == {"tp": 1, "fp": 1, "fn": 1, "tn": 1, "precision": 0.5, "recall": 0.5,
+                        "f1": 0.5}  # fmt: skip
+    assert (row["b"]["tp"], row["b"]["fn"], row["b"]["precision"], row["b"]["recall"]) == (
+        0, 1, None, 0.0,
+    )  # fmt: skip
+    assert row["c"]["tp"] + row["c"]["fp"] + row["c"]["fn"] + row["c"]["tn"] == 0
+    # the classes shown, a and b; b's undefined precision counts 0
+    assert row["average"] == {"precision": 0.25, "recall": 0.25}
+    # any obstacle, both images: predicted {0, 2, 3} and {2}, true {0, 1} and {0}
+    assert (row["any"]["tp"], row["any"]["fp"], row["any"]["fn"], row["any"]["tn"]) == (1, 3, 2, 2)
+    assert row["any"]["precision"] == 0.25 and row["any"]["recall"] == pytest.approx(1 / 3)
+    nothing = class_scores(pred, np.zeros_like(truth), ["a", "b", "c"])
+    assert nothing["average"] == {"precision": None, "recall": None}
+
+
+def test_markdown_rows_give_percent_with_a_dash_where_undefined():
+    pred, truth = _table_case()
+    rows = {"local only": class_scores(pred, truth, ["a", "b", "c"])}
+    text = markdown_rows(rows, ["a", "b", "c"])
+    assert text.splitlines() == [
+        "| algorithm | a P | a R | b P | b R | c P | c R | average P | average R | any P | any R |",
+        "|" + "---|" * 11,
+        "| local only | 50.0 | 50.0 | - | 0.0 | - | - | 25.0 | 25.0 | 25.0 | 33.3 |",
+    ]
+    nan = {c: {"precision": math.nan, "recall": 1.0} for c in ("a", "average", "any")}
+    assert markdown_rows({"x": nan}, ["a"]).splitlines()[-1] == (
+        "| x | - | 100.0 | - | 100.0 | - | 100.0 |"
+    )
+
+
+def test_class_masks_mark_each_class_of_the_label_images():
+    labels = np.zeros((2, 2, 3), np.int64)
+    labels[0, 0, 0] = int(class_value("pole"))
+    labels[1, :, 2] = int(class_value("fence"))
+    labels[1, 1, 1] = int(class_value("tree"))  # a class not asked for
+    masks = class_masks(labels, ["fence", "pole"])
+    assert masks.shape == (2, 2, 2, 3) and masks.dtype == bool
+    assert masks[:, 0].sum() == 2 and masks[1, 0, :, 2].all()
+    assert masks[:, 1].sum() == 1 and masks[0, 1, 0, 0]
+
+
+def test_any_obstacle_curve_counts_an_obstacle_under_any_class():
+    rng = np.random.default_rng(2)
+    truth = rng.random((3, 2, 30, 40)) < 0.15
+    pred = rng.random((3, 2, 30, 40)) < 0.2
+    a, b = any_cell_pr_curve(pred, truth), cell_pr_curve(pred.any(axis=1), truth.any(axis=1))
+    np.testing.assert_array_equal(a.tp, b.tp)
+    np.testing.assert_array_equal(a.fp, b.fp)
+    swapped = any_cell_pr_curve(truth[:, ::-1], truth, thresholds=[0.1])  # classes confused
+    assert swapped.fp.tolist() == [0] and swapped.fn.tolist() == [0]
+
+
+class _FakeRegionModel:
+    """Duck-typed `RegionMRF`: predict gives the cell probabilities it is given."""
+
+    def __init__(self, spiking: bool):
+        self.spiking = spiking
+
+    def predict(self, f):
+        p = np.asarray(f, float)
+        return SimpleNamespace(
+            local_labels=p >= 0.5,
+            probability=p,
+            labels=p >= 0.3,  # the "MRF": a lower bar
+            n_spikes=int(10 * p.sum()) if self.spiking else None,
+            energy_pj=1e6 * p.sum() if self.spiking else None,
+        )
+
+
+def test_held_out_maps_stack_each_image_and_shift_the_local_labels_by_the_prior():
+    features = [np.array([[[0.4, 0.6]]]), np.array([[[0.2, 0.45]]])]  # 2 images, 1 class
+    maps = held_out_maps(_FakeRegionModel(spiking=True), features, prior_log_odds=math.log(2))
+    assert isinstance(maps, HeldOutMaps) and maps.local.shape == (2, 1, 1, 2)
+    assert maps.local[:, 0, 0].tolist() == [[False, True], [False, False]]
+    # at log-odds + log 2: 0.4 -> 0.571, 0.2 -> 0.333, 0.45 -> 0.621
+    assert maps.shifted[:, 0, 0].tolist() == [[True, True], [False, True]]
+    assert maps.smoothed[:, 0, 0].tolist() == [[True, True], [False, True]]
+    assert maps.spikes == [10, 6] and maps.mean_spikes == 8.0
+    np.testing.assert_allclose(maps.energy_j, [1e-6, 0.65e-6])  # pJ -> J
+    assert len(maps.inference_ms) == 2 and maps.median_inference_ms >= 0
+    plain = held_out_maps(_FakeRegionModel(spiking=False), features)
+    assert plain.shifted.tolist() == plain.local.tolist()  # no prior: the local labels
+    assert plain.spikes == [] and math.isnan(plain.mean_spikes)
+    assert math.isnan(plain.mean_energy_j)

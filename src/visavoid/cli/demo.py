@@ -634,7 +634,7 @@ def _cnn_markdown(c: dict) -> list[str]:
 
 
 def _mrf_markdown(m: dict) -> list[str]:
-    from visavoid.cli.train_mrf import markdown_rows
+    from visavoid.mrf.metrics import markdown_rows
 
     r = m["report"]
     lines = [

@@ -3,7 +3,6 @@ episodes (never held-out frames: neighbouring frames are near-duplicates)."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import time
 from pathlib import Path
@@ -11,7 +10,6 @@ from pathlib import Path
 import numpy as np
 
 from visavoid.errors import ConfigError
-from visavoid.robot.fumebot_keys import KEYS
 
 
 def run(cfg) -> dict:
@@ -22,6 +20,17 @@ def run(cfg) -> dict:
     from visavoid.core.checkpoint import checkpoint_paths
     from visavoid.data import Dataset
     from visavoid.fumebot.cnn import CNNPilot, partial_model_path
+    from visavoid.fumebot.metrics import (
+        accuracy,
+        balanced_accuracy,
+        confusion_matrix,
+        head_errors,
+        median_samples_per_s,
+        plot_accuracy_history,
+        previous_key_accuracy,
+        quantized_accuracies,
+        switch_scores,
+    )
     from visavoid.fumebot.samples import (
         class_counts,
         concat_samples,
@@ -131,7 +140,8 @@ def run(cfg) -> dict:
     json_path, _ = model.save(cfg.out)
     for path in checkpoint_paths(partial):
         path.unlink(missing_ok=True)
-    test_keys = test.key if test_idx is None else test.key[test_idx]
+    idx = np.arange(len(test)) if test_idx is None else test_idx
+    test_keys = test.key[idx]
     predicted = model.scores(test, test_idx).argmax(1)
     report = {
         "dataset": str(data),
@@ -147,48 +157,32 @@ def run(cfg) -> dict:
         "epochs": cfg.epochs,
         "lr": model.lr,
         "seconds": round(seconds, 1),
-        "train_samples_per_s": round(
-            float(np.median([h["samples_per_s"] for h in model.history_])), 1
-        ),
+        "train_samples_per_s": round(median_samples_per_s(model.history_), 1),
         "history": model.history_,
-        "test_accuracy": round(float(np.mean(predicted == test_keys)), 4),
-        "test_balanced_accuracy": round(_balanced(test_keys, predicted), 4),
+        "test_accuracy": round(accuracy(test_keys, predicted), 4),
+        "test_balanced_accuracy": round(balanced_accuracy(test_keys, predicted), 4),
         # the reference an action-memory model must beat: press the key pressed before
-        "test_accuracy_repeat_previous_key": round(
-            float(
-                np.mean(
-                    CNNPilot.previous_keys(
-                        test, np.arange(len(test)) if test_idx is None else test_idx
-                    )
-                    == test_keys
-                )
-            ),
-            4,
-        ),
-        "confusion": _confusion(test_keys, predicted).tolist(),
-        **_near_switches(
-            frames_from_switch(test) if test_idx is None else None, test_keys, predicted
-        ),
+        "test_accuracy_repeat_previous_key": round(previous_key_accuracy(test, idx), 4),
+        "confusion": confusion_matrix(test_keys, predicted).tolist(),
     }
+    if test_idx is None:  # held-out episodes: where the errors are, by the key switches
+        scores = switch_scores(frames_from_switch(test), test_keys, predicted)
+        report.update({f"test_{k}": _round4(v) for k, v in scores.items()})
     for name, weight, target in (
         ("side", cfg.side_weight, test.side),
         ("rays", cfg.ray_weight, test.rays),
     ):
         if weight > 0:  # the head's held-out error, and that of its best constant
-            idx = np.arange(len(test)) if test_idx is None else test_idx
             estimate = model.side(test, idx) if name == "side" else model.rays(test, idx)
-            report[f"test_{name}_mae"] = round(float(np.abs(estimate - target[idx]).mean()), 4)
-            report[f"test_{name}_mae_constant"] = round(
-                float(np.abs(target[idx] - np.median(target[idx], axis=0)).mean()), 4
-            )
+            mae, constant = head_errors(estimate, target[idx])
+            report[f"test_{name}_mae"] = round(mae, 4)
+            report[f"test_{name}_mae_constant"] = round(constant, 4)
     if cfg.memory != "recurrent":
-        q = model.quantized()
-        report["test_accuracy_int8"] = round(q.accuracy(test, test_idx), 4)
-        with contextlib.suppress(ImportError):  # without the onnx extra: torch int8 only
-            report["test_accuracy_onnx_int8"] = round(model.onnx().accuracy(test, test_idx), 4)
+        for runtime, value in quantized_accuracies(model, test, test_idx).items():
+            report[f"test_accuracy_{runtime}"] = round(value, 4)
     figure = json_path.with_name(json_path.stem + ".accuracy.png")
     title = f"{cfg.arch} / memory {cfg.memory}" + (" + previous key" if cfg.prev_key else "")
-    _plot_history(figure, model.history_, title)
+    plot_accuracy_history(figure, model.history_, title)
     report["figures"] = [str(figure)]
     json_path.with_name(json_path.stem + ".report.json").write_text(
         json.dumps(report, indent=1) + "\n"
@@ -224,55 +218,5 @@ def _check_same_data(out, meta: dict) -> None:
         )
 
 
-#: frames this close to an operator key switch count as "near" one in the report
-NEAR_SWITCH_FRAMES = 2
-
-
-def _near_switches(distance: np.ndarray | None, truth, predicted) -> dict:
-    """Where the errors are: accuracy on test frames within `NEAR_SWITCH_FRAMES` of a key
-    switch of the operator's and on the others, and the share of errors near a switch
-    (held-out episodes only: random test frames have no neighbours to measure from)."""
-    if distance is None:
-        return {}
-    near, wrong = distance <= NEAR_SWITCH_FRAMES, predicted != truth
-
-    def acc(mask):
-        return round(float(np.mean(~wrong[mask])), 4) if mask.any() else None
-
-    return {
-        "test_share_near_switches": round(float(near.mean()), 4),
-        "test_accuracy_near_switches": acc(near),
-        "test_accuracy_away_from_switches": acc(~near),
-        "test_errors_near_switches": round(float(near[wrong].mean()), 4) if wrong.any() else None,
-    }
-
-
-def _balanced(truth: np.ndarray, predicted: np.ndarray) -> float:
-    """Mean over the keys present of the share of their frames predicted right."""
-    present = [c for c in range(len(KEYS)) if np.any(truth == c)]
-    return float(np.mean([np.mean(predicted[truth == c] == c) for c in present]))
-
-
-def _confusion(truth: np.ndarray, predicted: np.ndarray) -> np.ndarray:
-    """(3, 3) counts, rows = key pressed, columns = key predicted."""
-    m = np.zeros((len(KEYS), len(KEYS)), np.int64)
-    np.add.at(m, (np.asarray(truth, np.int64), np.asarray(predicted, np.int64)), 1)
-    return m
-
-
-def _plot_history(path: Path, history: list[dict], title: str) -> None:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6, 3.5), dpi=110)
-    ax = fig.add_subplot()
-    epochs = [h["epoch"] for h in history]
-    ax.plot(epochs, [h["train_accuracy"] for h in history], label="train (balanced)")
-    if history and "test_accuracy" in history[0]:
-        ax.plot(epochs, [h["test_accuracy"] for h in history], label="test (held-out episodes)")
-    ax.axhline(0.95, color="grey", lw=0.8, ls="--", label="paper 95 %")
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("accuracy")
-    ax.set_title(title)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path)
+def _round4(value: float | None) -> float | None:
+    return None if value is None else round(value, 4)

@@ -10,55 +10,12 @@ paper's Figure 6, and, with the spiking network, its spikes and energy per image
 from __future__ import annotations
 
 import json
-import math
 import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from visavoid.errors import ConfigError, InputNotFoundError
-
-TABLE_CLASSES = ("tree", "building", "fence", "pole")
-
-
-def class_scores(pred_px: np.ndarray, truth_px: np.ndarray, classes) -> dict:
-    """Table I scores of (N, C, H, W) predicted pixel maps against the truth.
-
-    Per class (on the images whose truth shows it), the average over the classes shown (an
-    undefined precision counting 0) and the OR-combined map against every obstacle pixel.
-    """
-    from visavoid.mrf.metrics import per_class_precision_recall, precision_recall
-
-    per = per_class_precision_recall(pred_px, truth_px, classes, only_images_with_class=True)
-    out = {k: v.to_dict() for k, v in per.items()}
-
-    def zero(x):
-        return 0.0 if math.isnan(x) else x
-
-    shown = [per[c] for c in classes if per[c].tp + per[c].fn]
-    out["average"] = {
-        "precision": float(np.mean([zero(v.precision) for v in shown])) if shown else None,
-        "recall": float(np.mean([v.recall for v in shown])) if shown else None,
-    }
-    out["any"] = precision_recall(pred_px.any(axis=1), truth_px.any(axis=1)).to_dict()
-    return out
-
-
-def markdown_rows(rows: dict, classes) -> str:
-    """`rows` (name -> `class_scores`) as a markdown table of percent."""
-
-    def pct(v):
-        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.1f}"
-
-    head = ["algorithm"] + [f"{c} {k}" for c in (*classes, "average", "any") for k in "PR"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for name, s in rows.items():
-        cells = [name]
-        for c in (*classes, "average", "any"):
-            cells += [pct(s[c].get("precision")), pct(s[c].get("recall"))]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+from visavoid.mrf.metrics import class_scores, markdown_rows
 
 
 def run(cfg) -> dict:
@@ -70,8 +27,14 @@ def run(cfg) -> dict:
         render_labelled_images,
         train_val_split,
     )
-    from visavoid.mrf.metrics import cell_pr_curve, cells_to_pixels, plot_pr_curves
-    from visavoid.mrf.region_mrf import RegionMRF, class_value
+    from visavoid.mrf.metrics import (
+        any_cell_pr_curve,
+        cells_to_pixels,
+        class_masks,
+        held_out_maps,
+        plot_pr_curves,
+    )
+    from visavoid.mrf.region_mrf import RegionMRF
 
     classes = tuple(c.strip() for c in cfg.classes.split(",") if c.strip())
     if not classes:
@@ -135,37 +98,25 @@ def run(cfg) -> dict:
     fit_s = time.perf_counter() - t1
     json_path, _ = model.save(cfg.out)
 
-    truth = np.stack([test.labels == int(class_value(c)) for c in classes], axis=1)
+    truth = class_masks(test.labels, classes)
     cell = bank.config.cell_px
     shape = test.labels.shape[1:]
-    from visavoid.mrf.region_mrf import shift_log_odds
-
-    local, shifted, smoothed, spikes, energy, infer_ms = [], [], [], [], [], []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        for f in f_test:
-            t = time.perf_counter()
-            out = model.predict(f)
-            infer_ms.append(1e3 * (time.perf_counter() - t))
-            local.append(out.local_labels)
-            shifted.append(shift_log_odds(out.probability, cfg.prior_log_odds) >= 0.5)
-            smoothed.append(out.labels)
-            if out.n_spikes is not None:
-                spikes.append(out.n_spikes)
-                energy.append(out.energy_pj * 1e-12)
-    local_px = cells_to_pixels(np.stack(local), cell, shape)
-    mrf_px = cells_to_pixels(np.stack(smoothed), cell, shape)
+        held = held_out_maps(model, f_test, cfg.prior_log_odds)
+    local_px = cells_to_pixels(held.local, cell, shape)
+    mrf_px = cells_to_pixels(held.smoothed, cell, shape)
     mrf_name = f"full MRF ({cfg.inference})"
     rows = {"local only": class_scores(local_px, truth, classes)}
     if cfg.prior_log_odds:  # the local labels at the MRF's prior: what the prior alone buys
         mrf_name += f", prior {cfg.prior_log_odds:g}"
         rows[f"local only, prior {cfg.prior_log_odds:g}"] = class_scores(
-            cells_to_pixels(np.stack(shifted), cell, shape), truth, classes
+            cells_to_pixels(held.shifted, cell, shape), truth, classes
         )
     rows[mrf_name] = class_scores(mrf_px, truth, classes)
     curves = {
-        "local only": cell_pr_curve(local_px.any(axis=1), truth.any(axis=1)),
-        mrf_name: cell_pr_curve(mrf_px.any(axis=1), truth.any(axis=1)),
+        "local only": any_cell_pr_curve(local_px, truth),
+        mrf_name: any_cell_pr_curve(mrf_px, truth),
     }
     figure = plot_pr_curves(
         json_path.with_name(json_path.stem + ".cell-pr.png"),
@@ -186,11 +137,11 @@ def run(cfg) -> dict:
         "prior_log_odds": cfg.prior_log_odds,
         "data_s": round(t_data, 1),
         "fit_s": round(fit_s, 1),
-        "median_inference_ms": round(float(np.median(infer_ms)), 2),
+        "median_inference_ms": round(held.median_inference_ms, 2),
         "table": rows,
         "cell_pr": {k: v.to_dict() for k, v in curves.items()},
-        "spikes_per_image": spikes or None,
-        "energy_j_per_image": energy or None,
+        "spikes_per_image": held.spikes or None,
+        "energy_j_per_image": held.energy_j or None,
         "selected_features": model.selected_features(),
         "figures": [str(figure)],
     }
@@ -198,9 +149,9 @@ def run(cfg) -> dict:
         json.dumps(report, indent=1) + "\n"
     )
     print(markdown_rows(rows, classes))
-    if spikes:
-        print(f"spiking: {np.mean(spikes):.0f} spikes, {np.mean(energy) * 1e6:.2f} µJ per image "
-              f"on average")  # fmt: skip
+    if held.spikes:
+        print(f"spiking: {held.mean_spikes:.0f} spikes, {held.mean_energy_j * 1e6:.2f} µJ per "
+              f"image on average")  # fmt: skip
     avg = rows[mrf_name]["average"]
     print(
         f"mrf: fitted in {report['fit_s']} s; {mrf_name} average precision "

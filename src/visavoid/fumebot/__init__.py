@@ -5,6 +5,8 @@
 - `cnn`: `CNNPilot`, with its networks (`cnn_nets`), inputs and memory models
   (`cnn_inputs`), training loop (`cnn_train`), runtimes (torch, int8, ONNX Runtime:
   `cnn_runtime`) and checkpoint files (`cnn_io`);
+- `metrics`: what `visavoid train cnn` reports (accuracy per key, the confusion matrix,
+  the previous-key baseline, the errors near key switches, the int8 and ONNX accuracy);
 - `policy`: the `cnn` policy and its typed config; `ray_memory` and `guards`: what it
   remembers of what left the view, and the rules that read it.
 

@@ -12,7 +12,13 @@ What the MRF paper reports (Section VI.A):
   `cell_occupancy` gives each grid cell's obstacle fraction, `cell_pr_curve` the curve over
   the thresholds (a cell is predicted occupied when its predicted fraction is at least the
   threshold, so the predicted set shrinks as the threshold grows and recall never rises),
-  and `plot_pr_curves` draws curves to a PNG.
+  and `plot_pr_curves` draws curves to a PNG; `any_cell_pr_curve` is the curve of any
+  obstacle, of per-class maps OR-ed over the classes.
+- **The report of `visavoid train mrf`**: `class_masks` makes the per-class truth of label
+  images, `held_out_maps` runs a fitted region model over held-out images (its local,
+  prior-shifted and MRF cell labels, spikes, energy and time per image), `class_scores`
+  assembles one row of Table I (per class, their average and any obstacle) and
+  `markdown_rows` formats rows as a markdown table of percent.
 
 The lower region is the bottom `lower_fraction` of the image rows (half by default; the
 paper does not say how much). Grid boundaries are `round(k * size / n)`, so every pixel of
@@ -26,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -343,12 +349,201 @@ def plot_pr_curves(
     return path
 
 
+def any_cell_pr_curve(pred_px, truth_px, **options) -> PRCurve:
+    """`cell_pr_curve` of any obstacle: per-class maps OR-ed over the classes first.
+
+    Args:
+        pred_px: (N, C, H, W) predicted obstacle maps per class, bool or float in [0, 1].
+        truth_px: (N, C, H, W) bool true maps per class.
+        **options: `cell_pr_curve`'s keywords (thresholds, grid, ...).
+
+    Returns:
+        `PRCurve` over the grid cells of the N images.
+
+    >>> truth = np.zeros((1, 2, 6, 5), bool); truth[0, 0, 3, 0] = truth[0, 1, 4, 1] = True
+    >>> pred = truth[:, ::-1]  # both obstacles found, each under the other class
+    >>> c = any_cell_pr_curve(pred, truth, thresholds=[0.5])
+    >>> c.tp.tolist(), c.fp.tolist()
+    ([2], [0])
+    """
+    return cell_pr_curve(
+        np.asarray(pred_px).any(axis=1), np.asarray(truth_px).any(axis=1), **options
+    )
+
+
+#: the obstacle classes of the paper's Table I
+TABLE_CLASSES = ("tree", "building", "fence", "pole")
+
+
+def class_masks(labels, classes: Sequence[str]) -> np.ndarray:
+    """The per-class truth of label images: where each class's pixels are.
+
+    Args:
+        labels: (N, H, W) integer class values per pixel (`region_mrf.class_value`).
+        classes: C class names.
+
+    Returns:
+        (N, C, H, W) bool, channel c true on the pixels of `classes[c]`.
+
+    >>> from visavoid.mrf.region_mrf import class_value
+    >>> labels = np.zeros((1, 1, 3), np.int64)  # free space, 0
+    >>> labels[0, 0, 1] = int(class_value("pole"))
+    >>> class_masks(labels, ["pole", "tree"]).astype(int).tolist()
+    [[[[0, 1, 0]], [[0, 0, 0]]]]
+    """
+    from visavoid.mrf.region_mrf import class_value
+
+    labels = np.asarray(labels)
+    return np.stack([labels == int(class_value(c)) for c in classes], axis=1)
+
+
+def class_scores(pred_px, truth_px, classes: Sequence[str]) -> dict:
+    """One row of Table I: pixel precision and recall of predicted maps against the truth.
+
+    Args:
+        pred_px: (N, C, H, W) bool predicted pixel maps per class.
+        truth_px: (N, C, H, W) bool true pixel maps (`class_masks`).
+        classes: the C class names.
+
+    Returns:
+        JSON-able: per class, `PRScore.to_dict()` over the images whose truth shows the
+        class; `average`, the mean precision and recall over the classes shown (an
+        undefined precision counting 0; None when no class shows); `any`, the OR-combined
+        map against every obstacle pixel of every image.
+
+    >>> truth = np.zeros((2, 2, 1, 2), bool); truth[0, 0, 0, 0] = True
+    >>> pred = np.zeros_like(truth); pred[:, 0, 0, :] = True  # class a everywhere, b never
+    >>> s = class_scores(pred, truth, ["a", "b"])
+    >>> s["a"]["precision"], s["b"]["recall"], s["average"], s["any"]["precision"]
+    (0.5, None, {'precision': 0.5, 'recall': 1.0}, 0.25)
+    """
+    pred_px, truth_px = np.asarray(pred_px), np.asarray(truth_px)
+    per = per_class_precision_recall(pred_px, truth_px, classes, only_images_with_class=True)
+    out = {k: v.to_dict() for k, v in per.items()}
+
+    def zero(x):
+        return 0.0 if math.isnan(x) else x
+
+    shown = [per[c] for c in classes if per[c].tp + per[c].fn]
+    out["average"] = {
+        "precision": float(np.mean([zero(v.precision) for v in shown])) if shown else None,
+        "recall": float(np.mean([v.recall for v in shown])) if shown else None,
+    }
+    out["any"] = precision_recall(pred_px.any(axis=1), truth_px.any(axis=1)).to_dict()
+    return out
+
+
+def markdown_rows(rows: Mapping[str, dict], classes: Sequence[str]) -> str:
+    """Table I rows (name -> `class_scores`) as a markdown table of percent, one decimal
+    ("-" where undefined): P and R per class, their average and any obstacle.
+
+    >>> row = {c: {"precision": 0.5, "recall": None} for c in ("a", "average", "any")}
+    >>> print(markdown_rows({"mrf": row}, ["a"]))
+    | algorithm | a P | a R | average P | average R | any P | any R |
+    |---|---|---|---|---|---|---|
+    | mrf | 50.0 | - | 50.0 | - | 50.0 | - |
+    """
+
+    def pct(v):
+        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.1f}"
+
+    head = ["algorithm"] + [f"{c} {k}" for c in (*classes, "average", "any") for k in "PR"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, s in rows.items():
+        cells = [name]
+        for c in (*classes, "average", "any"):
+            cells += [pct(s[c].get("precision")), pct(s[c].get("recall"))]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class HeldOutMaps:
+    """What a fitted region model predicts on held-out images (`held_out_maps`).
+
+    Attributes:
+        local: (N, C, h, w) bool cell labels of the local classifiers alone.
+        shifted: (N, C, h, w) bool local labels with the prior added to their log-odds
+            (`region_mrf.shift_log_odds`, probability at least 0.5).
+        smoothed: (N, C, h, w) bool cell labels after the MRF.
+        spikes: per image, the spiking network's spike count (empty without it).
+        energy_j: per image, its energy estimate, J (empty without it).
+        inference_ms: per image, the wall time of `predict`, ms.
+
+    >>> cells = np.zeros((2, 1, 1, 1), bool)
+    >>> maps = HeldOutMaps(cells, cells, cells, [10, 30], [1e-9, 3e-9], [2.0, 4.0])
+    >>> maps.mean_spikes, round(maps.mean_energy_j * 1e9, 6), maps.median_inference_ms
+    (20.0, 2.0, 3.0)
+    """
+
+    local: np.ndarray
+    shifted: np.ndarray
+    smoothed: np.ndarray
+    spikes: list[int] = field(default_factory=list)
+    energy_j: list[float] = field(default_factory=list)
+    inference_ms: list[float] = field(default_factory=list)
+
+    @property
+    def median_inference_ms(self) -> float:
+        """Median over the images of `inference_ms`."""
+        return float(np.median(self.inference_ms))
+
+    @property
+    def mean_spikes(self) -> float:
+        """Mean over the images of `spikes` (NaN without the spiking network)."""
+        return float(np.mean(self.spikes)) if self.spikes else math.nan
+
+    @property
+    def mean_energy_j(self) -> float:
+        """Mean over the images of `energy_j`, J (NaN without the spiking network)."""
+        return float(np.mean(self.energy_j)) if self.energy_j else math.nan
+
+
+def held_out_maps(model, features, prior_log_odds: float = 0.0) -> HeldOutMaps:
+    """Run a fitted `RegionMRF` over held-out images, one at a time, timing each.
+
+    Args:
+        model: a fitted `RegionMRF`.
+        features: per image, its (h, w, F) cell features (`model.filter_bank_.transform`).
+        prior_log_odds: added to each cell's log-odds for `HeldOutMaps.shifted`, nats (the
+            prior the MRF adds, to score the local labels at it).
+
+    Returns:
+        `HeldOutMaps`. A `ConvergenceWarning` of the MRF's inference is passed on.
+    """
+    import time
+
+    from visavoid.mrf.region_mrf import shift_log_odds
+
+    local, shifted, smoothed, spikes, energy_j, inference_ms = [], [], [], [], [], []
+    for f in features:
+        t = time.perf_counter()
+        out = model.predict(f)
+        inference_ms.append(1e3 * (time.perf_counter() - t))
+        local.append(out.local_labels)
+        shifted.append(shift_log_odds(out.probability, prior_log_odds) >= 0.5)
+        smoothed.append(out.labels)
+        if out.n_spikes is not None:
+            spikes.append(out.n_spikes)
+            energy_j.append(out.energy_pj * 1e-12)
+    return HeldOutMaps(
+        np.stack(local), np.stack(shifted), np.stack(smoothed), spikes, energy_j, inference_ms
+    )
+
+
 __all__ = [
+    "TABLE_CLASSES",
+    "HeldOutMaps",
     "PRCurve",
     "PRScore",
+    "any_cell_pr_curve",
     "cell_occupancy",
     "cell_pr_curve",
     "cells_to_pixels",
+    "class_masks",
+    "class_scores",
+    "held_out_maps",
+    "markdown_rows",
     "per_class_precision_recall",
     "plot_pr_curves",
     "precision_recall",
