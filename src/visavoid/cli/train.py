@@ -174,6 +174,7 @@ def run(cfg: Config) -> dict:
     if cfg.data is None:
         cfg.data = Path("visavoid-flow")
     from visavoid.data.dataset import Dataset
+    from visavoid.flow.metrics import plot_mse, recovery_scores
     from visavoid.flow.nnoa import NNOA, plot_error_histogram, within_tolerance
     from visavoid.flow.samples import concat_samples, load_flow_samples
 
@@ -246,17 +247,15 @@ def run(cfg: Config) -> dict:
         drive = s.recovery == 0
         report[f"{name}_within_5"] = round(within_tolerance(s.y[drive], heading[drive]), 4)
         if cfg.recovery:
-            report[f"{name}_recovery_accuracy"] = round(float((rec == s.recovery).mean()), 4)
-            # the two errors that matter in closed loop: missed recoveries (collisions) and
-            # false alarms (blind turns where the robot could drive on)
-            hit = rec[~drive] == s.recovery[~drive]
-            report[f"{name}_recovery_recall"] = round(float(hit.mean()), 4) if hit.size else None
-            report[f"{name}_false_recovery"] = round(float((rec[drive] > 0).mean()), 4)
+            scores = recovery_scores(s.recovery, rec)
+            report[f"{name}_recovery_accuracy"] = scores["accuracy"]
+            report[f"{name}_recovery_recall"] = scores["recall"]
+            report[f"{name}_false_recovery"] = scores["false_recovery"]
         sets[name] = (s.y[drive], heading[drive])
     report["final_train_mse"] = model.history_[model.best_epoch_ - 1]["train_mse"]
     report["final_val_mse"] = model.history_[model.best_epoch_ - 1]["val_mse"]
     figure = plot_error_histogram(json_path.with_name(json_path.stem + ".errors.png"), sets)
-    _plot_mse(json_path.with_name(json_path.stem + ".mse.png"), model.history_)
+    plot_mse(json_path.with_name(json_path.stem + ".mse.png"), model.history_)
     report["figures"] = [str(figure), str(json_path.with_name(json_path.stem + ".mse.png"))]
     json_path.with_name(json_path.stem + ".report.json").write_text(
         json.dumps(report, indent=1) + "\n"
@@ -295,19 +294,3 @@ def check_new_model(out: Path, *, overwrite: bool, resume: bool = False, cnn: bo
             f"{state} holds an unfinished cnn run; pass --resume to go on with it, "
             f"--overwrite to start anew, or another --out."
         )
-
-
-def _plot_mse(path: Path, history: list[dict]) -> None:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6, 3.5), dpi=110)
-    ax = fig.add_subplot()
-    epochs = [h["epoch"] for h in history]
-    ax.plot(epochs, [h["train_mse"] for h in history], label="train")
-    ax.plot(epochs, [h["val_mse"] for h in history], label="validation")
-    ax.set_xlabel("epoch (one RPROP step)")
-    ax.set_ylabel("MSE")
-    ax.set_yscale("log")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path)

@@ -5,5 +5,6 @@
 - `samples`: flow samples collected while the expert (or a network, for aggregation) drives;
 - `nnoa`: the 1536-8-31 network trained with RPROP (a scikit-learn estimator);
 - `policy`: the `nnoa` policy and its typed config (`NNOAPolicyConfig`);
+- `metrics`: the recovery network's scores and the training curve (`train nnoa`);
 - `weights`: the paper's Section 7 analysis of the trained weights.
 """
