@@ -4,7 +4,6 @@ cancels what has not started, and one rule picks the start method."""
 from __future__ import annotations
 
 import math
-import sys
 
 from visavoid.runtime.pool import imap, run_all, start_method
 
@@ -23,6 +22,8 @@ def test_closing_early_stops_the_pool():
     assert list(done) == []
 
 
-def test_workers_that_may_run_torch_start_fresh():
+def test_workers_that_run_torch_start_fresh():
+    import torch  # noqa: F401 - loaded here: work that does not touch it still forks
+
     assert start_method(uses_torch=True) == "spawn"
-    assert start_method() == ("spawn" if "torch" in sys.modules else None)
+    assert start_method() is None

@@ -54,10 +54,12 @@ def run_trials(
 def run_parallel(fn, specs: Sequence, *, workers: int = 2, progress: bool = True, desc: str):
     """`[fn(spec) for spec in specs]` in `workers` processes (1: here), with a progress bar
     (`visavoid.runtime.pool.run_all`, the one pool)."""
+    from visavoid.policies import runs_torch
     from visavoid.runtime.pool import run_all
 
     check_range(f"run {desc}", "workers", workers, 1, kind=int)
-    return run_all(fn, specs, workers=workers, progress=progress, desc=desc)
+    torch = any(runs_torch(getattr(spec, "policy", "")) for spec in specs)
+    return run_all(fn, specs, workers=workers, progress=progress, desc=desc, uses_torch=torch)
 
 
 def random_starts(

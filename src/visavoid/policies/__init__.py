@@ -50,6 +50,7 @@ _LEARNED: set[str] = set()
 _OPTIONS_OF: dict[str, Callable[[], Callable]] = {}
 _CONFIG_OF: dict[str, Callable[[], type]] = {}
 _TASKS: dict[str, tuple[str, ...]] = {}
+_TORCH: set[str] = set()
 #: the trial kinds (`visavoid.tasks`) by name: `evaluate --task`
 TASK_KINDS = ("ground", "course", "hover", "sequence")
 _NOT_OPTIONS = ("self", "robot_config", "angles_rad", "args", "kwargs")
@@ -65,19 +66,23 @@ def register_policy(
     options_of: Callable[[], Callable] | None = None,
     config_of: Callable[[], type] | None = None,
     tasks: tuple[str, ...] = ("ground",),
+    torch: bool = False,
 ) -> None:
     """Register a policy under `name`. With `config_of` (returning its typed config class,
     imported only then) the factory is `factory(robot_config, config, model=PATH)`;
     without, `factory(robot_config, **options)` and `options_of()` returns the callable
     whose keyword parameters are the options (for the error that lists them). A `learned`
     policy takes a `model=PATH` option. `tasks`: the trial kinds (of `TASK_KINDS`) it can
-    drive, its own first."""
+    drive, its own first. `torch`: it runs a torch network when it acts (its worker
+    processes then start fresh: `visavoid.runtime.pool`)."""
     if name in _FACTORIES:
         raise ValueError(f"Policy {name!r} is registered twice.")
     if not tasks or not set(tasks) <= set(TASK_KINDS):
         raise ValueError(f"Policy {name!r}: tasks must be some of {TASK_KINDS}; got {tasks}.")
     _FACTORIES[name] = factory
     _TASKS[name] = tuple(tasks)
+    if torch:
+        _TORCH.add(name)
     if learned:
         _LEARNED.add(name)
     if options_of is not None:
@@ -93,6 +98,15 @@ def is_learned(name: str) -> bool:
 
 def policy_names() -> list[str]:
     return list(_FACTORIES)
+
+
+def runs_torch(name: str) -> bool:
+    """True for a policy that runs a torch network when it acts (`cnn`).
+
+    >>> runs_torch("cnn"), runs_torch("nnoa")
+    (True, False)
+    """
+    return name in _TORCH
 
 
 def policy_tasks(name: str) -> tuple[str, ...]:
@@ -323,6 +337,7 @@ for _name, _module, _cls, _tasks in (
         learned=True,
         config_of=_of(_module, _cls.replace("Policy", "PolicyConfig")),
         tasks=_tasks,
+        torch=_name == "cnn",  # NNOA and the region MRF predict with NumPy
     )
 register_policy(
     "constant",

@@ -3,9 +3,10 @@ through `imap` (streamed) or `run_all` (a list, with a progress bar).
 
 Work is split by item (an episode's or a trial's spec, seeded on its own), so results are
 the same whatever the number of workers. The start method is chosen in one place: `spawn`
-when torch is loaded in this process or the work runs a network (`uses_torch`), because a
-forked child of a process whose torch thread pool has run can hang in it; the platform's
-default (fork on Linux, cheaper to start) otherwise.
+when the work runs torch (`uses_torch`: a CNN drives), because a forked child that calls
+into torch after the parent's torch thread pool has run can hang; the platform's default
+(fork on Linux, much cheaper to start) otherwise, also when this process has loaded torch
+but the work does not touch it.
 
 >>> list(imap(abs, [-2, 3, -1], workers=1))
 [2, 3, 1]
@@ -14,19 +15,18 @@ default (fork on Linux, cheaper to start) otherwise.
 from __future__ import annotations
 
 import multiprocessing
-import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
 
 from visavoid._validation import check_range
 
 
 def start_method(uses_torch: bool = False) -> str | None:
-    """ "spawn" when torch is loaded here or `uses_torch`, else None (the default).
+    """ "spawn" when the work runs torch, else None (the platform's default).
 
-    >>> start_method(uses_torch=True)
-    'spawn'
+    >>> start_method(uses_torch=True), start_method()
+    ('spawn', None)
     """
-    return "spawn" if uses_torch or "torch" in sys.modules else None
+    return "spawn" if uses_torch else None
 
 
 def imap(fn: Callable, items: Iterable, *, workers: int = 2, uses_torch: bool = False) -> Iterator:
