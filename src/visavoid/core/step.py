@@ -56,6 +56,31 @@ class Decision:
         return cls(action, rest.pop("mode", None), rest.pop("scores", None), rest)
 
 
+class ReportingPolicy:
+    """Base of a policy whose `_act(obs)` returns the action and leaves what it reports in
+    `self.info`: `decide` makes the two a `Decision`, `act` gives the action alone.
+
+    >>> from visavoid.robot.interfaces import Command
+    >>> class Slow(ReportingPolicy):
+    ...     def _act(self, obs):
+    ...         self.info = {"mode": "drive", "why": "always"}
+    ...         return Command(0.1, 0.0)
+    >>> Slow().decide(None).mode, Slow().act(None).v_m_s
+    ('drive', 0.1)
+    """
+
+    info: dict
+
+    def act(self, obs):
+        """The action of `decide(obs)`."""
+        return self.decide(obs).action
+
+    def decide(self, obs) -> Decision:
+        """The action for `obs` and what the policy reports of it, as a `Decision`."""
+        action = self._act(obs)
+        return Decision.from_info(action, self.info)
+
+
 @dataclass(frozen=True)
 class Step:
     """One control step: the policy saw `observation`, chose `action`, the robot executed

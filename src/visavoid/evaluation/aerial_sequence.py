@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.core.step import Decision
+from visavoid.core.step import Decision, ReportingPolicy
 from visavoid.robot.interfaces import Manoeuvre
 from visavoid.tasks.sequence import SequenceResult, SequenceTask
 
@@ -30,7 +30,7 @@ from visavoid.tasks.sequence import SequenceResult, SequenceTask
 SEQUENCE_CLASSES = ("fence", "pole")
 
 
-class TruthPolicy:
+class TruthPolicy(ReportingPolicy):
     """The true per-pixel labels through the manoeuvre masks and preference order: the
     choice a perfect obstacle map would make (an expert: it reads `obs.truth`).
 
@@ -55,7 +55,7 @@ class TruthPolicy:
     def reset(self, seed: int | None = None) -> None:
         self.info = {}
 
-    def act(self, obs) -> Manoeuvre:
+    def _act(self, obs) -> Manoeuvre:
         from visavoid.mrf.policy import choose, truth_scores
 
         if obs.truth is None or not obs.truth.labels:
@@ -65,10 +65,6 @@ class TruthPolicy:
         chosen, safe = choose(scores, self.order, self.threshold)
         self.info = {"scores": scores, "chosen": chosen, "all_unsafe": not safe}
         return Manoeuvre(chosen)
-
-    def decide(self, obs) -> Decision:
-        action = self.act(obs)
-        return Decision.from_info(action, self.info)
 
 
 class ForwardPolicy:

@@ -22,13 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from visavoid._validation import check_range
-from visavoid.core.step import Decision
+from visavoid.core.step import ReportingPolicy
 from visavoid.experts import read_scan
 from visavoid.robot.interfaces import Command, Observation
 
 
 @dataclass
-class ScriptedDriver:
+class ScriptedDriver(ReportingPolicy):
     """Reactive laser driver.
 
     Args:
@@ -66,16 +66,8 @@ class ScriptedDriver:
         self._spin = 0.0
         self._drift = 0.0
 
-    def act(self, obs: Observation) -> Command:
-        """The action of `decide(obs)`."""
-        return self.decide(obs).action
-
-    def decide(self, obs: Observation) -> Decision:
-        """The command for the scan as a `Decision`."""
-        action = self._act(obs)
-        return Decision.from_info(action, self.info)
-
     def _act(self, obs: Observation) -> Command:
+        """The command for the scan."""
         scan = read_scan(obs, self.angles_rad, "ScriptedDriver")
         w_max = math.radians(self.yaw_rate_max_deg_s)
         front = np.abs(self.angles_rad) < math.radians(35)

@@ -14,7 +14,7 @@ from typing import Annotated
 from pydantic import Field
 
 from visavoid.core.config import config
-from visavoid.core.step import Decision
+from visavoid.core.step import ReportingPolicy
 from visavoid.robot.interfaces import Command, Observation
 
 
@@ -29,7 +29,7 @@ class NNOAPolicyConfig:
     recovery_votes: Annotated[int, Field(ge=1, le=100)] = 1
 
 
-class NNOAPolicy:
+class NNOAPolicy(ReportingPolicy):
     """Drive at `speed_m_s`, steering with the network's heading.
 
     Args:
@@ -95,17 +95,10 @@ class NNOAPolicy:
         self._gyro = 0.0
         self._votes = 0
 
-    def act(self, obs: Observation) -> Command:
-        """The action of `decide(obs)`."""
-        return self.decide(obs).action
-
-    def decide(self, obs: Observation) -> Decision:
-        """The command for the next observation as a `Decision`: mode "start", "drive" or
-        "recovery", the network's outputs as scores, the flow field in `info`."""
-        action = self._act(obs)
-        return Decision.from_info(action, self.info)
-
     def _act(self, obs: Observation) -> Command:
+        """The command for the next observation (`decide` gives it as a `Decision`: mode
+        "start", "drive" or "recovery", the network's outputs as scores, the flow field in
+        `info`)."""
         if self._turning > 0:
             self._turning -= 1
             self.info = {"mode": "recovery", "heading_deg_s": 0.0}

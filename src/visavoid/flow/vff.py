@@ -40,7 +40,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from visavoid._validation import check_range
-from visavoid.core.step import Decision
+from visavoid.core.step import ReportingPolicy
 from visavoid.errors import ConfigError
 from visavoid.experts import read_scan
 from visavoid.robot.interfaces import Command, Observation
@@ -141,7 +141,7 @@ class VFFConfig:
 
 
 @dataclass
-class VFFNavigator:
+class VFFNavigator(ReportingPolicy):
     """The paper's laser VFF navigator with the stop-and-turn fail-safe.
 
     Args:
@@ -226,17 +226,9 @@ class VFFNavigator:
         self._side = 0  # kept turn direction: _LEFT, _RIGHT or 0 (none)
         self._mode = "drive"
 
-    def act(self, obs: Observation) -> Command:
-        """The action of `decide(obs)`."""
-        return self.decide(obs).action
-
-    def decide(self, obs: Observation) -> Decision:
-        """The command for the scan as a `Decision` (its mode, the forces in `info`)."""
-        action = self._act(obs)
-        return Decision.from_info(action, self.info)
-
     def _act(self, obs: Observation) -> Command:
-        """The command for one control step, from the laser scan in `obs`.
+        """The command for one control step, from the laser scan in `obs` (`decide`: with
+        its mode and the forces in `info`).
 
         Raises:
             ValueError: when `obs` has no scan or the scan does not match `angles_rad`.

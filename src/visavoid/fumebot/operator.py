@@ -28,7 +28,7 @@ import numpy as np
 from scipy import ndimage
 
 from visavoid._validation import check_range
-from visavoid.core.step import Decision
+from visavoid.core.step import ReportingPolicy
 from visavoid.errors import ConfigError
 from visavoid.robot.fumebot_keys import KEYS, motion_command
 from visavoid.robot.interfaces import Command, Observation
@@ -84,7 +84,7 @@ def cost_to_goal(cost: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
 
 
 @dataclass
-class CourseOperator:
+class CourseOperator(ReportingPolicy):
     """Drives a FumeBot course to `world.goal_m` with the three keys of `KEYS`.
 
     Args:
@@ -253,17 +253,9 @@ class CourseOperator:
         self.info.update(key=key, planned_key=planned, slip=slip, goal_m=self.world.goal_m)
         return key
 
-    def act(self, obs: Observation) -> Command:
-        """The action of `decide(obs)`."""
-        return self.decide(obs).action
-
-    def decide(self, obs: Observation) -> Decision:
-        """The key's command as a `Decision` (the key, the planned key and the aim in `info`)."""
-        action = self._act(obs)
-        return Decision.from_info(action, self.info)
-
     def _act(self, obs: Observation) -> Command:
-        """The velocity command of `press(obs.truth.pose)` (the Policy protocol)."""
+        """The velocity command of `press(obs.truth.pose)` (`decide`: with the key, the
+        planned key and the aim in `info`)."""
         if obs.truth is None:
             raise ValueError(
                 "The course operator needs the simulator's true pose (obs.truth); it drives "

@@ -31,7 +31,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from visavoid.core.config import config
-from visavoid.core.step import Decision
+from visavoid.core.step import ReportingPolicy
 from visavoid.errors import ConfigError
 from visavoid.robot.interfaces import MANOEUVRES, Manoeuvre, Observation
 
@@ -164,7 +164,7 @@ class MRFPolicyConfig:
         return _names(value)
 
 
-class MRFPolicy:
+class MRFPolicy(ReportingPolicy):
     """Pick a manoeuvre from one camera image with a trained region MRF.
 
     Args:
@@ -269,17 +269,9 @@ class MRFPolicy:
         ms = {"features": 1e3 * (t1 - t0), "inference": 1e3 * (t2 - t1)}
         return labels, prediction, ms
 
-    def act(self, obs: Observation) -> Manoeuvre:
-        """The action of `decide(obs)`."""
-        return self.decide(obs).action
-
-    def decide(self, obs: Observation) -> Decision:
-        """The manoeuvre for the image as a `Decision`: its scores (manoeuvre -> obstacle share)
-        and in `info` the maps, the safe set and the timings."""
-        action = self._act(obs)
-        return Decision.from_info(action, self.info)
-
     def _act(self, obs: Observation) -> Manoeuvre:
+        """The manoeuvre for the image (`decide`: with its scores, manoeuvre -> obstacle share,
+        and in `info` the maps, the safe set and the timings)."""
         from visavoid.mrf.metrics import cells_to_pixels
 
         t0 = time.perf_counter()
