@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
+from tests.fumebot.pilots import GUARDED_FLAGS, ray_pilot
 from tests.fumebot.test_cnn import _learnable
 
 from visavoid.cli import main
@@ -15,26 +15,13 @@ from visavoid.fumebot.cnn import CNNPilot
 from visavoid.fumebot.driving import fumebot_config
 from visavoid.policies import make_policy
 
+GUARDED = GUARDED_FLAGS
+
 
 @pytest.fixture(scope="module")
 def pilot(tmp_path_factory):
     """A tiny memoryless CNN with a ray range head."""
-    from visavoid.fumebot.samples import RAY_COUNT
-
-    s = _learnable(n_episodes=2)
-    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
-    path = tmp_path_factory.mktemp("pilot") / "pilot"
-    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(path)
-    return path
-
-
-GUARDED = [
-    "--policy.threshold", "0",
-    "--policy.memory.hold_s", "5",
-    "--policy.guard.veto_m", "0.2",
-    "--policy.guard.sweep_s", "1",
-    "--policy.guard.brake_s", "0.25",
-]  # fmt: skip
+    return ray_pilot(tmp_path_factory.mktemp("pilot") / "pilot")
 
 
 def test_configure_shows_the_defaults_then_saves_the_options_given(pilot, capsys):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests.fumebot.pilots import ray_pilot
 from tests.fumebot.test_cnn import _learnable
 
 from visavoid.fumebot.cnn import CNNPilot
@@ -25,13 +26,7 @@ def model(tmp_path_factory):
 @pytest.fixture(scope="module")
 def ray_model(tmp_path_factory):
     """A memoryless model with a ray range head (its estimates are replaced in each test)."""
-    from visavoid.fumebot.samples import RAY_COUNT
-
-    s = _learnable(n_episodes=2)
-    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
-    path = tmp_path_factory.mktemp("rays") / "rays"
-    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(path)
-    return path
+    return ray_pilot(tmp_path_factory.mktemp("rays") / "rays")
 
 
 def _ray_policy(ray_model, hold_s=3.0, **guard):

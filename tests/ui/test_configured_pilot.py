@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
-from tests.fumebot.test_cnn import _learnable
+from tests.fumebot.pilots import GUARDED_FLAGS, ray_pilot
 from tests.robot.test_link import TOKEN
 from tests.ui.test_ui import _wait, agent  # noqa: F401 - the agent fixture
 
@@ -15,25 +14,13 @@ from visavoid.cli import main
 
 pytestmark = pytest.mark.slow
 
-GUARDED = [
-    "--policy.threshold", "0",
-    "--policy.memory.hold_s", "5",
-    "--policy.guard.veto_m", "0.2",
-    "--policy.guard.sweep_s", "1",
-    "--policy.guard.brake_s", "0.25",
-]  # fmt: skip
+GUARDED = GUARDED_FLAGS
 
 
 @pytest.fixture
 def pilot(tmp_path):
     """A tiny CNN with a ray range head, configured with the guards of the notes' pilot."""
-    from visavoid.fumebot.cnn import CNNPilot
-    from visavoid.fumebot.samples import RAY_COUNT
-
-    s = _learnable(n_episodes=2)
-    s.rays = np.ones((len(s), RAY_COUNT), np.float32)
-    path = tmp_path / "pilot"
-    CNNPilot("small", epochs=1, ray_weight=1.0).fit(s).save(path)
+    path = ray_pilot(tmp_path / "pilot")
     assert main(["configure", str(path), *GUARDED]) == 0
     return path
 
