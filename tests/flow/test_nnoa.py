@@ -10,9 +10,10 @@ import sys
 import numpy as np
 import pytest
 
-from visavoid.errors import CheckpointError, ConvergenceWarning, NotFittedError
+from visavoid.errors import CheckpointError, ConfigError, ConvergenceWarning, NotFittedError
 from visavoid.flow.nnoa import (
     NNOA,
+    NNOAConfig,
     _loss_and_grads,
     _torch_forward,
     error_histogram,
@@ -164,7 +165,7 @@ BROKEN = {
     ),
     "bad parameter": (
         lambda j, n: _edit_json(j, params={**json.loads(j.read_text())["params"], "n_hidden": 0}),
-        "nnoa.json: The 'n_hidden' parameter of NNOA must be an int",
+        "nnoa.json: The nnoa model's n_hidden must be ≥ 1. Got 0. Fix the file",
     ),
     "unknown parameter": (
         lambda j, n: _edit_json(j, params={**json.loads(j.read_text())["params"], "lr": 1}),
@@ -227,36 +228,31 @@ def test_bad_inputs_raise_the_data_templates(fitted):
 @pytest.mark.parametrize(
     ("params", "message"),
     [
-        (
-            {"n_hidden": 0},
-            "The 'n_hidden' parameter of NNOA must be an int in the range [1, inf). Got 0 instead.",
-        ),
-        ({"max_epochs": 2.5}, "The 'max_epochs' parameter of NNOA must be an int"),
-        (
-            {"val_fraction": 0.7},
-            "The 'val_fraction' parameter of NNOA must be a number in "
-            "the range (0, 0.5]. Got 0.7 instead.",
-        ),
-        ({"target_sigma_bins": 0}, "The 'target_sigma_bins' parameter of NNOA must be a number"),
-        ({"recovery": 1}, "The 'recovery' parameter of NNOA must be a bool. Got 1 instead."),
+        ({"n_hidden": 0}, "The nnoa model's n_hidden must be ≥ 1. Got 0."),
+        ({"max_epochs": 2.5}, "The nnoa model's max_epochs must be a whole number. Got 2.5."),
+        ({"val_fraction": 0.7}, "The nnoa model's val_fraction must be ≤ 0.5. Got 0.7."),
+        ({"target_sigma_bins": 0}, "The nnoa model's target_sigma_bins must be > 0. Got 0."),
+        ({"recovery": 1}, "The nnoa model's recovery must be true or false. Got 1."),
         (
             {"init": "xavier"},
-            "The 'init' parameter of NNOA must be a str among "
-            "{'nguyen-widrow', 'uniform'}. Got 'xavier' instead.",
+            "The nnoa model's init must be one of 'nguyen-widrow' or 'uniform'. Got 'xavier'.",
         ),
-        ({"dtype": "float16"}, "The 'dtype' parameter of NNOA must be a str among"),
+        ({"dtype": "float16"}, "The nnoa model's dtype must be one of 'float32' or 'float64'"),
         (
             {"rprop_etas": (1.2, 0.5)},
-            "The 'rprop_etas' parameter of NNOA must be a pair with "
-            "0 < decrease < 1 < increase. Got (1.2, 0.5) instead.",
+            "The nnoa model's rprop_etas: (decrease, increase) must hold "
+            "0 < decrease < 1 < increase. Got (1.2, 0.5).",
         ),
-        ({"rprop_step_sizes": (1.0, 1.0)}, "The 'rprop_step_sizes' parameter of NNOA must be"),
+        (
+            {"rprop_step_sizes": (1.0, 1.0)},
+            "The nnoa model's rprop_step_sizes: (min, max) must hold 0 <= min < max.",
+        ),
         (
             {"heading_step_deg_s": 0.7},
-            "Got 15 for 'heading_limit_deg_s' and 0.7 for "
-            "'heading_step_deg_s'; the step must divide the limit",
+            "The nnoa model: heading_step_deg_s must divide heading_limit_deg_s, so that the "
+            "bins hold 0 °/s and both limits. Got 0.7 and 15.0.",
         ),
-        ({"device": 0}, "The 'device' parameter of NNOA must be a str"),
+        ({"device": 0}, "The nnoa model's device must be text. Got 0."),
     ],
 )
 def test_bad_hyperparameters_raise_the_parameter_template(params, message):
@@ -364,7 +360,7 @@ def test_standardisation_is_folded_into_the_first_layer():
     Z = (X - mean) / scale
     expected = np.tanh(np.tanh(Z @ W1 + b1) @ model.W2_ + model.b2_)
     np.testing.assert_allclose(model.decision_function(X), expected, atol=2e-4)
-    with pytest.raises(ValueError, match="'standardize' parameter of NNOA"):
+    with pytest.raises(ValueError, match="The nnoa model's standardize must be true or false"):
         NNOA(standardize="yes").fit(X, y)
 
 
@@ -432,9 +428,9 @@ def test_nnoa_is_a_scikit_learn_regressor_with_early_parameter_errors(fitted):
     assert clone(model).rprop_etas == etas and repr(model) == (
         "NNOA(n_hidden=4, rprop_etas=[0.4, 1.3])"
     )
-    with pytest.raises(ConfigError, match=r"The 'n_hidden' parameter of NNOA must be an int"):
+    with pytest.raises(ConfigError, match=r"The nnoa model's n_hidden must be ≥ 1\. Got 0\."):
         NNOA(n_hidden=0)
-    with pytest.raises(ConfigError, match=r"'init' parameter of NNOA .* Got 'xavier' instead"):
+    with pytest.raises(ConfigError, match=r"The nnoa model's init must be .* Got 'xavier'\."):
         model.set_params(n_hidden=6, init="xavier")
     assert model.n_hidden == 4 and model.init == "nguyen-widrow"  # unchanged on refusal
     with pytest.raises(ConfigError, match=r"NNOA has no parameter 'n_hiden'\. Did you mean"):
@@ -443,3 +439,53 @@ def test_nnoa_is_a_scikit_learn_regressor_with_early_parameter_errors(fitted):
     assert is_regressor(fitted)
     X, y, _ = groups_problem(200, 1)
     assert fitted.score(X, y) > 0.9  # R² of the headings
+
+
+# ------------------------------------------------------------------------ the config
+NNOA_ERRORS = {
+    "range": ({"patience": 0}, "The nnoa model's patience must be ≥ 1. Got 0."),
+    "choice": ({"dtype": "half"}, "The nnoa model's dtype must be one of 'float32' or 'float64'."),
+    "kind": ({"n_hidden": "8"}, "The nnoa model's n_hidden must be a whole number. Got '8'."),
+    "pair": (
+        {"rprop_step_sizes": (-1, 2)},
+        "The nnoa model's rprop_step_sizes: (min, max) must hold 0 <= min < max. Got (-1.0, 2.0).",
+    ),
+    "cross-field": (
+        {"heading_limit_deg_s": 10, "heading_step_deg_s": 3},
+        "The nnoa model: heading_step_deg_s must divide heading_limit_deg_s",
+    ),
+}
+
+
+@pytest.mark.parametrize(("params", "message"), NNOA_ERRORS.values(), ids=NNOA_ERRORS)
+def test_the_nnoa_config_checks_construction_set_params_and_fit(params, message):
+    """`NNOAConfig` checks the parameters as `get_params()` gives them: at construction, in
+    `set_params` (which keeps the old values on refusal) and in `fit` (attributes assigned
+    directly), one `ConfigError` in one template naming the field."""
+    for check in (
+        lambda: NNOA(**params),
+        lambda: NNOAConfig(**params),
+        lambda: NNOA().set_params(**params),
+    ):
+        with pytest.raises(ConfigError) as e:
+            check()
+        assert str(e.value).startswith(message), str(e.value)
+    model = NNOA()
+    with pytest.raises(ConfigError, match="The nnoa model"):
+        model.set_params(**params)
+    assert model.get_params() == NNOA().get_params()
+    for name, value in params.items():
+        setattr(model, name, value)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        model.fit(np.zeros((4, 3)), np.zeros(4))
+
+
+def test_the_nnoa_config_round_trips_through_the_checkpoint_and_clone(fitted, tmp_path):
+    from sklearn.base import clone
+
+    assert fitted.config == NNOAConfig(**fitted.get_params()) and fitted.config.max_epochs == 60
+    fitted.save(tmp_path / "nnoa")
+    loaded = NNOA.load(tmp_path / "nnoa")
+    assert loaded.get_params() == fitted.get_params() and loaded.config == fitted.config
+    assert clone(loaded).config == fitted.config
+    assert NNOA().config == NNOAConfig()  # the defaults agree

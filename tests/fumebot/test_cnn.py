@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import json
+import typing
 
 import numpy as np
 import pytest
 import torch
 
-from visavoid.errors import CheckpointError
+from visavoid.errors import CheckpointError, ConfigError
 from visavoid.fumebot.cnn import (
+    ARCHS,
+    MEMORY,
+    CNNConfig,
     CNNPilot,
     RayBranchNet,
     _ray_loss,
@@ -17,7 +23,7 @@ from visavoid.fumebot.cnn import (
     block_shapes,
     build_network,
 )
-from visavoid.fumebot.samples import RAY_COUNT, KeySamples
+from visavoid.fumebot.samples import BALANCE, RAY_COUNT, KeySamples
 
 PAPER_SHAPES = [
     (96, 13, 18),  # conv 96 11x11 stride 4 + ReLU on 60x80
@@ -427,7 +433,7 @@ def test_the_weight_average_is_what_is_saved_and_does_not_change_training(tmp_pa
     assert all(np.array_equal(a[k].numpy(), b[k].numpy()) for k in a)
     with pytest.raises(CheckpointError, match="differs in average"):
         CNNPilot("small", epochs=3, seed=2).fit(train, resume=tmp_path / "m")
-    with pytest.raises(ValueError, match=r"average.*\[0, 1\)"):
+    with pytest.raises(ValueError, match=r"The cnn model's average must be < 1\. Got 1\.0\."):
         CNNPilot(average=1.0)
 
 
@@ -461,7 +467,7 @@ def test_the_average_warm_up_sets_how_old_the_averaged_steps_are():
     assert float(capped.averaged()[0]) == pytest.approx(2.125)  # 0.5, 1.25, 2.125: decay 0.5
     pilot = CNNPilot("small", average=0.99, average_warmup=2)
     assert pilot.params()["average_warmup"] == 2.0 and CNNPilot().average_warmup == 10.0
-    with pytest.raises(ValueError, match="average_warmup must be in"):
+    with pytest.raises(ValueError, match=r"The cnn model's average_warmup must be > 1\. Got 1"):
         CNNPilot(average=0.99, average_warmup=1.0)
 
 
@@ -558,3 +564,103 @@ def test_the_onnx_path_refuses_recurrent_models():
     pilot = CNNPilot("small", "recurrent", epochs=1, seq_len=2).fit(_learnable(n_episodes=2))
     with pytest.raises(ValueError, match="recurrent"):
         pilot.onnx()
+
+
+# ------------------------------------------------------------------------ the config
+CONFIG_ERRORS = {
+    "range": ({"epochs": 0}, "The cnn model's epochs must be ≥ 1. Got 0."),
+    "range, open": ({"lr": 1.0}, "The cnn model's lr must be < 1. Got 1.0."),
+    "range, an offset": (
+        {"stack_offsets": (0, -2)},
+        "The cnn model's stack_offsets.1 must be ≥ 0. Got -2.",
+    ),
+    "a whole number": ({"batch_size": 2.5}, "The cnn model's batch_size must be a whole number."),
+    "choice": ({"arch": "vgg"}, "The cnn model's arch must be one of 'fumebot' or 'small'."),
+    "choice of balance": (
+        {"balance": "all"},
+        "The cnn model's balance must be one of 'undersample', 'weights' or 'none'. Got 'all'.",
+    ),
+    "distinct offsets": (
+        {"stack_offsets": (0, 0)},
+        "The cnn model's stack_offsets: needs at least one frame count, all distinct. Got (0, 0).",
+    ),
+    "cross-field, key noise": (
+        {"key_noise": 0.3},
+        "The cnn model: key_noise needs prev_key (it randomises the previous key). Got "
+        "key_noise 0.3 without prev_key.",
+    ),
+    "cross-field, recurrent": (
+        {"memory": "recurrent", "prev_key": True},
+        "The cnn model: prev_key works with memory none, concat or stack",
+    ),
+    "cross-field, ray columns": (
+        {"ray_columns": True, "ray_weight": 1.0, "memory": "recurrent"},
+        "The cnn model: ray_columns needs ray_weight > 0 and memory none, concat or stack (it "
+        "widens the ray head's branch). Got ray_weight 1.0 and memory recurrent.",
+    ),
+}
+
+
+@pytest.mark.parametrize(("options", "message"), CONFIG_ERRORS.values(), ids=CONFIG_ERRORS)
+def test_a_bad_setting_raises_one_config_error_naming_it(options, message):
+    """Range, choice and cross-field errors alike: one `ConfigError` in one template, from
+    the pilot's keywords and from the config itself."""
+    for make in (CNNPilot, CNNConfig):
+        with pytest.raises(ConfigError) as e:
+            make(**options)
+        assert str(e.value).startswith(message), str(e.value)
+
+
+def test_the_config_is_the_pilots_settings_and_attributes():
+    """`CNNPilot(...)` keeps its keywords, each a field of `CNNConfig` with the same default;
+    the fields are read-only attributes; `lr` None is the arch's rate, chosen at once."""
+    keywords = list(inspect.signature(CNNPilot).parameters)
+    assert keywords == [f.name for f in dataclasses.fields(CNNConfig)]
+    assert CNNPilot().config == CNNConfig() and CNNPilot("fumebot").config.lr == 1e-4
+    assert CNNConfig(arch="fumebot", memory="recurrent").lr == 1e-3 == CNNConfig().lr
+    for name, values in (("arch", ARCHS), ("memory", MEMORY), ("balance", BALANCE)):
+        assert typing.get_args(CNNConfig.__pydantic_fields__[name].annotation) == values
+    pilot = CNNPilot("small", "stack", stack_offsets=[0, 2], epochs=1, ray_weight=1)
+    assert pilot.stack_offsets == (0, 2) and pilot.ray_weight == 1.0 and pilot.arch == "small"
+    assert pilot.params() == {**dataclasses.asdict(pilot.config), "stack_offsets": [0, 2]}
+    assert CNNPilot.from_config(pilot.config).config == pilot.config
+    with pytest.raises(AttributeError):
+        pilot.epochs = 3  # the config says what the pilot is
+
+
+def test_the_config_round_trips_through_the_model_file(tmp_path):
+    """What `params()` gives is what the file saves and what loading builds again; a model
+    saved before the config (no `threads`) loads with its default."""
+    s = _learnable(n_episodes=1)
+    settings = dict(
+        memory="stack",
+        stack_offsets=(0, 2),
+        epochs=1,
+        lr=0.002,
+        batch_size=16,
+        balance="weights",
+        prev_key=True,
+        key_noise=0.2,
+        mirror=True,
+        average=0.9,
+        average_warmup=2.0,
+        seed=3,
+        threads=1,
+    )
+    pilot = CNNPilot("small", **settings).fit(s)
+    pilot.save(tmp_path / "m")
+    doc = json.loads((tmp_path / "m.json").read_text())
+    assert doc["params"] == pilot.params() and doc["format_version"] == 1
+    back = CNNPilot.load(tmp_path / "m")
+    assert back.config == pilot.config and back.params() == pilot.params()
+    np.testing.assert_allclose(back.scores(s), pilot.scores(s), atol=1e-6)
+    del doc["params"]["threads"]  # as models saved before the config
+    (tmp_path / "old.json").write_text(json.dumps(doc))
+    (tmp_path / "old.npz").write_bytes((tmp_path / "m.npz").read_bytes())
+    old = CNNPilot.load(tmp_path / "old")
+    assert old.threads is None and old.config == dataclasses.replace(pilot.config, threads=None)
+    doc["params"]["average"] = 1.5
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    (tmp_path / "bad.npz").write_bytes((tmp_path / "m.npz").read_bytes())
+    with pytest.raises(CheckpointError, match=r"bad.json: bad parameters \(The cnn model's "):
+        CNNPilot.load(tmp_path / "bad")

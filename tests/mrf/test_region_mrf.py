@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter
 
-from visavoid.errors import CheckpointError, NotFittedError
+from visavoid.errors import CheckpointError, ConfigError, NotFittedError
 from visavoid.mrf.filter_bank import FilterBankConfig
 from visavoid.mrf.region_mrf import (
     RegionClassifier,
+    RegionClassifierConfig,
     RegionMRF,
+    RegionMRFConfig,
     band_of_rows,
     cell_labels,
     kmeans_1d,
@@ -179,10 +181,10 @@ def test_not_fitted_and_parameter_errors(problem):
         RegionMRF().predict(X[0])
     with pytest.raises(NotFittedError, match=r"This RegionClassifier instance is not fitted"):
         RegionClassifier().predict_proba(X[0])
-    msg = r"The 'bands' parameter of RegionMRF must be an int in the range \[1, inf\). Got 0"
+    msg = r"The mrf model's bands must be ≥ 1\. Got 0\."
     with pytest.raises(ValueError, match=msg):
         RegionMRF(bands=0).fit(X, y)
-    with pytest.raises(ValueError, match=r"'inference' parameter of RegionMRF must be one of"):
+    with pytest.raises(ValueError, match=r"The mrf model's inference must be one of 'bp', "):
         RegionMRF(inference="gibbs").fit(X, y)
     with pytest.raises(ValueError, match=r"Label grid 0 has shape \(1, 6, 8\) .* cell_labels"):
         RegionClassifier(["tree", "pole"]).fit(X, y)
@@ -331,7 +333,7 @@ BAD_CHECKPOINTS = {
     ),
     "bad param": (
         lambda j, n: _edit_json(j, **{"params.bands": 0}),
-        r"The 'bands' parameter of RegionMRF must be an int .* Fix the file or save the model",
+        r"mrf.json: The mrf model's bands must be ≥ 1\. Got 0\. Fix the file or save the model",
     ),
     "classes": (
         lambda j, n: _edit_json(j, classes=["tree", "fence"]),
@@ -437,18 +439,83 @@ def test_the_models_are_scikit_learn_estimators_with_early_parameter_errors(fitt
     assert RegionMRF(classes).classes is classes  # stored as given
     assert repr(RegionMRF(classes, coupling=0.6)) == "RegionMRF(classes=['tree'], coupling=0.6)"
     for make, match in (
-        (lambda: RegionMRF(coupling=-1.0), "'coupling' parameter of RegionMRF"),
-        (lambda: RegionMRF(bands=0), "'bands' parameter of RegionMRF"),
-        (lambda: RegionClassifier(C=0.0), "'C' parameter of RegionClassifier"),
+        (lambda: RegionMRF(coupling=-1.0), "The mrf model's coupling must be ≥ 0"),
+        (lambda: RegionMRF(bands=0), "The mrf model's bands must be ≥ 1"),
+        (lambda: RegionClassifier(C=0.0), "The region classifier's C must be > 0"),
         (lambda: RegionMRF(classes=["lamp"]), "Unknown obstacle class 'lamp'"),
     ):
         with pytest.raises(ConfigError, match=match):
             make()
     before = model.get_params()
-    with pytest.raises(ConfigError, match="'neighbourhood' parameter of RegionMRF must be 4"):
+    with pytest.raises(ConfigError, match="The mrf model's neighbourhood must be one of 4 or 8"):
         model.set_params(coupling=0.1, neighbourhood=6)
     assert model.get_params() == before  # unchanged on refusal
     with pytest.raises(ConfigError, match=r"no parameter 'coupeling'\. Did you mean: 'coupling'"):
         model.set_params(coupeling=0.1)
-    with pytest.raises(ConfigError, match="'max_nonzero' parameter of RegionClassifier"):
+    with pytest.raises(ConfigError, match="The region classifier's max_nonzero must be ≥ 0"):
         clone(model.local_).set_params(max_nonzero=-1)
+
+
+# ------------------------------------------------------------------------ the configs
+MRF_ERRORS = {
+    "range": ({"epsilon": 0.6}, "The mrf model's epsilon must be ≤ 0.5. Got 0.6."),
+    "range of a local parameter": ({"n_sweep": -1}, "The mrf model's n_sweep must be ≥ 0."),
+    "choice": (
+        {"unary": "potts"},
+        "The mrf model's unary must be one of 'logit' or 'association'. Got 'potts'.",
+    ),
+    "kind": ({"bp_max_iter": 10.0}, "The mrf model's bp_max_iter must be a whole number."),
+    "whole value: classes": (
+        {"classes": ("pole", "pole")},
+        "The mrf model's classes: classes must be distinct obstacle classes",
+    ),
+    "whole value: a config": (
+        {"spiking": {"threshold": 100}},
+        "The mrf model's spiking: must be a SpikingConfig or None (its defaults). Got {",
+    ),
+}
+
+
+@pytest.mark.parametrize(("params", "message"), MRF_ERRORS.values(), ids=MRF_ERRORS)
+def test_the_mrf_config_checks_construction_set_params_and_smoothing(params, message):
+    """`RegionMRFConfig` checks the parameters as `get_params()` gives them: at
+    construction, in `set_params` (the old values kept on refusal) and again before
+    inference, one `ConfigError` in one template naming the field. (The MRF's parameters
+    have no rule across fields; each is checked alone or, as `classes`, as a whole.)"""
+    for check in (lambda: RegionMRF(**params), lambda: RegionMRFConfig(**params)):
+        with pytest.raises(ConfigError) as e:
+            check()
+        assert str(e.value).startswith(message), str(e.value)
+    model = RegionMRF(["pole"])
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        model.set_params(**params)
+    assert model.get_params() == RegionMRF(["pole"]).get_params()
+    for name, value in params.items():
+        setattr(model, name, value)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        model.smooth(np.full((1, 2, 2), 0.5))
+
+
+def test_the_region_classifier_has_its_own_config():
+    with pytest.raises(ConfigError, match=r"^The region classifier's cardinality must be ≥ 1"):
+        RegionClassifier(cardinality=0)
+    with pytest.raises(ConfigError, match=r"^The region classifier's class_weight must be one "):
+        RegionClassifierConfig(class_weight="auto")
+    assert RegionClassifier().config == RegionClassifierConfig()
+    assert RegionMRF().config == RegionMRFConfig()  # the defaults agree
+
+
+def test_the_mrf_config_round_trips_through_the_checkpoint_and_clone(fitted, tmp_path):
+    from sklearn.base import clone
+
+    model, _ = fitted
+    config = model.config
+    assert config == RegionMRFConfig(**model.get_params()) and config.bands == 3
+    assert config.spiking == SpikingConfig(neighbour_weight=12)
+    model.save(tmp_path / "mrf")
+    loaded = RegionMRF.load(tmp_path / "mrf")
+    assert loaded.config == config and loaded.get_params() == model.get_params()
+    assert clone(loaded).config == config
+    assert loaded.local_.config == RegionClassifierConfig(
+        **{k: v for k, v in model.get_params().items() if k in RegionClassifier._get_param_names()}
+    )

@@ -21,8 +21,8 @@ class PerfectMap(TruthPolicy):
 
     cell_px = 1
 
-    def act(self, obs):
-        manoeuvre = super().act(obs)
+    def _act(self, obs):  # what `decide` reports (`ReportingPolicy`)
+        manoeuvre = super()._act(obs)
         labels = next(iter(obs.truth.labels.values()))
         values = [int(class_value(c)) for c in self.classes]
         self.info |= {

@@ -35,22 +35,24 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field, StrictBool, StrictFloat, StrictInt, StrictStr, field_validator
 from sklearn.base import RegressorMixin
 
 import visavoid
-from visavoid._validation import check_range
 from visavoid.core.checkpoint import (
     checkpoint_paths,
     read_json,
     read_npz,
     write_checkpoint,
 )
+from visavoid.core.config import config
 from visavoid.core.estimator import CheckedEstimator
-from visavoid.errors import CheckpointError, ConfigError, ConvergenceWarning, NotFittedError
+from visavoid.errors import CheckpointError, ConvergenceWarning, NotFittedError
 
 FORMAT = "visavoid.nnoa"
 FORMAT_VERSION = 1  # the version this code writes and the only one it reads
@@ -154,12 +156,70 @@ def plot_error_histogram(path, sets: Mapping[str, tuple], *, bins=None) -> Path:
     return path
 
 
+_Pair = tuple[StrictFloat, StrictFloat]
+
+
+@config("the nnoa model")
+class NNOAConfig:
+    """The hyperparameters of `NNOA` (see its Args), each with its constraint; `NNOA`
+    builds one from `get_params()` to check them (`NNOA(...).config`).
+
+    >>> NNOAConfig(val_fraction=0.7)
+    Traceback (most recent call last):
+    ...
+    visavoid.errors.ConfigError: The nnoa model's val_fraction must be ≤ 0.5. Got 0.7.
+    """
+
+    n_hidden: Annotated[StrictInt, Field(ge=1)] = 8
+    heading_limit_deg_s: Annotated[StrictFloat, Field(gt=0)] = 15
+    heading_step_deg_s: Annotated[StrictFloat, Field(gt=0)] = 1
+    target_sigma_bins: Annotated[StrictFloat, Field(gt=0)] = 1.0
+    recovery: StrictBool = False
+    max_epochs: Annotated[StrictInt, Field(ge=1)] = 300
+    patience: Annotated[StrictInt, Field(ge=1)] = 30
+    val_fraction: Annotated[StrictFloat, Field(gt=0, le=0.5)] = 0.15
+    rprop_etas: _Pair = (0.5, 1.2)  # (decrease, increase): 0 < decrease < 1 < increase
+    rprop_step_sizes: _Pair = (1e-6, 50.0)  # (min, max): 0 <= min < max
+    rprop_step_init: Annotated[StrictFloat, Field(gt=0)] = 0.01
+    init: Literal["nguyen-widrow", "uniform"] = "nguyen-widrow"
+    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    dtype: Literal["float32", "float64"] = "float32"
+    device: StrictStr = "cpu"  # a torch device: "cpu", "cuda", "cuda:1"
+    standardize: StrictBool = True
+
+    @field_validator("rprop_etas")
+    @classmethod
+    def _etas(cls, value):
+        if not 0 < value[0] < 1 < value[1]:
+            raise ValueError(
+                f"(decrease, increase) must hold 0 < decrease < 1 < increase. Got {value}."
+            )
+        return value
+
+    @field_validator("rprop_step_sizes")
+    @classmethod
+    def _step_sizes(cls, value):
+        if not 0 <= value[0] < value[1]:
+            raise ValueError(f"(min, max) must hold 0 <= min < max. Got {value}.")
+        return value
+
+    def __post_init__(self):
+        steps = self.heading_limit_deg_s / self.heading_step_deg_s
+        if abs(steps - round(steps)) > 1e-9:
+            raise ValueError(
+                f"heading_step_deg_s must divide heading_limit_deg_s, so that the bins hold "
+                f"0 °/s and both limits. Got {self.heading_step_deg_s!r} and "
+                f"{self.heading_limit_deg_s!r}."
+            )
+
+
 class NNOA(RegressorMixin, CheckedEstimator):
     """The paper's heading network: optical flow (n, 1536) -> heading rate, °/s.
 
     A scikit-learn regressor (`get_params`, `set_params`, `clone`, `score` as R² of the
     headings): the parameters are stored as given and checked at once, by `__init__` and
-    `set_params` (`ConfigError`), and again by `fit`.
+    `set_params` (`ConfigError`), and again by `fit`, through its typed config
+    (`NNOAConfig`, `self.config`).
 
     Args:
         n_hidden: hidden tanh neurons (the paper: 8).
@@ -210,6 +270,8 @@ class NNOA(RegressorMixin, CheckedEstimator):
     >>> within_tolerance(y[800:], model.predict(X[800:])) > 0.9
     True
     """
+
+    config_class = NNOAConfig
 
     def __init__(
         self,
@@ -435,40 +497,6 @@ class NNOA(RegressorMixin, CheckedEstimator):
 
     # -- internals ------------------------------------------------------------------------
 
-    def _validate_params(self) -> None:
-        own = "NNOA"
-        check_range(own, "n_hidden", self.n_hidden, 1, kind=int)
-        check_range(own, "heading_limit_deg_s", self.heading_limit_deg_s, 0, low_open=True)
-        check_range(own, "heading_step_deg_s", self.heading_step_deg_s, 0, low_open=True)
-        check_range(own, "target_sigma_bins", self.target_sigma_bins, 0, low_open=True)
-        check_range(own, "max_epochs", self.max_epochs, 1, kind=int)
-        check_range(own, "patience", self.patience, 1, kind=int)
-        check_range(own, "val_fraction", self.val_fraction, 0, 0.5, low_open=True)
-        check_range(own, "rprop_step_init", self.rprop_step_init, 0, low_open=True)
-        check_range(own, "seed", self.seed, 0, kind=int)
-        _check_choice("recovery", self.recovery, (False, True), "a bool")
-        _check_choice("standardize", self.standardize, (False, True), "a bool")
-        _check_choice("init", self.init, ("nguyen-widrow", "uniform"))
-        _check_choice("dtype", self.dtype, ("float32", "float64"))
-        if not isinstance(self.device, str):
-            raise ConfigError(
-                f"The 'device' parameter of NNOA must be a str such as 'cpu' or 'cuda'. "
-                f"Got {self.device!r} instead."
-            )
-        _check_pair(
-            "rprop_etas", self.rprop_etas, "0 < decrease < 1 < increase", lambda a, b: 0 < a < 1 < b
-        )
-        _check_pair(
-            "rprop_step_sizes", self.rprop_step_sizes, "0 <= min < max", lambda a, b: 0 <= a < b
-        )
-        steps = self.heading_limit_deg_s / self.heading_step_deg_s
-        if abs(steps - round(steps)) > 1e-9:
-            raise ConfigError(
-                f"Got {self.heading_limit_deg_s!r} for 'heading_limit_deg_s' and "
-                f"{self.heading_step_deg_s!r} for 'heading_step_deg_s'; the step must divide "
-                "the limit, so that the bins hold 0 °/s and both limits."
-            )
-
     def _headings(self) -> np.ndarray:
         n = round(self.heading_limit_deg_s / self.heading_step_deg_s)
         return np.arange(-n, n + 1) * float(self.heading_step_deg_s)
@@ -671,18 +699,3 @@ def _errors(y_true, y_pred) -> np.ndarray:
 def _unit_edges(max_abs_err: float) -> np.ndarray:
     m = max(1, math.ceil(max_abs_err))
     return np.arange(-m, m + 2) - 0.5
-
-
-def _check_choice(name: str, value, choices: tuple, what: str | None = None) -> None:
-    if not any(type(value) is type(c) and value == c for c in choices):
-        what = what or f"a str among {{{', '.join(map(repr, choices))}}}"
-        raise ConfigError(f"The {name!r} parameter of NNOA must be {what}. Got {value!r} instead.")
-
-
-def _check_pair(name: str, value, rule: str, holds: Callable[[float, float], bool]) -> None:
-    numbers = isinstance(value, tuple | list) and len(value) == 2
-    numbers = numbers and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-    if not (numbers and holds(*value)):
-        raise ConfigError(
-            f"The {name!r} parameter of NNOA must be a pair with {rule}. Got {value!r} instead."
-        )

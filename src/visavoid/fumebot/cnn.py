@@ -30,12 +30,14 @@ import copy
 import math
 from collections import deque
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 import torch
+from pydantic import Field, ValidationInfo, field_validator
 from torch import nn
 
-from visavoid.errors import ConfigError
+from visavoid.core.config import config, to_dict
 from visavoid.fumebot.cnn_inputs import MEMORY, InputLayout, previous_keys
 from visavoid.fumebot.cnn_io import load_pilot, save_pilot
 from visavoid.fumebot.cnn_nets import (
@@ -66,7 +68,7 @@ from visavoid.fumebot.cnn_train import (
     ray_loss,
     training_state_path,
 )
-from visavoid.fumebot.samples import BALANCE, RAY_COUNT, SIDE_POINTS_M, KeySamples
+from visavoid.fumebot.samples import RAY_COUNT, SIDE_POINTS_M, KeySamples
 from visavoid.robot.fumebot_keys import KEYS
 
 # private names that tests and benchmarks imported from here when everything lived here
@@ -79,6 +81,7 @@ __all__ = [
     "INT8_CONV_MIN_IN",
     "MEMORY",
     "RAY_LOSS_NEAR",
+    "CNNConfig",
     "CNNPilot",
     "CNNRuntime",
     "H",
@@ -96,35 +99,41 @@ __all__ = [
 ]
 
 
-class CNNPilot:
-    """Frames -> one of the keys W+A, W, W+D.
+@config("the cnn model")
+class CNNConfig:
+    """The settings of a `CNNPilot`, each with its constraint: what `CNNPilot(...)` is
+    built with, what `params()` gives and what the model file saves ("params").
 
-    Args:
-        arch: "fumebot" (the paper's network) or "small".
+    Attributes:
+        arch: "fumebot" (the paper's network) or "small" (`ARCHS`).
         memory: one of `MEMORY`.
         epochs: passes over the training set (the paper: 12, 15, 20, 40).
-        lr: Adam learning rate (the paper: 1e-4); None = 1e-4 for "fumebot", 1e-3 for the
-            small and recurrent networks.
+        lr: Adam learning rate, in (0, 1) (the paper: 1e-4); None (given) = 1e-4 for
+            "fumebot", 1e-3 for the small and recurrent networks: the config holds the
+            rate chosen.
         batch_size: the paper's 32 (windows of frames for "recurrent").
         balance: "undersample" (the paper: every class cut to the smallest), "weights"
-            (class-weighted loss) or "none". Undersampling picks which frames are trained
-            on; their memory inputs (past frames, windows) still come from whole episodes.
+            (class-weighted loss) or "none" (`BALANCE`). Undersampling picks which frames
+            are trained on; their memory inputs (past frames, windows) still come from
+            whole episodes.
         past_frames: frames back of the "concat" memory (the paper: 10, 0.5 s at 20 fps).
-        stack_offsets: frames back of each channel of the "stack" memory.
+        stack_offsets: frames back of each channel of the "stack" memory: at least one,
+            distinct, each >= 0.
         seq_len: frames per window of the "recurrent" memory.
         seq_stride: frames between the window's frames.
-        prev_key: also read the previous frame's key (action memory; not "recurrent").
+        prev_key: also read the previous frame's key (action memory; memory none, concat
+            or stack: the recurrent model keeps its own state).
         key_noise: share of training samples whose previous key is replaced by a random
-            key, in [0, 1).
-        side_weight: weight of a second training target against the key's loss: the
-            clearance at `SIDE_POINTS_M` beside the robot (`side_clearance`, from the
-            simulator), mostly out of view, so that a memory model's features must hold
-            what left the view; 0 = no side head. Driving reads the keys only.
-        ray_weight: weight of a third target: the range along `RAY_COUNT` rays across the
-            camera's view (`ray_ranges`, from the simulator), what one frame shows; the
-            `cnn` policy's ray memory carries these points once they leave the view.
-            The head is a branch of its own (`RayBranchNet`), its squared errors weighted
-            toward near rays (`RAY_LOSS_NEAR`). 0 = no ray head.
+            key, in [0, 1); needs `prev_key`.
+        side_weight: weight, in [0, 100], of a second training target against the key's
+            loss: the clearance at `SIDE_POINTS_M` beside the robot (`side_clearance`,
+            from the simulator), mostly out of view, so that a memory model's features must
+            hold what left the view; 0 = no side head. Driving reads the keys only.
+        ray_weight: weight, in [0, 100], of a third target: the range along `RAY_COUNT`
+            rays across the camera's view (`ray_ranges`, from the simulator), what one
+            frame shows; the `cnn` policy's ray memory carries these points once they leave
+            the view. The head is a branch of its own (`RayBranchNet`), its squared errors
+            weighted toward near rays (`RAY_LOSS_NEAR`). 0 = no ray head.
         ray_columns: the ray branch also reads a map of its own that keeps 20 of the
             frame's 80 columns (`_column_trunk`), where the trunk keeps 3 or 4: the outer
             rays end on obstacles in the last few columns. Needs ray_weight > 0, memory
@@ -132,24 +141,101 @@ class CNNPilot:
         mirror: train on each sample mirrored left to right half of the time (W+A and W+D
             swapped, and the side targets' sides): the camera is centred and the operator
             symmetric, so the mirrored drive is one it could have made.
-        average: decay of an exponential moving average of the weights, updated after every
-            step (Polyak averaging; 0.999 averages over about 1,000 steps): the averaged
-            weights are tested after every epoch, saved and driven, while Adam goes on
-            from the raw ones (each epoch's record keeps their accuracy as
+        average: decay of an exponential moving average of the weights, in [0, 1), updated
+            after every step (Polyak averaging; 0.999 averages over about 1,000 steps): the
+            averaged weights are tested after every epoch, saved and driven, while Adam goes
+            on from the raw ones (each epoch's record keeps their accuracy as
             "test_accuracy_raw"). 0 = none, the paper's last weights.
-        average_warmup: the average's decay is min(average, (1 + n) / (average_warmup +
-            n)) after n steps, so that it starts from the first weights without keeping
-            them: until n = (average_warmup - 1) / (1 - average) the averaged steps are on
-            average n / average_warmup steps old. 10 (the default) is the usual choice; 2
-            makes it the plain mean of every step so far until then.
-        seed: initial weights, shuffling and dropout.
-        threads: torch threads while fitting (None: leave as is).
+        average_warmup: in (1, 1000]: the average's decay is min(average, (1 + n) /
+            (average_warmup + n)) after n steps, so that it starts from the first weights
+            without keeping them: until n = (average_warmup - 1) / (1 - average) the
+            averaged steps are on average n / average_warmup steps old. 10 (the default) is
+            the usual choice; 2 makes it the plain mean of every step so far until then.
+        seed: initial weights, shuffling and dropout (>= 0).
+        threads: torch threads while fitting (>= 1; None: leave as is); a speed setting,
+            which a resumed run may change.
+
+    >>> CNNConfig(memory="recurrent", prev_key=True)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    visavoid.errors.ConfigError: The cnn model: prev_key works with memory none, concat or ...
+    """
+
+    arch: Literal["fumebot", "small"] = "small"
+    memory: Literal["none", "concat", "stack", "recurrent"] = "none"
+    epochs: Annotated[int, Field(ge=1)] = 15
+    lr: Annotated[float, Field(gt=0, lt=1)] | None = Field(None, validate_default=True)
+    batch_size: Annotated[int, Field(ge=1)] = 32
+    balance: Literal["undersample", "weights", "none"] = "undersample"
+    past_frames: Annotated[int, Field(ge=1)] = 10
+    stack_offsets: tuple[Annotated[int, Field(ge=0)], ...] = (0, 5, 10)
+    seq_len: Annotated[int, Field(ge=1)] = 8
+    seq_stride: Annotated[int, Field(ge=1)] = 2
+    prev_key: bool = False
+    key_noise: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    side_weight: Annotated[float, Field(ge=0, le=100)] = 0.0
+    ray_weight: Annotated[float, Field(ge=0, le=100)] = 0.0
+    ray_columns: bool = False
+    mirror: bool = False
+    average: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    average_warmup: Annotated[float, Field(gt=1, le=1000)] = 10.0
+    seed: Annotated[int, Field(ge=0)] = 0
+    threads: Annotated[int, Field(ge=1)] | None = None
+
+    @field_validator("lr")
+    @classmethod
+    def _default_lr(cls, lr, info: ValidationInfo):
+        if lr is not None or "arch" not in info.data or "memory" not in info.data:
+            return lr  # given, or a bad arch or memory (that error is raised)
+        fumebot = info.data["arch"] == "fumebot" and info.data["memory"] != "recurrent"
+        return 1e-4 if fumebot else 1e-3
+
+    @field_validator("stack_offsets")
+    @classmethod
+    def _distinct(cls, offsets):
+        if not offsets or len(set(offsets)) != len(offsets):
+            raise ValueError(f"needs at least one frame count, all distinct. Got {offsets}.")
+        return offsets
+
+    def __post_init__(self):
+        if self.prev_key and self.memory == "recurrent":
+            raise ValueError(
+                "prev_key works with memory none, concat or stack; the recurrent model keeps "
+                "its own state. Got prev_key with memory recurrent."
+            )
+        if self.key_noise and not self.prev_key:
+            raise ValueError(
+                f"key_noise needs prev_key (it randomises the previous key). Got key_noise "
+                f"{self.key_noise} without prev_key."
+            )
+        if self.ray_columns and not (self.ray_weight > 0 and self.memory != "recurrent"):
+            raise ValueError(
+                f"ray_columns needs ray_weight > 0 and memory none, concat or stack (it widens "
+                f"the ray head's branch). Got ray_weight {self.ray_weight} and memory "
+                f"{self.memory}."
+            )
+
+
+class CNNPilot:
+    """Frames -> one of the keys W+A, W, W+D.
+
+    Args:
+        arch, memory, ...: the fields of `CNNConfig` (see it for each one's meaning and
+            constraint), checked at once: a bad value, alone or with the others, raises one
+            `ConfigError` ("The cnn model's epochs must be ≥ 1. Got 0.").
+
+    Attributes:
+        config: the `CNNConfig` it was built with; each of its fields is also a read-only
+            attribute (`pilot.arch`, `pilot.ray_weight`, ..., `pilot.lr` the rate chosen).
 
     Attributes (after fit or load):
         net_: the torch module (int8 after `quantized()`). runtime_: what runs it
         (`visavoid.fumebot.cnn_runtime`). history_: per epoch {"loss", "train_accuracy",
         "test_accuracy", "seconds", "samples_per_s"}. class_counts_: the classes seen
         before and after balancing. meta_: what the caller recorded (the data, the split).
+
+    Raises:
+        ConfigError: a bad setting.
 
     >>> from visavoid.fumebot.samples import KeySamples
     >>> rng = np.random.default_rng(0)
@@ -188,74 +274,38 @@ class CNNPilot:
         seed: int = 0,
         threads: int | None = None,
     ) -> None:
-        if arch not in ARCHS:
-            raise ConfigError(f"arch must be one of {ARCHS}. Got {arch!r}.")
-        if memory not in MEMORY:
-            raise ConfigError(f"memory must be one of {MEMORY}. Got {memory!r}.")
-        if balance not in BALANCE:
-            raise ConfigError(f"balance must be one of {BALANCE}. Got {balance!r}.")
-        for name, value, low in (
-            ("epochs", epochs, 1),
-            ("batch_size", batch_size, 1),
-            ("past_frames", past_frames, 1),
-            ("seq_len", seq_len, 1),
-            ("seq_stride", seq_stride, 1),
-        ):
-            if not isinstance(value, int) or value < low:
-                raise ConfigError(f"{name} must be an int of at least {low}. Got {value!r}.")
-        offsets = tuple(int(o) for o in stack_offsets)
-        if not offsets or min(offsets) < 0 or len(set(offsets)) != len(offsets):
-            raise ConfigError(f"stack_offsets must be distinct frame counts >= 0. Got {offsets}.")
-        if lr is not None and not 0 < lr < 1:
-            raise ConfigError(f"lr must be in (0, 1). Got {lr}.")
-        if prev_key and memory == "recurrent":
-            raise ConfigError(
-                "prev_key works with memory none, concat or stack; the recurrent model keeps "
-                "its own state."
-            )
-        if not 0 <= float(key_noise) < 1:
-            raise ConfigError(f"key_noise must be in [0, 1). Got {key_noise}.")
-        if key_noise and not prev_key:
-            raise ConfigError("key_noise randomises the previous key: it needs prev_key.")
-        for name, value in (("side_weight", side_weight), ("ray_weight", ray_weight)):
-            if not 0 <= float(value) <= 100:
-                raise ConfigError(f"{name} must be in [0, 100]. Got {value}.")
-        self.arch, self.memory, self.epochs, self.batch_size = arch, memory, epochs, batch_size
-        self.lr = (
-            lr
-            if lr is not None
-            else (1e-4 if arch == "fumebot" and memory != "recurrent" else 1e-3)
+        self.config = CNNConfig(
+            arch=arch,
+            memory=memory,
+            epochs=epochs,
+            lr=lr,
+            batch_size=batch_size,
+            balance=balance,
+            past_frames=past_frames,
+            stack_offsets=stack_offsets,
+            seq_len=seq_len,
+            seq_stride=seq_stride,
+            prev_key=prev_key,
+            key_noise=key_noise,
+            side_weight=side_weight,
+            ray_weight=ray_weight,
+            ray_columns=ray_columns,
+            mirror=mirror,
+            average=average,
+            average_warmup=average_warmup,
+            seed=seed,
+            threads=threads,
         )
-        self.balance = balance
-        self.past_frames, self.stack_offsets = past_frames, offsets
-        self.seq_len, self.seq_stride, self.seed, self.threads = seq_len, seq_stride, seed, threads
-        self.prev_key, self.key_noise = bool(prev_key), float(key_noise)
-        self.side_weight, self.mirror = float(side_weight), bool(mirror)
-        self.ray_weight = float(ray_weight)
-        if ray_columns and not (self.ray_weight and memory != "recurrent"):
-            raise ConfigError(
-                "ray_columns widens the ray head's branch: it needs ray_weight > 0 and memory "
-                "none, concat or stack."
-            )
-        self.ray_columns = bool(ray_columns)
-        if not 0 <= float(average) < 1:
-            raise ConfigError(
-                f"average is the decay of the weights' moving average, in [0, 1) (0.999 is "
-                f"typical; 0 = none). Got {average}."
-            )
-        self.average = float(average)
-        if not 1 < float(average_warmup) <= 1000:
-            raise ConfigError(
-                f"average_warmup must be in (1, 1000] (the average's decay is min(average, "
-                f"(1 + n) / (average_warmup + n)) after n steps; 10 is usual). Got "
-                f"{average_warmup}."
-            )
-        self.average_warmup = float(average_warmup)
         self._training: TrainingRun | None = None
         self.net_ = None
         self.history_: list[dict] = []
         self.class_counts_: dict = {}
         self.meta_: dict = {}
+
+    @classmethod
+    def from_config(cls, config: CNNConfig) -> CNNPilot:
+        """An untrained pilot of `config`."""
+        return cls(**to_dict(config))
 
     # ---- inputs (`cnn_inputs`) -----------------------------------------------------------
     @property
@@ -512,27 +562,11 @@ class CNNPilot:
 
     # ---- files (`cnn_io`) ----------------------------------------------------------------
     def params(self) -> dict:
-        return {
-            "arch": self.arch,
-            "memory": self.memory,
-            "epochs": self.epochs,
-            "lr": self.lr,
-            "batch_size": self.batch_size,
-            "balance": self.balance,
-            "past_frames": self.past_frames,
-            "stack_offsets": list(self.stack_offsets),
-            "seq_len": self.seq_len,
-            "seq_stride": self.seq_stride,
-            "prev_key": self.prev_key,
-            "key_noise": self.key_noise,
-            "side_weight": self.side_weight,
-            "ray_weight": self.ray_weight,
-            "ray_columns": self.ray_columns,
-            "mirror": self.mirror,
-            "average": self.average,
-            "average_warmup": self.average_warmup,
-            "seed": self.seed,
-        }
+        """The config as JSON values (lists for tuples): what `save` writes as "params"
+        and what resuming a run compares."""
+        values = to_dict(self.config)
+        values["stack_offsets"] = list(values["stack_offsets"])
+        return values
 
     def save(self, path) -> tuple[Path, Path]:
         """Write `PATH.json` (parameters, history, meta) and `PATH.npz` (weights)."""
@@ -546,3 +580,14 @@ class CNNPilot:
             CheckpointError: missing, foreign or corrupt files, or weights of another model.
         """
         return load_pilot(cls, path)
+
+
+def _from_config(name: str) -> property:
+    """A read-only attribute that gives the config's field `name`."""
+    return property(lambda self: getattr(self.config, name), doc=f"`config.{name}`.")
+
+
+# the config's fields as attributes of the pilot: pilot.arch, pilot.memory, ..., pilot.threads
+for _name in CNNConfig.__dataclass_fields__:
+    setattr(CNNPilot, _name, _from_config(_name))
+del _name

@@ -1,5 +1,6 @@
-"""CNN pilot files: `PATH.json` (format, key order, parameters, history, class counts,
-meta) beside `PATH.npz` (the network's weights, one array per tensor), no pickle.
+"""CNN pilot files: `PATH.json` (format, key order, "params": the pilot's `CNNConfig` as
+JSON, history, class counts, meta) beside `PATH.npz` (the network's weights, one array per
+tensor), no pickle.
 
 `CNNPilot.save` and `CNNPilot.load` are `save_pilot` and `load_pilot`. Parameters retired
 since a model was saved (`RETIRED_PARAMS`: training settings inference does not read) are
@@ -71,8 +72,7 @@ def load_pilot(cls: type[CNNPilot], path) -> CNNPilot:
     for name in RETIRED_PARAMS:
         params.pop(name, None)
     try:
-        params["stack_offsets"] = tuple(params.get("stack_offsets", (0, 5, 10)))
-        model = cls(**params)
+        model = cls(**params)  # checked by its `CNNConfig`; a field missing takes its default
     except (TypeError, ValueError) as e:
         raise CheckpointError(f"{json_path}: bad parameters ({e}); train it again.") from None
     net = build_network(

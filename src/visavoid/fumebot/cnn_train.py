@@ -48,6 +48,9 @@ _ADDED_DEFAULTS = {
     "average": 0.0,
     "average_warmup": 10.0,
 }
+#: settings a resumed run may change: how long it trains, and its torch threads (a speed
+#: setting, in the saved settings since they are the pilot's `CNNConfig`)
+_NOT_COMPARED = ("epochs", "threads")
 #: settings retired since (measured no help): a state trained with one set cannot go on
 _RETIRED = {"ray_quantile": "--ray-quantile"}
 
@@ -330,7 +333,9 @@ class TrainingRun:
                 )
         ours = p.params()
         differ = sorted(
-            k for k in ours if k != "epochs" and theirs.get(k, _ADDED_DEFAULTS.get(k)) != ours[k]
+            k
+            for k in ours
+            if k not in _NOT_COMPARED and theirs.get(k, _ADDED_DEFAULTS.get(k)) != ours[k]
         )
         if differ:
             raise CheckpointError(

@@ -54,9 +54,10 @@ import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import Field, StrictFloat, StrictInt, ValidationInfo, field_validator
 from threadpoolctl import threadpool_limits
 
 import visavoid
@@ -67,6 +68,7 @@ from visavoid.core.checkpoint import (
     read_npz,
     write_checkpoint,
 )
+from visavoid.core.config import config
 from visavoid.core.estimator import CheckedEstimator
 from visavoid.errors import CheckpointError, ConfigError, NotFittedError
 from visavoid.mrf.belief_propagation import association_potential, loopy_bp
@@ -78,8 +80,6 @@ FORMAT = "visavoid.region_mrf"
 FORMAT_VERSION = 1  # the version this code writes and the only one it reads
 OBSTACLE_CLASSES = ("tree", "building", "fence", "pole")  # the paper's four, its Table I order
 CARDINALITIES = (None, 8, 5, 3)  # Table I: full, 8, 5 and 3 unique non-zero weights
-INFERENCES = ("bp", "paper", "spiking")
-UNARIES = ("logit", "association")
 _ARRAYS = ("mean", "scale", "coef", "intercept")
 _REFIT_C = 1e4  # the level refit of a quantised model is (almost) unpenalised
 _SCALING = 10.0  # liblinear penalises the intercept; a larger scaling penalises it less
@@ -252,12 +252,44 @@ def _logistic(C: float, *, l1: bool, class_weight, seed: int, tol: float, max_it
     return LogisticRegression(**kw)
 
 
+# ------------------------------------------------------------------ the configs
+@config("the region classifier")
+class RegionClassifierConfig:
+    """The parameters of `RegionClassifier` (see its Args), each with its constraint;
+    `RegionClassifier` builds one from `get_params()` to check them (`.config`).
+
+    >>> RegionClassifierConfig(classes=("pole", "car"))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    visavoid.errors.ConfigError: The region classifier's classes: Unknown obstacle class 'car'; ...
+    """
+
+    classes: Any = OBSTACLE_CLASSES  # names or `ObstacleClass` values, distinct, not "none"
+    bands: Annotated[StrictInt, Field(ge=1)] = 1
+    max_nonzero: Annotated[StrictInt, Field(ge=0)] | None = None
+    C: Annotated[StrictFloat, Field(gt=0)] = 1.0
+    cardinality: Annotated[StrictInt, Field(ge=1)] | None = None
+    class_weight: Literal["balanced", None] = "balanced"
+    max_samples: Annotated[StrictInt, Field(ge=2)] | None = None
+    n_sweep: Annotated[StrictInt, Field(ge=0)] = 6
+    tol: Annotated[StrictFloat, Field(gt=0)] = 1e-4
+    max_iter: Annotated[StrictInt, Field(ge=1)] = 1000
+    seed: Annotated[StrictInt, Field(ge=0)] = 0
+
+    @field_validator("classes")
+    @classmethod
+    def _classes(cls, value):
+        _class_names(value)
+        return value
+
+
 # ------------------------------------------------------------------ the classifier
 class RegionClassifier(CheckedEstimator):
     """L1 logistic obstacle classifiers per class (and per horizontal band) on cell features.
 
     A scikit-learn estimator (`get_params`, `set_params`, `clone`): the parameters are
-    stored as given and checked at once, by `__init__` and `set_params` (`ConfigError`).
+    stored as given and checked at once, by `__init__` and `set_params` (`ConfigError`),
+    through its typed config (`RegionClassifierConfig`, `self.config`).
 
     Args:
         classes: obstacle classes (names or `ObstacleClass` values); one model each.
@@ -288,6 +320,8 @@ class RegionClassifier(CheckedEstimator):
     >>> clf.coef_.shape, int(clf.n_nonzero_.max()) <= 2, clf.predict_proba(X[0]).shape
     ((1, 3, 5), True, (1, 6, 8))
     """
+
+    config_class = RegionClassifierConfig
 
     def __init__(
         self,
@@ -562,32 +596,6 @@ class RegionClassifier(CheckedEstimator):
                 f"This {type(self).__name__} instance is not fitted yet. Call 'fit' first."
             )
 
-    def _validate_params(self) -> None:
-        _validate_local(self, type(self).__name__)
-
-
-def _validate_local(est, own: str) -> None:
-    """Check the local model's parameters of `est` (a `RegionClassifier` or `RegionMRF`),
-    naming `own` in the error."""
-    _class_names(est.classes)
-    check_range(own, "bands", est.bands, 1, kind=int)
-    if est.max_nonzero is not None:
-        check_range(own, "max_nonzero", est.max_nonzero, 0, kind=int)
-    check_range(own, "C", est.C, 0.0, low_open=True)
-    if est.cardinality is not None:
-        check_range(own, "cardinality", est.cardinality, 1, kind=int)
-    if est.class_weight not in ("balanced", None):
-        raise ConfigError(
-            f"The 'class_weight' parameter of {own} must be 'balanced' or None. "
-            f"Got {est.class_weight!r} instead."
-        )
-    if est.max_samples is not None:
-        check_range(own, "max_samples", est.max_samples, 2, kind=int)
-    check_range(own, "n_sweep", est.n_sweep, 0, kind=int)
-    check_range(own, "tol", est.tol, 0.0, low_open=True)
-    check_range(own, "max_iter", est.max_iter, 1, kind=int)
-    check_range(own, "seed", est.seed, 0, kind=int)
-
 
 def _stack(features, labels, n_classes: int, owner: str):
     """Rows of features (n, F), their cell row and grid height (n, 2), labels (n, C)."""
@@ -689,12 +697,46 @@ class RegionPrediction:
     energy_pj: float | None = None
 
 
+@config("the mrf model")
+class RegionMRFConfig(RegionClassifierConfig):
+    """The parameters of `RegionMRF` (see its Args): those of `RegionClassifierConfig`
+    and the MRF's, each with its constraint; `RegionMRF` builds one from `get_params()` to
+    check them (`.config`).
+
+    >>> RegionMRFConfig(inference="exact")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    visavoid.errors.ConfigError: The mrf model's inference must be one of 'bp', 'paper' or ...
+    """
+
+    inference: Literal["bp", "paper", "spiking"] = "bp"
+    coupling: Annotated[StrictFloat, Field(ge=0)] = 0.4
+    neighbourhood: Literal[4, 8] = 4
+    unary: Literal["logit", "association"] = "logit"
+    damping: Annotated[StrictFloat, Field(ge=0, le=0.999)] = 0.5
+    bp_max_iter: Annotated[StrictInt, Field(ge=1)] = 300
+    epsilon: Annotated[StrictFloat, Field(gt=0, le=0.5)] = 1e-3
+    spiking: SpikingConfig | None = None
+    filter_bank: FilterBankConfig | None = None
+    cell_threshold: Annotated[StrictFloat, Field(gt=0, le=1)] = 0.5
+    prior_log_odds: Annotated[StrictFloat, Field(ge=-10, le=10)] = 0.0
+
+    @field_validator("spiking", "filter_bank", mode="before")
+    @classmethod
+    def _given_config(cls, value, info: ValidationInfo):
+        kind = SpikingConfig if info.field_name == "spiking" else FilterBankConfig
+        if value is not None and not isinstance(value, kind):
+            raise ValueError(f"must be a {kind.__name__} or None (its defaults). Got {value!r}.")
+        return value
+
+
 class RegionMRF(CheckedEstimator):
     """Local L1 logistic classifiers per obstacle class, smoothed by an MRF, OR-combined.
 
     A scikit-learn estimator (`get_params`, `set_params`, `clone`): the parameters are
     stored as given and checked at once, by `__init__` and `set_params` (`ConfigError`; the
-    inference parameters apply to a fitted model at once), and again by `fit`.
+    inference parameters apply to a fitted model at once), and again by `fit`, through its
+    typed config (`RegionMRFConfig`, `self.config`).
 
     Args:
         classes, bands, max_nonzero, C, cardinality, class_weight, max_samples, n_sweep, tol,
@@ -733,6 +775,8 @@ class RegionMRF(CheckedEstimator):
     >>> out.obstacle.astype(int).tolist()[0], bool((out.labels == truth[0]).mean() >= 0.9)
     ([0, 0, 0, 0, 1, 1, 1, 1], True)
     """
+
+    config_class = RegionMRFConfig
 
     def __init__(
         self,
@@ -1063,37 +1107,6 @@ class RegionMRF(CheckedEstimator):
     def _check_fitted(self) -> None:
         if not hasattr(self, "local_"):
             raise NotFittedError("This RegionMRF instance is not fitted yet. Call 'fit' first.")
-
-    def _validate_params(self) -> None:
-        own = "RegionMRF"
-        _validate_local(self, own)
-        for name, choices in (("inference", INFERENCES), ("unary", UNARIES)):
-            if getattr(self, name) not in choices:
-                raise ConfigError(
-                    f"The {name!r} parameter of {own} must be one of {choices}. "
-                    f"Got {getattr(self, name)!r} instead."
-                )
-        check_range(own, "coupling", self.coupling, 0.0)
-        if self.neighbourhood not in (4, 8) or isinstance(self.neighbourhood, bool):
-            raise ConfigError(
-                f"The 'neighbourhood' parameter of {own} must be 4 or 8. "
-                f"Got {self.neighbourhood!r} instead."
-            )
-        check_range(own, "damping", self.damping, 0.0, 0.999)
-        check_range(own, "bp_max_iter", self.bp_max_iter, 1, kind=int)
-        check_range(own, "epsilon", self.epsilon, 0.0, 0.5, low_open=True)
-        check_range(own, "cell_threshold", self.cell_threshold, 0.0, 1.0, low_open=True)
-        check_range(own, "prior_log_odds", self.prior_log_odds, -10.0, 10.0)
-        if self.spiking is not None and not isinstance(self.spiking, SpikingConfig):
-            raise ConfigError(
-                f"The 'spiking' parameter of {own} must be a SpikingConfig or None. "
-                f"Got {type(self.spiking).__name__} instead."
-            )
-        if self.filter_bank is not None and not isinstance(self.filter_bank, FilterBankConfig):
-            raise ConfigError(
-                f"The 'filter_bank' parameter of {own} must be a FilterBankConfig or None. "
-                f"Got {type(self.filter_bank).__name__} instead."
-            )
 
 
 # ------------------------------------------------------------------ checkpoint I/O
