@@ -117,3 +117,29 @@ def test_a_config_the_model_cannot_run_is_refused_before_it_is_saved(tmp_path, c
     assert main(["configure", str(path), "--policy.memory.hold_s", "5"]) == 2
     assert "needs a model with a ray range head" in capsys.readouterr().err
     assert not (tmp_path / "keys-only.policy.json").exists()
+
+
+def test_a_config_file_sets_options_under_the_dotted_flags(pilot, tmp_path):
+    """`--LABEL.config FILE`: a saved policy config or a plain object of options, on top of
+    the model's own config and under the dotted flags given beside it."""
+    from visavoid.cli import evaluate
+    from visavoid.core.config import write_policy_config
+    from visavoid.fumebot.policy import CNNPolicyConfig
+
+    plain = tmp_path / "guards.json"
+    plain.write_text(json.dumps({"memory": {"hold_s": 2}, "guard": {"sweep_s": 1.5}}))
+    saved = write_policy_config(tmp_path / "other", "cnn", CNNPolicyConfig(threshold=0.2))
+
+    def built(overrides):
+        cfg = evaluate.Config(policies=f"p={pilot}", tests="gate", overrides=overrides)
+        (spec, *_) = evaluate.course_specs(cfg)
+        return make_policy("cnn", fumebot_config(), **spec.policy_options).config
+
+    c = built({"p.guard.sweep_s": "0.5", "p.config": str(plain)})  # the flag wins the file
+    assert (c.memory.hold_s, c.guard.sweep_s) == (2.0, 0.5)
+    assert built({"p.config": str(saved)}).threshold == 0.2
+    saved.write_text(saved.read_text().replace('"cnn"', '"nnoa"'))
+    with pytest.raises(ValueError, match="configures the nnoa policy, not cnn"):
+        built({"p.config": str(saved)})
+    with pytest.raises(FileNotFoundError, match="not found"):
+        built({"p.config": str(tmp_path / "none.json")})

@@ -11,7 +11,9 @@ A policy entry is a policy name, a trained model's path (it runs as its saved co
 `MODEL.policy.json`, says: `visavoid configure` writes one), or `label=` either, so one
 policy can run with several models or settings side by side. Dotted flags set a policy's
 options over its saved config: `--LABEL.OPTION VALUE` for one entry, `--policy.OPTION
-VALUE` for all (`--policy.guard.brake_s 0.25`; `visavoid configure MODEL` lists them).
+VALUE` for all (`--policy.guard.brake_s 0.25`; `visavoid configure MODEL` lists them);
+`--LABEL.config FILE` reads a file of options (a saved policy config, or a JSON object of
+options), under the other dotted flags.
 
 The `cnn` policy (and `course-operator`, the scripted expert) drives FumeBot through the
 paper's course tests (`--tests`, default all), `--trials` per test on unseen world seeds:
@@ -220,7 +222,10 @@ def _resolved(cfg: Config) -> dict[str, tuple[str, dict]]:
         if label in out:
             raise ConfigError(f"--policies names {label!r} twice; give one a label=name entry.")
         out[label] = (name, options)
-    for flag, text in cfg.overrides.items():
+    from visavoid.core.config import read_options_file
+
+    files_first = sorted(cfg.overrides.items(), key=lambda kv: kv[0].partition(".")[2] != "config")
+    for flag, text in files_first:
         prefix, _, path = flag.partition(".")
         if prefix != "policy" and prefix not in out:
             raise ConfigError(
@@ -235,7 +240,10 @@ def _resolved(cfg: Config) -> dict[str, tuple[str, dict]]:
                     f"--{flag}: the {name} policy takes plain options (--{prefix}.OPTION "
                     f"VALUE), not dotted groups."
                 )
-            options[path] = parse_value(text)
+            if path == "config":  # a file of options, under the dotted flags
+                options.update(read_options_file(text, name))
+            else:
+                options[path] = parse_value(text)
     return out
 
 

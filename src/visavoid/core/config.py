@@ -320,3 +320,30 @@ def read_policy_config(model) -> tuple[str, dict] | None:
     if not isinstance(doc.get("policy"), str) or not isinstance(doc.get("config"), dict):
         raise CheckpointError(f"{path}: needs a policy name and a config object.")
     return doc["policy"], doc["config"]
+
+
+def read_options_file(path, policy: str) -> dict:
+    """The options in a config file for policy `policy`: a saved policy config
+    (`MODEL.policy.json`, or one `visavoid configure` wrote elsewhere) or a plain JSON object
+    of options (groups as objects: `{"guard": {"brake_s": 0.25}}`).
+
+    Raises:
+        InputNotFoundError: no such file. ConfigError: not JSON, not an object, or a saved
+            config of another policy.
+    """
+    from visavoid.errors import InputNotFoundError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputNotFoundError(f"{path} not found: name a JSON file of the policy's options.")
+    try:
+        doc = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path} is not valid JSON ({e}).") from None
+    if isinstance(doc, dict) and doc.get("format") == POLICY_FORMAT:
+        if doc.get("policy") != policy:
+            raise ConfigError(f"{path} configures the {doc.get('policy')} policy, not {policy}.")
+        doc = doc.get("config")
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path} must hold a JSON object of options. Got {type(doc).__name__}.")
+    return doc
