@@ -17,12 +17,18 @@ SHARED_RUNS = ("tiny_demo", "mrf_pole_fence")
 
 
 def pytest_collection_modifyitems(config, items):
-    """With pytest-xdist (`-n auto --dist loadgroup`, the README's test command), keep each
-    module's tests on one worker (its module-scoped fixtures are built once), and every test
-    of a shared pipeline run (`SHARED_RUNS`) on one worker too."""
+    """With pytest-xdist (`-n auto --dist loadgroup`, the README's test command), run every
+    test of a shared pipeline run (`SHARED_RUNS`) on one worker, and the tests of a module
+    that share one of its module-scoped fixtures on one worker (the fixture is built once);
+    every other test goes wherever a worker is free."""
     for item in items:
-        shared = [f for f in SHARED_RUNS if f in getattr(item, "fixturenames", ())]
-        group = "shared-runs" if shared else item.nodeid.split("::")[0]
+        defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+        if any(f in SHARED_RUNS for f in getattr(item, "fixturenames", ())):
+            group = "shared-runs"
+        elif any(d.scope in ("module", "package") and d.baseid for ds in defs.values() for d in ds):
+            group = item.nodeid.split("::")[0]
+        else:
+            continue
         item.add_marker(pytest.mark.xdist_group(group))
 
 

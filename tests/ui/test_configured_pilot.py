@@ -49,9 +49,14 @@ def test_the_ui_autopilot_runs_the_configured_pilot(agent, pilot, tmp_path):  # 
 
 
 def test_evaluate_drives_it_over_the_link(agent, pilot, tmp_path, monkeypatch):  # noqa: F811
+    from visavoid.robot.remote import RemoteRobot
+    from visavoid.robot.specs import robot_config
+
     address, _ = agent
     out = tmp_path / "remote"
     monkeypatch.setenv("VISAVOID_LINK_TOKEN", TOKEN)  # the agent's token
+    with RemoteRobot(address, robot_config("fumebot"), token=TOKEN, timeout_s=30.0) as robot:
+        robot.observe()  # the agent process is up and serving (it starts slowly under load)
     args = ["evaluate", "--policies", str(pilot), "--robot", address, "--remote-robot",
             "fumebot", "--seconds", "1", "--out", str(out)]  # fmt: skip
     assert main(args) == 0
