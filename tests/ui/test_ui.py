@@ -310,12 +310,17 @@ def test_bad_requests_and_settings_are_refused(tmp_path):
     assert UISettings.load(tmp_path / "missing.json") == UISettings()
 
 
-def test_the_api_validates_what_the_page_sends(agent, tmp_path):
+def test_the_api_validates_what_the_page_sends(agent, tmp_path, monkeypatch):
     from fastapi.testclient import TestClient
 
     from visavoid.robot.specs import robot_config
     from visavoid.ui import UISession, UISettings
+    from visavoid.ui import session as session_module
     from visavoid.ui.server import make_app
+
+    # the keys posted below must still be held at the end: no heartbeat here, and a loaded
+    # machine can take longer than the 0.5 s hold between the requests
+    monkeypatch.setattr(session_module, "KEYS_HOLD_S", 60.0)
 
     address, _ = agent
     session = UISession(
