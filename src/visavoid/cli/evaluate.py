@@ -198,6 +198,16 @@ def _resolved(cfg: Config) -> dict[str, tuple[str, dict]]:
             policy that takes plain options.
         UnknownNameError: a policy that does not exist.
     """
+    key = (cfg.policies, tuple(sorted(cfg.overrides.items())))
+    cached = getattr(cfg, "_resolved", None)  # read the model and option files once a run
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    out = _resolve(cfg)
+    cfg._resolved = (key, out)
+    return out
+
+
+def _resolve(cfg: Config) -> dict[str, tuple[str, dict]]:
     from visavoid.core.config import parse_value
     from visavoid.policies import config_class, model_policy, policy_names
 
@@ -235,7 +245,7 @@ def _resolved(cfg: Config) -> dict[str, tuple[str, dict]]:
         for label, (name, options) in out.items():
             if prefix not in ("policy", label):
                 continue
-            if "." in path and config_class(name) is None:
+            if "." in path and (name == _COURSE_EXPERT or config_class(name) is None):
                 raise ConfigError(
                     f"--{flag}: the {name} policy takes plain options (--{prefix}.OPTION "
                     f"VALUE), not dotted groups."
@@ -618,6 +628,7 @@ def run_remote(cfg: Config) -> dict:
     table. The path and collisions come from the agent's truth readings when it has them
     (the sim backend), else distance from odometry."""
     from visavoid.cli.robot_agent import read_token
+    from visavoid.core.config import is_config, to_dict
     from visavoid.policies import is_learned, make_policy
     from visavoid.robot.remote import RemoteRobot
     from visavoid.robot.specs import robot_config
@@ -639,6 +650,7 @@ def run_remote(cfg: Config) -> dict:
     rows = {}
     for label, name in entries.items():
         policy = policies[label]
+        policy_config = getattr(policy, "config", None)  # what it runs with
         policy.reset(cfg.seed)
         n = max(1, round(cfg.seconds / config.control_period_s))
         task = TimedDrive(n, period_s=config.control_period_s)
@@ -647,7 +659,7 @@ def run_remote(cfg: Config) -> dict:
         poses, distance, collided = drive["path"], drive["distance_m"], drive["collided"]
         rows[label] = {
             "policy": name,
-            "config": _policy_records(cfg)[label]["config"],
+            "config": to_dict(policy.config) if is_config(policy_config) else None,
             "steps": n,
             "distance_m": round(distance, 3),
             "collided": collided,

@@ -19,6 +19,7 @@ from __future__ import annotations
 import inspect
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -45,12 +46,19 @@ class Policy(Protocol):
     def act(self, obs: Observation) -> Command | Manoeuvre: ...
 
 
-_FACTORIES: dict[str, Callable[..., Policy]] = {}
-_LEARNED: set[str] = set()
-_OPTIONS_OF: dict[str, Callable[[], Callable]] = {}
-_CONFIG_OF: dict[str, Callable[[], type]] = {}
-_TASKS: dict[str, tuple[str, ...]] = {}
-_TORCH: set[str] = set()
+@dataclass(frozen=True)
+class _Entry:
+    """What the registry knows of one policy (`register_policy`'s arguments)."""
+
+    factory: Callable[..., Policy]
+    learned: bool
+    options_of: Callable[[], Callable] | None
+    config_of: Callable[[], type] | None
+    tasks: tuple[str, ...]
+    torch: bool
+
+
+_REGISTRY: dict[str, _Entry] = {}
 #: the trial kinds (`visavoid.tasks`) by name: `evaluate --task`
 TASK_KINDS = ("ground", "course", "hover", "sequence")
 _NOT_OPTIONS = ("self", "robot_config", "angles_rad", "args", "kwargs")
@@ -75,29 +83,31 @@ def register_policy(
     policy takes a `model=PATH` option. `tasks`: the trial kinds (of `TASK_KINDS`) it can
     drive, its own first. `torch`: it runs a torch network when it acts (its worker
     processes then start fresh: `visavoid.runtime.pool`)."""
-    if name in _FACTORIES:
+    if name in _REGISTRY:
         raise ValueError(f"Policy {name!r} is registered twice.")
     if not tasks or not set(tasks) <= set(TASK_KINDS):
         raise ValueError(f"Policy {name!r}: tasks must be some of {TASK_KINDS}; got {tasks}.")
-    _FACTORIES[name] = factory
-    _TASKS[name] = tuple(tasks)
-    if torch:
-        _TORCH.add(name)
-    if learned:
-        _LEARNED.add(name)
-    if options_of is not None:
-        _OPTIONS_OF[name] = options_of
-    if config_of is not None:
-        _CONFIG_OF[name] = config_of
+    _REGISTRY[name] = _Entry(factory, learned, options_of, config_of, tuple(tasks), torch)
+
+
+def _entry(name: str) -> _Entry:
+    """The registry's entry of `name`.
+
+    Raises:
+        UnknownNameError: no policy of that name (with the closest one).
+    """
+    if name not in _REGISTRY:
+        raise did_you_mean("Policy", name, _REGISTRY)
+    return _REGISTRY[name]
 
 
 def is_learned(name: str) -> bool:
     """True for policies that load a trained model (`model=PATH`)."""
-    return name in _LEARNED
+    return name in _REGISTRY and _REGISTRY[name].learned
 
 
 def policy_names() -> list[str]:
-    return list(_FACTORIES)
+    return list(_REGISTRY)
 
 
 def runs_torch(name: str) -> bool:
@@ -106,7 +116,7 @@ def runs_torch(name: str) -> bool:
     >>> runs_torch("cnn"), runs_torch("nnoa")
     (True, False)
     """
-    return name in _TORCH
+    return name in _REGISTRY and _REGISTRY[name].torch
 
 
 def policy_tasks(name: str) -> tuple[str, ...]:
@@ -115,14 +125,13 @@ def policy_tasks(name: str) -> tuple[str, ...]:
     >>> policy_tasks("cnn"), policy_tasks("constant")
     (('course',), ('ground', 'course'))
     """
-    if name not in _TASKS:
-        raise did_you_mean("Policy", name, _FACTORIES)
-    return _TASKS[name]
+    return _entry(name).tasks
 
 
 def config_class(name: str) -> type | None:
     """The typed config class of policy `name`, or None for one that takes keyword options."""
-    return _CONFIG_OF[name]() if name in _CONFIG_OF else None
+    config_of = _entry(name).config_of
+    return config_of() if config_of is not None else None
 
 
 def policy_options(name: str) -> list[str]:
@@ -132,11 +141,12 @@ def policy_options(name: str) -> list[str]:
     >>> policy_options("constant")
     ['v_m_s', 'w_rad_s']
     """
-    if name in _CONFIG_OF:
-        return configs.options_of(config_class(name))
-    if name not in _OPTIONS_OF:
+    entry = _entry(name)
+    if entry.config_of is not None:
+        return configs.options_of(entry.config_of())
+    if entry.options_of is None:
         return []
-    params = inspect.signature(_OPTIONS_OF[name]()).parameters.values()
+    params = inspect.signature(entry.options_of()).parameters.values()
     kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
     return [p.name for p in params if p.kind in kinds and p.name not in _NOT_OPTIONS]
 
@@ -213,20 +223,19 @@ def make_policy(name: str, robot_config, **options) -> Policy:
     ...
     visavoid.errors.UnknownOptionError: The constant policy has no option `v_ms`. Did you ...
     """
-    if name not in _FACTORIES:
-        raise did_you_mean("Policy", name, _FACTORIES)
-    if name in _CONFIG_OF:
+    entry = _entry(name)
+    if entry.config_of is not None:
         model = options.pop("model", None)
-        if is_learned(name) and model is None:
+        if entry.learned and model is None:
             raise ConfigError(
                 f"The {name} policy needs a trained model: pass model=PATH (on the command "
                 f"line: --model PATH, or the model's path as the policy; `visavoid train "
                 f"{name}` makes one)."
             )
         cfg = resolve_config(name, model, options.pop("config", None), options)
-        return _FACTORIES[name](robot_config, cfg, model=model)
+        return entry.factory(robot_config, cfg, model=model)
     try:
-        return _FACTORIES[name](robot_config, **options)
+        return entry.factory(robot_config, **options)
     except TypeError as e:
         bad = re.search(r"(?:unexpected keyword argument|no field\(s\)) \[?'(\w+)'", str(e))
         if bad is None or bad[1] not in options or isinstance(e, UnknownOptionError):

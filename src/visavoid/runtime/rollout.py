@@ -88,9 +88,9 @@ class Rollout:
             self._index += 1
         return step, done
 
-    def end(self, error: BaseException | None = None):
-        """The hooks that started get `on_end(last, error)` (each once), the robot is closed
-        when asked; the task's metrics."""
+    def end(self, error: BaseException | None = None) -> None:
+        """The hooks that started get `on_end(last, error)` (each once), and the robot is
+        closed when asked; `task.metrics()` then has the result."""
         if not self._ended:
             self._ended = True
             try:
@@ -100,7 +100,6 @@ class Rollout:
             finally:
                 if self.close:
                     self.robot.close()
-        return self.task.metrics() if error is None else None
 
 
 def rollout(
