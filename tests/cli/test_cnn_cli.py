@@ -13,7 +13,8 @@ from visavoid.cli import collect_keys, evaluate, main, train
 
 
 def _train_cnn(data, out, **options):
-    """One epoch of `visavoid train cnn`, a third of the episodes held out."""
+    """One epoch of `visavoid train cnn`: of the three episodes one trains, one validates,
+    one tests."""
     return train.run(
         train.Config(model="cnn", data=data, out=out, epochs=1, test_fraction=0.34, **options)
     )
@@ -33,7 +34,10 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
     report = train.run(
         train.Config(model="cnn", data=data, out=model, epochs=2, test_fraction=0.34)
     )
-    assert report["test_frames"] == EPISODE and report["train_frames"] == 2 * EPISODE
+    # one drive each: training, validation (which chose the epoch kept), test
+    assert report["test_frames"] == report["val_frames"] == report["train_frames"] == EPISODE
+    val = [h["val_accuracy"] for h in report["history"]]
+    assert report["chosen_epoch"] == 1 + int(np.argmax(val))  # the first of the best
     after = report["class_counts"]["after"]
     assert after[0] == after[1] == after[2]  # undersampled to the smallest class
     assert len(report["history"]) == 2
@@ -93,9 +97,7 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
     assert longer["history"][:2] == report["history"] and len(longer["history"]) == 3
     with pytest.raises(ValueError, match="other data"):
         train.run(
-            train.Config(
-                model="cnn", data=data, out=model, epochs=4, test_fraction=0.5, resume=True
-            )
+            train.Config(model="cnn", data=data, out=model, epochs=4, val_fraction=0.0, resume=True)
         )
 
     # a memory model with the side clearance and ray range heads, their targets from the
@@ -112,7 +114,7 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
         mirror=True,
         average=0.99,
     )
-    assert all("test_accuracy_raw" in h for h in side["history"])
+    assert all("val_accuracy_raw" in h for h in side["history"])
     assert side["test_frames"] == EPISODE
     # each head's held-out error beside its best constant's (the median's), recomputed from
     # the saved network and the held-out episodes' targets
@@ -171,7 +173,7 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
             test_fraction=0.34,
         )
     )
-    assert both["train_frames"] == 2 * EPISODE + len(labels)
+    assert both["train_frames"] == EPISODE + len(labels)
     assert both["test_frames"] == EPISODE  # the test set stays the operator's own episodes
 
     out = tmp_path / "eval"

@@ -11,6 +11,8 @@ from tests.cli.helpers import TINY, nnoa_within_5
 
 from visavoid.cli import demo, main
 from visavoid.data import Dataset
+from visavoid.evaluation.benchmark import GROUND_BASELINES, SEED_OFFSETS
+from visavoid.evaluation.protocol import TEST_SEEDS
 
 
 def _image(path):
@@ -57,14 +59,21 @@ def test_demo_writes_every_stage_and_the_summary_holds_its_numbers(tiny_demo):
     assert "test_recovery_accuracy" in s["models"]["nnoa-recovery"]
     # trials: every policy from the same starts in both worlds, results and maps
     assert set(s["trials"]) == {"office", "lab"}
+    policies = {"nnoa", "nnoa-recovery", *GROUND_BASELINES}
     for world, t in s["trials"].items():
-        assert set(t["summary"]) == {"vff", "vff-nofailsafe", "nnoa", "nnoa-recovery"}
+        assert set(t["summary"]) == policies  # the networks beside every ground baseline
         saved = json.loads(Path(t["results"]).read_text())
-        assert saved["summary"] == t["summary"] and len(saved["results"]) == 4
+        assert saved["summary"] == t["summary"] and len(saved["results"]) == len(policies)
         assert len({str(r["start"]) for r in saved["results"]}) == 1  # like for like
-        assert all(r["world"] == world and r["world_seed"] == 500 for r in saved["results"])
+        test_seed = TEST_SEEDS.start + SEED_OFFSETS[world]  # the benchmark's reserved seeds
+        assert all(r["world"] == world and r["world_seed"] == test_seed for r in saved["results"])
+        assert all(r["success"] is not None for r in saved["results"])  # scored against vff
+        assert t["summary"]["standstill"]["success"]["k"] == 0
         assert set(t["modes"]) == set(t["summary"])  # the share of steps per policy mode
-        assert sum(t["modes"]["vff"].values()) == pytest.approx(1.0, abs=1e-3)
+        assert sum(t["modes"]["vff (expert)"].values()) == pytest.approx(1.0, abs=1e-3)
+        assert [r["figure"].split(" success")[0] for r in t["rows"]] == [
+            "nnoa (faithful)", "nnoa-recovery"
+        ]  # fmt: skip
         assert len(t["maps"]) == 1
         _image(t["maps"][0])
     # weights analysis
@@ -99,9 +108,12 @@ def test_demo_writes_every_stage_and_the_summary_holds_its_numbers(tiny_demo):
         str(s["analysis"]["direction_to_magnitude_weight_ratio"]),
         *s["models"]["nnoa"]["figures"],
         *s["mrf"]["report"]["figures"],
-        s["mrf"]["trials"]["aerial-flank"]["sheet"],
+        s["report"],
     ]:
         assert text in md, text
+    assert "## Results at a glance" in md and md.count("| flow |") == len(
+        [r for r in s["rows"] if r["system"] == "flow"]
+    )
 
 
 @pytest.mark.slow
@@ -109,21 +121,28 @@ def test_demo_runs_the_single_image_mrf_pipeline(tiny_demo):
     out, s = tiny_demo
     m = s["mrf"]
     report = json.loads(Path(m["model"] + ".report.json").read_text())
-    assert report["train_images"] + report["test_images"] == TINY["mrf_images"]
+    assert (
+        report["train_images"] + report["val_images"] + report["test_images"] == TINY["mrf_images"]
+    )
     assert m["report"]["table"] == report["table"]
-    assert set(m["trials"]) == {"aerial", "aerial-flank"}
+    assert set(m["trials"]) == {"aerial", "aerial-hard"}
     for name, t in m["trials"].items():
         saved = json.loads(Path(t["results"]).read_text())
-        assert saved["table_two"] == t["table_two"]
-        assert set(t["table_two"]) == {"mrf", "blind"}
+        assert saved["table"] == t["table"]
+        assert set(t["table"]) == {"blind", "random", "truth", "mrf"}
         trials = saved["trials"]
-        assert len(trials) == 2 * 3 * TINY["aerial_trials"]  # two policies, three classes
-        # both policies face the same starts
-        starts = [(r["class"], r["world_seed"], r["start"]) for r in trials]
-        assert starts[: len(starts) // 2] == starts[len(starts) // 2 :]
-        flanked = [r["flank"] for r in trials if r["class"] != "fence"]
-        assert all(f is None for f in flanked) == (name == "aerial")
-        _image(t["sheet"])
+        assert len(trials) == 4 * 3 * TINY["aerial_trials"]  # four policies, three classes
+        # every policy faces the same hovers
+        by_policy = {}
+        for r in trials:
+            by_policy.setdefault(r["policy"], []).append((r["class"], r["world_seed"], r["start"]))
+        assert len({tuple(v) for v in by_policy.values()}) == 1
+        assert all(w >= TEST_SEEDS.start for _, w, _ in by_policy["mrf"])
+        assert {r["placement"] for r in trials} == {"random" if name == "aerial-hard" else "paper"}
+    rows = [r for r in s["rows"] if r["system"] == "mrf"]
+    assert any("harder protocol" in r["figure"] and set(r["baselines"]) == {
+        "blind", "random", "truth"} for r in rows)  # fmt: skip
+    assert any("over all test images" in r["figure"] and "chance" in r["baselines"] for r in rows)
     assert "## 7. Single-image MRF" in (out / "summary.md").read_text()
 
 
@@ -149,19 +168,24 @@ def test_demo_runs_the_fumebot_cnn_pipeline(tiny_demo):
         }
         assert report["split"] == "episodes" and report["epochs"] == TINY["cnn_epochs"]
         assert m["test_frames"] == first["test_frames"]
-    assert first["train_frames"] + first["test_frames"] == c["data"]["operator"]["frames"]
+    held_out = first["val_frames"] + first["test_frames"]
+    assert first["train_frames"] + held_out == c["data"]["operator"]["frames"]
     assert second["train_frames"] == first["train_frames"] + c["data"]["round 1"]["frames"]
     # the corridor tests: every pilot on the same unseen world seeds
     saved = json.loads(Path(c["results"]).read_text())
     assert saved["courses"] == c["courses"]
-    assert set(c["courses"]) == {"cnn", "cnn-r1", "course-operator"}
+    assert set(c["courses"]) == {"cnn", "cnn-r1", "operator", "always W"}
     trials = saved["trials"]
-    assert len(trials) == 3 * 3 * TINY["cnn_trials"]
+    assert len(trials) == 4 * 3 * TINY["cnn_trials"]
     seeds = {p: sorted((t["test"], t["world_seed"]) for t in trials if t["policy"] == p)
              for p in c["courses"]}  # fmt: skip
-    assert seeds["cnn"] == seeds["cnn-r1"] == seeds["course-operator"]
+    assert seeds["cnn"] == seeds["cnn-r1"] == seeds["operator"] == seeds["always W"]
     assert {t for t, _ in seeds["cnn"]} == {"corridor-a", "corridor-b", "corridor-c"}
-    assert all(w >= 1000 for _, w in seeds["cnn"])  # never a recording's seed
+    assert all(w >= TEST_SEEDS.start for _, w in seeds["cnn"])  # never a recording's seed
+    rows = [r for r in s["rows"] if r["system"] == "fumebot"]
+    assert [r["figure"].split(":")[0] for r in rows] == ["cnn", "cnn-r1", "cnn", "cnn-r1"]
+    assert set(rows[0]["baselines"]) == {"operator", "always W"}
+    assert set(rows[2]["baselines"]) == {"repeat the previous key", "always W"}
     for figure in [c["pilots"], *c["maps"]]:
         _image(figure)
     md = (out / "summary.md").read_text()
@@ -182,7 +206,7 @@ def test_demo_rejects_bad_sizes_and_an_existing_demo(tmp_path, capsys):
         demo.run(demo.Config(out=tmp_path, trials=0))
     with pytest.raises(ValueError, match="--video-seconds must be above 0 s"):
         demo.run(demo.Config(out=tmp_path, video_seconds=0.0))
-    with pytest.raises(ValueError, match=r"--cnn-episodes must be at least 2 \(whole drives"):
+    with pytest.raises(ValueError, match=r"--cnn-episodes must be at least 3 \(whole drives"):
         demo.run(demo.Config(out=tmp_path, cnn_episodes=1))
     (tmp_path / "models").mkdir()
     with pytest.raises(FileExistsError, match=r"models already exists; pass another --out"):

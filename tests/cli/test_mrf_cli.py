@@ -15,8 +15,8 @@ from visavoid.mrf.region_mrf import RegionMRF
 @pytest.mark.slow
 def test_train_mrf_then_evaluate_the_aerial_trials(mrf_pole_fence, tmp_path, capsys):
     out, report, printed = mrf_pole_fence
-    assert report["train_images"] + report["test_images"] == 16
-    assert set(report["table"]) == {"local only", "full MRF (bp)"}
+    assert report["train_images"] + report["val_images"] + report["test_images"] == 16
+    assert {"local only", "full MRF (bp)"} <= set(report["table"])
     local, full = report["table"]["local only"], report["table"]["full MRF (bp)"]
     for key in ("pole", "fence", "any"):
         # both rows score the same held-out pixels, and each recall is of its own counts
@@ -54,14 +54,11 @@ def test_a_prior_for_obstacles_is_reported_beside_the_local_labels_at_it(tmp_pat
     assert main([*MRF_ARGS, "--prior-log-odds", "1.5", "--out", str(out)]) == 0
     report = json.loads((tmp_path / "mrf.report.json").read_text())
     table = report["table"]
-    assert set(table) == {"local only", "local only, prior 1.5", "full MRF (bp), prior 1.5"}
+    assert set(table) == {"chance", "local only", "local only, prior 1.5", "full MRF (bp)"}
     assert report["prior_log_odds"] == 1.5 and RegionMRF.load(out).prior_log_odds == 1.5
     # a prior for obstacles can only add cells to the local labels: recall never falls
     assert table["local only, prior 1.5"]["any"]["recall"] >= table["local only"]["any"]["recall"]
-    assert (
-        table["full MRF (bp), prior 1.5"]["any"]["recall"]
-        >= table["local only"]["any"]["recall"] - 0.02
-    )
+    assert table["full MRF (bp)"]["any"]["recall"] >= table["local only"]["any"]["recall"] - 0.02
 
 
 def test_train_and_evaluate_name_their_bad_inputs(tmp_path, capsys):

@@ -11,6 +11,12 @@ from visavoid.robot.specs import PioneerConfig
 @pytest.mark.parametrize("name", policy_names(), ids=policy_names())
 def test_an_unknown_option_names_the_valid_ones(name, tmp_path):
     options = policy_options(name)
+    if name == "standstill":  # the one policy with nothing to set says so
+        assert options == []
+        with pytest.raises(UnknownOptionError, match=r"The standstill policy has no option "
+                           r"`x`\. It takes no options\."):  # fmt: skip
+            make_policy(name, PioneerConfig(), x=1)
+        return
     assert options, f"{name} lists no options"
     typo = options[-1] + "x"
     given = {"model": str(tmp_path / "none")} if is_learned(name) else {}

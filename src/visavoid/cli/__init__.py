@@ -30,6 +30,10 @@ COMMANDS = {
     "collect-keys": ("visavoid.cli.collect_keys", "record key-driving data on FumeBot courses"),
     "train": ("visavoid.cli.train", "train a model (nnoa, mrf, cnn)"),
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
+    "benchmark": (
+        "visavoid.cli.benchmark",
+        "the whole protocol on reserved test seeds, with baselines: results.json, report.html",
+    ),
     "configure": ("visavoid.cli.configure", "show or set the policy config a model runs with"),
     "analyze": ("visavoid.cli.analyze", "weights analysis of a trained model (nnoa)"),
     "keys": ("visavoid.cli.keys", "make CurveZMQ key pairs for the robot link"),

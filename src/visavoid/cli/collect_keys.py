@@ -18,7 +18,7 @@ import json
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from itertools import chain
+from itertools import chain, count
 from pathlib import Path
 
 from visavoid.cli._args import (
@@ -89,6 +89,11 @@ class Config:
 
 #: written when a collection starts: the options that decide which episodes it drives
 RUN_FILE = "collect.run.json"
+#: how the episodes are planned, kept in RUN_FILE as "plan_version" (a file without it is
+#: 1): 1 cycled a course's variants within each --frames round of --workers episodes, so
+#: that two workers recorded only corridor a and b (issue 29); 2 cycles them over the
+#: whole collection (`plan_key_episodes`' first_episode). --episodes plans are the same
+PLAN_VERSION = 2
 
 
 def _plan_options(cfg: Config) -> dict[str, str]:
@@ -102,8 +107,9 @@ def _plan_options(cfg: Config) -> dict[str, str]:
     }
 
 
-def _resumed_episodes(cfg: Config) -> dict[tuple, object]:
-    """The finished episodes of the stopped collection at `cfg.out`, by their spec's key.
+def _resumed_episodes(cfg: Config) -> tuple[dict[tuple, object], int]:
+    """(the finished episodes of the stopped collection at `cfg.out` by their spec's key,
+    the `PLAN_VERSION` it was planned with).
 
     Raises:
         ValueError: nothing to resume there, it already finished, or other options.
@@ -119,6 +125,7 @@ def _resumed_episodes(cfg: Config) -> dict[tuple, object]:
             f"which a collection writes when it starts); drop --resume or pass another --out."
         )
     before = json.loads(run_file.read_text())
+    version = int(before.pop("plan_version", 1))
     now = _plan_options(cfg)
     differ = sorted(k for k in now.keys() | before.keys() if now.get(k) != before.get(k))
     if differ:
@@ -129,7 +136,58 @@ def _resumed_episodes(cfg: Config) -> dict[tuple, object]:
             )
             + "; give the same options to go on with it."
         )
-    return {_episode_key(info.attrs): info for info in Dataset(cfg.out).episodes}
+    return {_episode_key(info.attrs): info for info in Dataset(cfg.out).episodes}, version
+
+
+def _check_resumable(cfg: Config, done: dict, version: int, rounds: Iterator[list]) -> None:
+    """Every finished episode of a stopped run must be one this run plans, or it would
+    stay in the set beside the episode planned in its place. A run writes its episodes in
+    plan order, so they are among the first rounds of `rounds` (`_rounds`).
+
+    Raises:
+        ValueError: a finished episode is not in the plan (a folder planned by an earlier
+            `PLAN_VERSION`, whose later --frames rounds drove other variants).
+    """
+    planned: set[tuple] = set()
+    for specs in rounds:
+        planned |= {_episode_key(spec) for spec in specs}
+        if len(planned) >= len(done):
+            break
+    foreign = [key for key in done if key not in planned]
+    if not foreign:
+        return
+    if version < PLAN_VERSION:
+        raise ConfigError(
+            f"--resume: the collection at {cfg.out} was planned by an earlier visavoid, whose "
+            f"--frames rounds cycled the course variants within each round of --workers "
+            f"episodes (a corridor set without corridor c); {len(foreign)} of its "
+            f"{len(done)} finished episodes are not in today's plan, which cycles them over "
+            f"the whole collection. Start the collection again with another --out."
+        )
+    raise ConfigError(
+        f"--resume: {len(foreign)} of the {len(done)} finished episodes at {cfg.out} are "
+        f"not in this collection's plan (e.g. world, variant, world seed, start, seed "
+        f"{foreign[0]}): the folder holds another collection's episodes; pass another --out."
+    )
+
+
+def _rounds(cfg: Config, courses: list[str], fields: dict) -> Iterator[list]:
+    """The episode specs of each round: --episodes per course in one round, or with
+    --frames rounds of --workers per course, without end (the caller stops at --frames).
+    The variants cycle over the whole collection (`first_episode`), the world seeds run
+    on from round to round."""
+    from visavoid.fumebot.driving import plan_key_episodes
+
+    per = max(1, cfg.workers) if cfg.frames else cfg.episodes
+    for round_no in count() if cfg.frames else (0,):
+        yield plan_key_episodes(
+            courses,
+            per,
+            world_seed=cfg.world_seed + round_no * per,
+            seed=cfg.seed + round_no,
+            first_episode=round_no * per,
+            **fields,
+        )
 
 
 def _episode_key(attrs) -> tuple:
@@ -200,7 +258,7 @@ def run(cfg: Config) -> dict:
     if not (isinstance(cfg.slip_rate, (int, float)) and 0 <= cfg.slip_rate <= 1):
         raise ConfigError(f"--slip-rate must be in [0, 1] (slips per frame). Got {cfg.slip_rate}.")
     # a folder that a failed run left without finished episodes is reused
-    done = _resumed_episodes(cfg) if cfg.resume else {}
+    done, version = _resumed_episodes(cfg) if cfg.resume else ({}, PLAN_VERSION)
     if not cfg.resume:
         reuse_failed_collection(
             cfg.out, cfg.out / "collect.json", resume_hint="pass --resume to go on with it, or "
@@ -223,30 +281,25 @@ def run(cfg: Config) -> dict:
         # a bad model or option fails here, not in every worker
         make_policy("cnn", config, model=str(cfg.driver), **fields["driver_options"])
     plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
+    if done:
+        _check_resumable(cfg, done, version, _rounds(cfg, courses, fields))
     rec = Recorder(
         cfg.out,
         key_meta(config),
         compression=None if cfg.compression == "none" else cfg.compression,
     )
     if not cfg.resume:
-        (cfg.out / RUN_FILE).write_text(json.dumps(_plan_options(cfg), indent=1) + "\n")
+        plan = {**_plan_options(cfg), "plan_version": PLAN_VERSION}
+        (cfg.out / RUN_FILE).write_text(json.dumps(plan, indent=1) + "\n")
     elif done:
         print(f"resume: {len(done)} finished episode(s) at {cfg.out} are kept")
     t0 = time.perf_counter()
     summary = {"episodes": 0, "frames": 0, "outcomes": {}, "keys": [0, 0, 0], "switch_hz": []}
+    summary["course_episodes"] = {}
     target = cfg.frames or None
     bar = tqdm(total=target, unit="frame", desc="collect-keys", disable=not cfg.progress)
-    round_no = 0
     with rec, bar:
-        while True:
-            per = cfg.episodes if target is None else max(1, cfg.workers)
-            specs = plan_key_episodes(
-                courses,
-                per,
-                world_seed=cfg.world_seed + round_no * per,
-                seed=cfg.seed + round_no,
-                **fields,
-            )
+        for specs in _rounds(cfg, courses, fields):
             # with --resume, the episodes the stopped run finished are read back, not driven
             kept = [spec for spec in specs if _episode_key(spec) in done]
             todo = [spec for spec in specs if _episode_key(spec) not in done]
@@ -265,8 +318,9 @@ def run(cfg: Config) -> dict:
                 for k in frames["key"]:
                     summary["keys"][int(k)] += 1
                 summary["switch_hz"].append(switch_rate_hz(frames["key"], cfg.fps))
+                course = ":".join(filter(None, (spec.world, spec.world_options.get("variant"))))
+                summary["course_episodes"][course] = summary["course_episodes"].get(course, 0) + 1
                 bar.update(n)
-            round_no += 1
             if target is None or summary["frames"] >= target:
                 break
     rates = summary.pop("switch_hz")

@@ -1,25 +1,30 @@
-"""Run the three systems end to end at a small scale, each beside its expert or operator:
+"""Run the three systems end to end at a small scale, each beside its expert, its operator
+and the benchmark's baselines (`visavoid benchmark`'s protocol at the demo's scale):
 1. optical flow -> heading rate: record a scripted drive, collect optical-flow samples with
    the VFF laser expert in `office`, train the NNOA network (and its recovery variant), run
-   closed-loop trials in `office` and the unseen `lab`, analyse the network's weights, and
-   film one closed-loop `lab` run;
+   closed-loop trials on test seeds in `office` and the unseen `lab` beside standstill, spin,
+   forward, the flow-balance controller and the VFF expert, analyse the network's weights,
+   and film one closed-loop `lab` run;
 2. single image -> obstacle map -> manoeuvre: render labelled outdoor images, train the
-   region model, fly aerial avoidance trials (the paper's Table II and a flanked variant,
-   beside a policy that never looks);
+   region model (its choices made on validation instances), fly aerial avoidance trials (the
+   paper's Table II protocol and the harder one) beside blind, random and the true labels'
+   choice;
 3. FumeBot, camera frame -> WASD key: the course operator drives the corridor with
-   obstacles, the small CNN learns its keys (tested on held-out drives), an aggregation
-   round lets it drive while the operator labels, and both networks drive the corridor
-   course tests beside the operator;
-then write a summary of every number (`--no-mrf`, `--no-cnn` skip stages 2 and 3).
+   obstacles, the small CNN learns its keys (epoch chosen on validation drives, tested on
+   test drives), an aggregation round lets it drive while the operator labels, and both
+   networks drive the corridor course tests beside the operator and always W;
+then write a summary of every number, led by the benchmark's rows (`--no-mrf`, `--no-cnn`
+skip stages 2 and 3), and `report.html`, the same rows with their pictures.
 
 What it writes under OUT: `dataset/` and `demo.png` (the scripted drive, recorded and read
 back), `flow/` (train and test samples), `models/` (the networks, their reports and error
-histograms), `eval/office` and `eval/lab` (results.json and path maps), `analysis/` (Hinton
-diagrams, contours, neurons.json), `demo-lab.mp4`, `models/mrf*` (the region model, its
-report and Figure 6 curve), `eval/aerial` and `eval/aerial-flank` (Table II, trial sheets),
-`keys/` and `keys-r1/` (the operator's key-driving drives, and an aggregation round's),
-`models/cnn*` (the CNNs, their reports and accuracy curves), `eval/courses` (the course table,
-path maps, `pilots.png`), `summary.json` and `summary.md`.
+histograms), `eval/office` and `eval/lab` (results.json and path maps), `eval/success.png`,
+`analysis/` (Hinton diagrams, contours, neurons.json), `demo-lab.mp4`, `models/mrf*` (the
+region model, its report and Figure 6 curve), `eval/aerial` (each protocol's table as JSON
+and markdown, `aerial.png`), `keys/` and `keys-r1/` (the operator's key-driving drives, and
+an aggregation round's), `models/cnn*` (the CNNs, their reports and accuracy curves),
+`eval/courses` (the course table, path maps, `pilots.png`, `completed.png`), `summary.json`,
+`summary.md` and `report.html`.
 `--quick` shrinks every stage that is left at its default to a smoke-test scale.
 
 Example:
@@ -46,15 +51,14 @@ from visavoid.cli._args import (
     world_seed_opt,
 )
 from visavoid.errors import ConfigError, OutputExistsError
+from visavoid.evaluation.benchmark import GROUND_WORLDS
+from visavoid.evaluation.protocol import TEST_SEEDS, format_rate
+from visavoid.evaluation.report import rows_markdown, write_report
 from visavoid.sim.worlds import world_names
 
-#: trial worlds: the collection's world (in layouts it did not collect in) and the unseen one
-TRIAL_WORLDS = ("office", "lab")
-#: how the recovery NNOA drives: a recovery turn needs three consecutive votes (one false
-#: alarm at 10 Hz would cost a whole turn)
-RECOVERY_OPTIONS = {"recovery_votes": 3}
-#: policies of the trials, besides the recovery NNOA
-TRIAL_POLICIES = ("vff", "vff-nofailsafe", "nnoa")
+#: trial worlds: the collection's world (in layouts it did not collect in) and the unseen
+#: one; the trials are the benchmark's (`visavoid.evaluation.benchmark`)
+TRIAL_WORLDS = GROUND_WORLDS
 VIDEO_NAME = "demo-lab.mp4"
 #: what `--quick` sets, for options left at their defaults
 QUICK = {
@@ -73,20 +77,16 @@ QUICK = {
     "cnn_seconds": 20.0,
     "cnn_trials": 1,
 }
-#: aerial trials: the MRF policy and, as the baseline, one that never looks (every
-#: manoeuvre "safe", so it always flies the first of the preference order)
-AERIAL_POLICIES = "mrf,blind=mrf"
-AERIAL_OPTIONS = {"blind.threshold": 1.0}  # `evaluate`'s dotted flags: --blind.threshold 1
-AERIAL_CLASSES = "tree,fence,pole"
 #: the FumeBot stage: the paper's corridor (its Table 1 set), the small frame-stack CNN, and
 #: the corridor course tests with the operator beside the network
 CNN_COURSE = "corridor-obstacles"
 CNN_TRAIN = {"arch": "small", "memory": "stack", "stack_offsets": "0,1,3", "balance": "none"}
-CNN_POLICIES = "cnn,course-operator"
 CNN_TESTS = "corridor-a,corridor-b,corridor-c"
-CNN_REPORT = ("train_frames", "test_frames", "epochs", "seconds", "test_accuracy",
-              "test_balanced_accuracy", "test_accuracy_repeat_previous_key",
-              "test_accuracy_int8", "figures")  # fmt: skip
+CNN_REPORT = ("train_frames", "val_frames", "test_frames", "epochs", "chosen_epoch",
+              "seconds", "val_accuracy", "test_accuracy", "test_balanced_accuracy",
+              "test_accuracy_repeat_previous_key", "test_accuracy_always_w",
+              "test_accuracy_key_switches", "test_key_switch_frames",
+              "test_accuracy_key_switches_always_w", "test_accuracy_int8", "figures")  # fmt: skip
 
 
 @dataclass
@@ -110,7 +110,10 @@ class Config:
     trials: int = opt(4, "closed-loop trials per policy and world")
     trial_seconds: float = opt(30.0, "simulated seconds per trial")
     world_seed: int = world_seed_opt(
-        "the first of the trials: layouts the collection never saw", default=500
+        "the first test seed of the trials (the benchmark's reserved range: layouts no "
+        "development run uses; office from it, lab from it + 1000, the aerial and course "
+        "trials from + 2000, + 3000 and + 4000)",
+        default=TEST_SEEDS.start,
     )
     video_seconds: float = opt(30.0, "simulated seconds of the lab video")
     mrf: bool = opt(True, "also run the single-image MRF pipeline (region model, aerial trials)")
@@ -122,7 +125,8 @@ class Config:
     cnn_episodes: int = opt(
         12,
         "drives of the corridor with obstacles (a, b, c in turn) by the operator, and in each "
-        "aggregation round; one in five of the operator's held out",
+        "aggregation round; one in five of the operator's held out for validation, one in "
+        "five for the test",
     )
     cnn_epochs: int = opt(8, "training epochs of the small CNN")
     cnn_rounds: int = opt(
@@ -155,10 +159,10 @@ def _check(cfg: Config) -> None:
         raise ConfigError(f"--mrf-images must be at least 10. Got {cfg.mrf_images}.")
     if cfg.cnn_rounds < 0:
         raise ConfigError(f"--cnn-rounds must be at least 0. Got {cfg.cnn_rounds}.")
-    if cfg.cnn_episodes < 2:
+    if cfg.cnn_episodes < 3:
         raise ConfigError(
-            "--cnn-episodes must be at least 2 (whole drives are held out). "
-            f"Got {cfg.cnn_episodes}."
+            "--cnn-episodes must be at least 3 (whole drives are held out: one for validation, "
+            f"one for the test). Got {cfg.cnn_episodes}."
         )
     for name in ("collect_seconds", "trial_seconds", "video_seconds", "cnn_seconds"):
         check_seconds(f"--{name.replace('_', '-')}", getattr(cfg, name), "")
@@ -219,6 +223,16 @@ def run(cfg: Config) -> dict:
 
     summary["stage_seconds"] = {k: round(v, 1) for k, v in seconds.items()}
     summary["seconds"] = round(time.perf_counter() - t_start, 1)
+    summary["rows"], summary["figures"] = _benchmark_rows(cfg, summary)
+    summary["command"], summary["test_seed"] = _command(cfg), cfg.world_seed
+    summary["report"] = str(
+        write_report(
+            {"rows": summary["rows"], "figures": summary["figures"], "scale": "demo",
+             "test_seed": cfg.world_seed, "command": _command(cfg),
+             "seconds": summary["seconds"]},
+            cfg.out / "report.html",
+        )
+    )  # fmt: skip
     summary["summary_md"] = str(cfg.out / "summary.md")
     summary["config"] = {k: str(v) for k, v in vars(cfg).items()}
     text = json.dumps(summary, indent=1) + "\n"
@@ -227,6 +241,46 @@ def run(cfg: Config) -> dict:
     (cfg.out / "summary.md").write_text(summary_markdown(summary))
     _print_summary(summary)
     return summary
+
+
+def _command(cfg: Config) -> str:
+    """The command that reproduces this demo (its options that differ from the defaults)."""
+    defaults = {f.name: f.default for f in dataclasses.fields(Config)}
+    parts = ["visavoid demo"]
+    for name, value in vars(cfg).items():
+        if name in defaults and value != defaults[name]:
+            flag = "--" + name.replace("_", "-")
+            if isinstance(value, bool):
+                parts.append(flag if value else f"--no-{name.replace('_', '-')}")
+            else:
+                parts.append(f"{flag} {value}")
+    return " ".join(parts)
+
+
+def _benchmark_rows(cfg: Config, s: dict) -> tuple[list, dict]:
+    """The benchmark's rows and pictures of this run: the ground trials of both worlds and
+    the networks' offline figures, then the MRF's and the CNN's stages when they ran."""
+    from visavoid.evaluation.benchmark import nnoa_rows, save_success
+
+    networks = {name: m for name, m in s["models"].items() if "model" in m}
+    rows = [r for world in TRIAL_WORLDS for r in s["trials"][world]["rows"]]
+    rows += nnoa_rows(networks)
+    bars = save_success(cfg.out / "eval" / "success.png",
+                        {w: s["trials"][w]["summary"] for w in TRIAL_WORLDS}, networks)  # fmt: skip
+    figures = {"flow": [("ground trials: success per policy (the networks in colour)",
+                         str(bars)),
+                        ("lab: the first test start, every policy's path",
+                         s["trials"]["lab"]["maps"][0])]}  # fmt: skip
+    if "mrf" in s:
+        rows += s["mrf"]["rows"]
+        figures["mrf"] = s["mrf"]["figures"] + [
+            ("Figure 6: precision and recall over the 3x5 cells", f)
+            for f in s["mrf"]["report"].get("figures", [])[:1]
+        ]
+    if "cnn" in s:
+        rows += s["cnn"]["rows"]
+        figures["fumebot"] = s["cnn"]["figures"]
+    return rows, figures
 
 
 # --------------------------------------------------------------------- stages
@@ -326,50 +380,30 @@ def _train(cfg: Config) -> dict:
     return models
 
 
-def _trial_specs(cfg: Config, world: str, models: dict) -> list:
-    """For each trial the same start for every policy, grouped by trial."""
-    from visavoid.cli import evaluate
+def _test_run(cfg: Config):
+    """The benchmark's test stages run from `--world-seed` (the reserved test seeds)."""
+    from visavoid.evaluation.benchmark import TestRun
 
-    specs = evaluate.build_specs(
-        evaluate.Config(
-            policies=",".join(TRIAL_POLICIES),
-            world=world,
-            world_seed=cfg.world_seed,
-            starts_per_world=2,  # two starts a layout: more layouts for the same trials
-            trials=cfg.trials,
-            seconds=cfg.trial_seconds,
-            seed=cfg.seed,
-            model=Path(models["nnoa"]["model"]),
-            workers=cfg.workers,
-        )
-    )
-    recovery = models.get("nnoa-recovery", {}).get("model")
-    if recovery is None:
-        return specs
-    out = []
-    for spec in specs:
-        out.append(spec)
-        if spec.policy == "nnoa":
-            out.append(
-                dataclasses.replace(
-                    spec,
-                    label="nnoa-recovery",
-                    policy_options={"model": recovery, **RECOVERY_OPTIONS},
-                )
-            )
-    return out
+    return TestRun(cfg.world_seed, cfg.seed, cfg.workers, cfg.progress)
 
 
 def _trials(cfg: Config, models: dict) -> tuple[dict, list]:
-    """Trials in both worlds (one pool); results.json and maps per world. Returns the
-    summary per world and the lab results."""
+    """The benchmark's ground trials (`visavoid.evaluation.benchmark`): both networks and
+    the baselines from the same starts in both worlds (one pool), scored against the VFF
+    expert; results.json and maps per world. Returns the summary per world (with the
+    benchmark's rows) and the lab results."""
+    from visavoid.evaluation.benchmark import ground_entries, ground_rows, ground_specs
     from visavoid.evaluation.plots import save_paths
     from visavoid.evaluation.trials import run_trials, summarize
     from visavoid.sim.worlds import make_world
 
-    specs = {w: _trial_specs(cfg, w, models) for w in TRIAL_WORLDS}
+    networks = {name: m["model"] for name, m in models.items() if "model" in m}
+    entries = ground_entries(networks)
+    run = _test_run(cfg)
+    specs = {w: ground_specs(entries, world=w, trials=cfg.trials, seconds=cfg.trial_seconds,
+                             run=run) for w in TRIAL_WORLDS}  # fmt: skip
     flat = [s for w in TRIAL_WORLDS for s in specs[w]]
-    results = run_trials(flat, workers=cfg.workers, progress=cfg.progress)
+    results = run_trials(flat, workers=cfg.workers, progress=cfg.progress, reference=True)
     out, lab = {}, []
     start = 0
     for world in TRIAL_WORLDS:
@@ -378,11 +412,12 @@ def _trials(cfg: Config, models: dict) -> tuple[dict, list]:
         folder = cfg.out / "eval" / world
         folder.mkdir(parents=True, exist_ok=True)
         table = summarize(rs)
+        first_seed = run.world_seed(world)
         (folder / "results.json").write_text(
             json.dumps(
                 {
                     "world": world,
-                    "world_seed": cfg.world_seed,
+                    "world_seed": first_seed,
                     "trials": cfg.trials,
                     "seconds": cfg.trial_seconds,
                     "summary": table,
@@ -404,7 +439,7 @@ def _trials(cfg: Config, models: dict) -> tuple[dict, list]:
                         make_world(spec.world, spec.world_seed),
                         {r.spec.name: r.path for r in group},
                         collisions={r.spec.name: r.collided for r in group},
-                        title=f"{world} (seed {spec.world_seed}), trial {k}: "
+                        title=f"{world} (test seed {spec.world_seed}), trial {k}: "
                         + ", ".join(
                             f"{r.spec.name} {'hit' if r.collided else 'clear'}" for r in group
                         ),
@@ -412,15 +447,12 @@ def _trials(cfg: Config, models: dict) -> tuple[dict, list]:
                 )
             )
         out[world] = {
-            "world_seed": cfg.world_seed,
+            "world_seed": first_seed,
             "trials": cfg.trials,
             "seconds": cfg.trial_seconds,
             "summary": table,
-            "modes": (
-                {n: row["modes"] for n, row in table.items()}
-                if all("modes" in row for row in table.values())
-                else _mode_shares(rs)
-            ),
+            "modes": {n: row["modes"] for n, row in table.items()},
+            "rows": ground_rows(world, table, networks),
             "results": str(folder / "results.json"),
             "maps": maps,
         }
@@ -436,22 +468,6 @@ def _analyze(cfg: Config) -> dict:
     result = analyze.run(analyze.Config(model=cfg.out / "models" / "nnoa", out=folder))
     figures = sorted(str(p) for p in folder.glob("*.png"))
     return {**result, "path": str(folder), "figures": figures}
-
-
-def _mode_shares(results) -> dict[str, dict[str, float]]:
-    """Per policy label: the mean share of steps in each `info["mode"]` over its trials (a
-    policy that avoids collisions by turning on the spot shows it here)."""
-    sums: dict[str, dict[str, float]] = {}
-    counts: dict[str, int] = {}
-    for r in results:
-        shares = sums.setdefault(r.spec.name, {})
-        counts[r.spec.name] = counts.get(r.spec.name, 0) + 1
-        for mode, share in r.modes.items():
-            shares[mode] = shares.get(mode, 0.0) + share
-    return {
-        name: {m: round(v / counts[name], 4) for m, v in sorted(shares.items())}
-        for name, shares in sums.items()
-    }
 
 
 def _video(cfg: Config, models: dict, lab_results: list) -> dict:
@@ -478,42 +494,36 @@ def _video(cfg: Config, models: dict, lab_results: list) -> dict:
 
 # --------------------------------------------------------------------- reports
 def _mrf(cfg: Config) -> dict:
-    """The region model on rendered images, then aerial trials, plain and flanked."""
-    from visavoid.cli import evaluate, train
+    """The region model on rendered images (split by world instance, its choices made on
+    validation), then the benchmark's aerial trials: the paper's protocol and the harder one
+    (random hover, a flanking obstacle), each beside blind, random and the true labels'
+    choice."""
+    from visavoid.cli import train
+    from visavoid.evaluation.aerial_trials import comparison_markdown
+    from visavoid.evaluation.benchmark import aerial_test, table_one_rows
 
     model = cfg.out / "models" / "mrf"
     report = train.run(train.Config(model="mrf", out=model, images=cfg.mrf_images, seed=cfg.seed))
-    out = {"model": str(model), "report": report, "trials": {}}
-    for name, flank in (("aerial", False), ("aerial-flank", True)):
-        table = evaluate.run(
-            evaluate.Config(
-                policies=AERIAL_POLICIES,
-                overrides=AERIAL_OPTIONS,
-                model=model,
-                classes=AERIAL_CLASSES,
-                trials=cfg.aerial_trials,
-                world_seed=cfg.world_seed,
-                seed=cfg.seed,
-                flank=flank,
-                workers=cfg.workers,
-                maps=2,
-                out=cfg.out / "eval" / name,
-                progress=cfg.progress,
-            )
-        )
-        out["trials"][name] = {
-            "table_two": table,
-            "results": str(cfg.out / "eval" / name / "results.json"),
-            "sheet": str(cfg.out / "eval" / name / "trials.png"),
-        }
-    return out
+    folder = cfg.out / "eval" / "aerial"
+    folder.mkdir(parents=True, exist_ok=True)
+    done = aerial_test(folder, str(model), trials=cfg.aerial_trials, run=_test_run(cfg))
+    trials = {}
+    for name, comparison in done["tables"].items():
+        path = folder / f"{name}.json"
+        path.write_text(json.dumps(comparison, indent=1) + "\n")
+        (folder / f"{name}.md").write_text(comparison_markdown(comparison) + "\n")
+        trials[name] = {"table": comparison["table"], "protocol": comparison["protocol"],
+                        "results": str(path)}  # fmt: skip
+    return {"model": str(model), "report": report, "trials": trials,
+            "rows": done["rows"] + table_one_rows(report), "figures": done["figures"]}  # fmt: skip
 
 
 def _cnn(cfg: Config) -> dict:
     """Key-driving data from the course operator, the small CNN, aggregation rounds (the CNN
     drives, the operator labels, the CNN trains again on everything), and the corridor tests
     with every model beside the operator."""
-    from visavoid.cli import collect_keys, evaluate, train
+    from visavoid.cli import collect_keys, train
+    from visavoid.cli.evaluate import courses_markdown
 
     def collect(out: Path, world_seed: int, driver: Path | None = None) -> dict:
         done = collect_keys.run(
@@ -557,33 +567,27 @@ def _cnn(cfg: Config) -> dict:
         data[f"round {r}"] = {**round_data, "driver": str(driver)}
         extra.append(round_data["path"])
         models[f"cnn-r{r}"] = fit(cfg.out / "models" / f"cnn-r{r}", extra)
+    from visavoid.evaluation.benchmark import cnn_rows, course_test
+
     eval_out = cfg.out / "eval" / "courses"
-    labels = [*models, "course-operator"]
-    table = evaluate.run(
-        evaluate.Config(
-            policies=",".join(
-                f"{label}={models[label]['model']}" if label in models else label
-                for label in labels
-            ),
-            tests=CNN_TESTS,
-            trials=cfg.cnn_trials,
-            seconds=cfg.cnn_seconds,
-            world_seed=cfg.world_seed,
-            seed=cfg.seed,
-            workers=cfg.workers,
-            maps=1,
-            out=eval_out,
-            progress=cfg.progress,
-        )
+    eval_out.mkdir(parents=True, exist_ok=True)
+    done = course_test(eval_out, {label: m["model"] for label, m in models.items()},
+                       tests=CNN_TESTS.split(","), trials=cfg.cnn_trials,
+                       seconds=cfg.cnn_seconds, run=_test_run(cfg))  # fmt: skip
+    (eval_out / "results.json").write_text(
+        json.dumps({"courses": done["courses"], "trials": done["trials"]}, indent=1) + "\n"
     )
+    (eval_out / "courses.md").write_text(courses_markdown(done["courses"]) + "\n")
     return {
         "data": data,
         "models": models,
-        "courses": table,
+        "courses": done["courses"],
         "results": str(eval_out / "results.json"),
         "courses_md": str(eval_out / "courses.md"),
         "pilots": str(eval_out / "pilots.png"),
-        "maps": [str(eval_out / f"paths_{t}.png") for t in CNN_TESTS.split(",")],
+        "maps": done["maps"],
+        "rows": done["rows"] + cnn_rows({label: m for label, m in models.items()}),
+        "figures": done["figures"],
     }
 
 
@@ -650,22 +654,26 @@ def _mrf_markdown(m: dict) -> list[str]:
         f"Figure 6 (3x5 cells): `{r['figures'][0]}`.",
         "",
     ]
+    from visavoid.evaluation.aerial_trials import comparison_markdown
+
     for name, t in m["trials"].items():
         what = (
             "the paper's Table II protocol: hover 2.5-7.5 m before one obstacle, one image, "
             "one manoeuvre"
             if name == "aerial"
-            else "flanked: a second obstacle of the class on one diagonal's path"
+            else "the harder protocol: the hover 2-4 m from the obstacle and turned up to 20°, "
+            "a second obstacle on one diagonal's path"
         )
         lines += [
-            f"Aerial trials, {what} (`blind` never looks: it flies the first manoeuvre of the "
-            "preference order):",
+            f"Aerial trials on test seeds, {what} (`blind` never looks: it flies the first "
+            "manoeuvre of the preference order; `random` picks one; `truth` is the choice from "
+            "the true labels; passed: flown clear and ended past the obstacle):",
+            "",
+            comparison_markdown(t),
+            "",
+            f"Numbers: `{t['results']}`.",
             "",
         ]
-        from visavoid.evaluation.aerial_trials import table_two_markdown
-
-        lines += [table_two_markdown(t["table_two"]), "",
-                  f"Numbers: `{t['results']}`; trial sheet: `{t['sheet']}`.", ""]  # fmt: skip
     return lines
 
 
@@ -681,6 +689,17 @@ def summary_markdown(s: dict) -> str:
         "",
         f"Everything below was written to `{out}` in {s['seconds']} s "
         f"({', '.join(f'{k} {v} s' for k, v in s['stage_seconds'].items())}).",
+        "",
+        "## Results at a glance",
+        "",
+        f"The benchmark's protocol at the demo's scale (`{s.get('command', 'visavoid demo')}`): "
+        f"closed-loop trials on test world seeds from {s.get('test_seed')} (reserved: no "
+        "development run uses them), every figure beside its baselines from the same run, "
+        "rates with 95 % Wilson intervals. A small scale gives wide intervals: quote "
+        "`visavoid benchmark --scale small` or `paper` for figures. The same table with "
+        f"pictures: `{s.get('report')}`.",
+        "",
+        rows_markdown(s.get("rows", [])),
         "",
         "## 1. Scripted drive, recorded and read back",
         "",
@@ -739,18 +758,21 @@ def summary_markdown(s: dict) -> str:
     for world, t in s["trials"].items():
         unseen = " (unseen)" if world == "lab" else " (layouts not collected in)"
         lines += [
-            f"`{world}`{unseen}, world seeds from {t['world_seed']}, {t['trials']} trial(s) "
-            f"of {t['seconds']:g} s per policy, the same starts for every policy:",
+            f"`{world}`{unseen}, test world seeds from {t['world_seed']}, {t['trials']} "
+            f"trial(s) of {t['seconds']:g} s per policy, the same starts for every policy "
+            "(success: collision-free and at least half the VFF expert's distance from the "
+            "same start):",
             "",
-            "| policy | trials | collision-free | mean time to collision s | distance m | "
-            "median min. clearance m | switch rate Hz | step ms | steps per mode |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "| policy | trials | success [95 %] | collision-free | mean time to collision s | "
+            "distance m | median min. clearance m | switch rate Hz | step ms | steps per mode |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for name, row in t["summary"].items():
             ttc = row["mean_time_to_collision_s"]
             modes = ", ".join(f"{m} {_pct(v)}" for m, v in t["modes"].get(name, {}).items())
+            success = format_rate(row["success"]) if row.get("success") else "-"
             lines.append(
-                f"| {name} | {row['trials']} | {_pct(row['collision_free'])} | "
+                f"| {name} | {row['trials']} | {success} | {_pct(row['collision_free'])} | "
                 f"{'-' if ttc is None else ttc} | {row['mean_distance_m']} | "
                 f"{row['median_min_clearance_m']} | {row['switch_rate_hz']} | {row['step_ms']} | "
                 f"{modes or '-'} |"
@@ -815,11 +837,11 @@ def _print_summary(s: dict) -> None:
     if "mrf" in s:
         avg = s["mrf"]["report"]["table"]["full MRF (bp)"]["average"]
         print(f"  region MRF: average precision {_pct(avg['precision'])}, recall "
-              f"{_pct(avg['recall'])} on the test images")  # fmt: skip
+              f"{_pct(avg['recall'])} over all test images")  # fmt: skip
         for name, t in s["mrf"]["trials"].items():
-            row = ", ".join(f"{label} {_pct(r['total']['overall'])}"
-                            for label, r in t["table_two"].items())  # fmt: skip
-            print(f"  {name} trials, avoided: {row}")
+            row = ", ".join(f"{label} {_pct(r['total']['passed']['rate'])}"
+                            for label, r in t["table"].items())  # fmt: skip
+            print(f"  {name} trials, passed: {row}")
     if "cnn" in s:
         c = s["cnn"]
         r = c["models"]["cnn"]
@@ -829,4 +851,9 @@ def _print_summary(s: dict) -> None:
         print(f"  FumeBot CNN: {_pct(r['test_accuracy'])} on held-out drives (repeating the "
               f"previous key {_pct(r['test_accuracy_repeat_previous_key'])}); corridor tests "
               f"completed: {done}")  # fmt: skip
-    print(f"  in {s['seconds']} s; every number and file: {s['summary_md']}")
+    met = [r for r in s["rows"] if r["met"] is not None]
+    print(
+        f"  benchmark rows: {sum(r['met'] for r in met)} of {len(met)} targets met at this "
+        f"scale (test seeds from {s['test_seed']}); the table with pictures: {s['report']}"
+    )
+    print(f"  in {s['seconds']} s; every number and file: {s['summary_md']}")  # fmt: skip

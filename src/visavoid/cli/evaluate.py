@@ -87,6 +87,13 @@ class Config:
         "diagonal's path (trees, poles, buildings), so that a fixed first choice fails about "
         "half the time",
     )
+    placement: str = opt(
+        "paper",
+        "aerial: where the hover stands: paper (the world's start, 2.5-7.5 m before the "
+        "obstacle, facing it) or random (2-4 m from it, turned up to 20°: with --flank, the "
+        "benchmark's harder protocol, where a blind choice passes about a third of trials)",
+        choices=["paper", "random"],
+    )
     task: str = opt(
         "",
         "the trial kind: ground (random free starts in --world), course (FumeBot's course "
@@ -109,6 +116,12 @@ class Config:
         "set a policy option over its saved config (LABEL: one entry of --policies; policy: "
         "every entry)",
         dotted=("LABEL", "policy"),
+    )
+    reference: bool = opt(
+        True,
+        "ground: also drive the VFF laser expert from every start and score success "
+        "(collision-free and at least half its distance: standing still never succeeds); "
+        "--no-reference skips it",
     )
     workers: int = workers_opt()
     maps: int = opt(3, "how many starts get a map with every policy's path")
@@ -218,7 +231,7 @@ def _resolve(cfg: Config) -> dict[str, tuple[str, dict]]:
         label, _, target = entry.rpartition("=")
         target = target.strip()
         options = {}
-        if target in policy_names() or target == "course-operator":
+        if target in policy_names() or target in _TRIAL_ONLY:
             name = target
         elif "/" in target or Path(target + ".json").is_file() or Path(target).suffix == ".json":
             name = model_policy(target)
@@ -227,7 +240,7 @@ def _resolve(cfg: Config) -> dict[str, tuple[str, dict]]:
         else:
             from visavoid._validation import did_you_mean
 
-            raise did_you_mean("Policy", target, [*policy_names(), "course-operator"])
+            raise did_you_mean("Policy", target, [*policy_names(), *_TRIAL_ONLY])
         label = (label or name).strip()
         if label in out:
             raise ConfigError(f"--policies names {label!r} twice; give one a label=name entry.")
@@ -245,7 +258,7 @@ def _resolve(cfg: Config) -> dict[str, tuple[str, dict]]:
         for label, (name, options) in out.items():
             if prefix not in ("policy", label):
                 continue
-            if "." in path and (name == _COURSE_EXPERT or config_class(name) is None):
+            if "." in path and (name in _TRIAL_ONLY or config_class(name) is None):
                 raise ConfigError(
                     f"--{flag}: the {name} policy takes plain options (--{prefix}.OPTION "
                     f"VALUE), not dotted groups."
@@ -266,9 +279,9 @@ def _policy_records(cfg: Config) -> dict[str, dict]:
     out = {}
     for label, (name, options) in _resolved(cfg).items():
         options = dict(options)
-        if name != _COURSE_EXPERT and cfg.model is not None:
+        if name not in _TRIAL_ONLY and cfg.model is not None:
             options.setdefault("model", str(cfg.model))
-        typed = name != _COURSE_EXPERT and config_class(name) is not None
+        typed = name not in _TRIAL_ONLY and config_class(name) is not None
         model = options.pop("model", None)
         config = to_dict(policy_config(name, model, options)) if typed else None
         out[label] = {"policy": name, "model": model, "options": options, "config": config}
@@ -287,6 +300,11 @@ def _entries(cfg: Config) -> dict[str, str]:
 
 #: the course tests' scripted expert, built by the course runner itself
 _COURSE_EXPERT = "course-operator"
+#: policies that only one trial kind's runner builds (no registry entry), with that kind:
+#: the course operator, and the hover trials' baselines (`visavoid.mrf.baselines`: never
+#: looks, a random manoeuvre, the true labels' choice)
+_TRIAL_ONLY = {_COURSE_EXPERT: ("course",), "blind": ("hover",), "random": ("hover",),
+               "truth": ("hover",)}  # fmt: skip
 
 
 def trial_task(cfg: Config) -> str:
@@ -302,7 +320,7 @@ def trial_task(cfg: Config) -> str:
     if not entries:
         raise ConfigError("--policies is empty; name at least one policy.")
     tasks = {
-        label: ("course",) if name == _COURSE_EXPERT else policy_tasks(name)
+        label: _TRIAL_ONLY[name] if name in _TRIAL_ONLY else policy_tasks(name)
         for label, name in entries.items()
     }
     wanted = cfg.task or ("course" if cfg.tests else "")
@@ -329,6 +347,7 @@ def run(cfg: Config) -> dict:
     """Run the trials of `trial_task(cfg)`; write `results.json` and maps; print and return
     the summary table."""
     from visavoid.evaluation.plots import save_paths
+    from visavoid.evaluation.protocol import format_rate
     from visavoid.evaluation.trials import run_trials, summarize
     from visavoid.sim.worlds import make_world
 
@@ -350,7 +369,8 @@ def run(cfg: Config) -> dict:
             "flies --task hover or sequence), or give a robot agent's address tcp://HOST:PORT."
         )
     specs = build_specs(cfg)
-    results = run_trials(specs, workers=cfg.workers, progress=cfg.progress)
+    _warn_reserved({s.world_seed for s in specs})
+    results = run_trials(specs, workers=cfg.workers, progress=cfg.progress, reference=cfg.reference)
     table = summarize(results)
     _write_results(cfg, summary=table, trials=[r.summary() for r in results])
     n_policies = len(table)
@@ -367,14 +387,21 @@ def run(cfg: Config) -> dict:
             + ", ".join(f"{r.spec.name} {'hit' if r.collided else 'clear'}" for r in group),
         )
     header = (
-        f"{'policy':<18} {'trials':>6} {'collision-free':>14} {'distance m':>10} {'area m2':>7} "
-        f"{'clearance m':>11} {'step ms':>8}  modes"
+        f"{'policy':<18} {'trials':>6} {'success':>22} {'collision-free':>14} {'distance m':>10} "
+        f"{'area m2':>7} {'clearance m':>11} {'step ms':>8}  modes"
     )
     print(f"{cfg.world}, {cfg.trials} trials of {cfg.seconds:g} s")
+    if cfg.reference:
+        ref = next(iter(table.values()))["mean_reference_distance_m"]
+        print(
+            f"success: collision-free and at least half the VFF expert's distance from the "
+            f"same start (its mean {ref:.2f} m); 95 % intervals"
+        )
     print(header)
     for name, row in table.items():
+        success = format_rate(row["success"]) if row["success"] else "-"
         print(
-            f"{name:<18} {row['trials']:>6} {row['collision_free']:>14.2f} "
+            f"{name:<18} {row['trials']:>6} {success:>22} {row['collision_free']:>14.2f} "
             f"{row['mean_distance_m']:>10.2f} {row['mean_area_m2']:>7.2f} "
             f"{row['median_min_clearance_m']:>11.3f} "
             f"{row['step_ms']:>8.2f}  "
@@ -384,8 +411,20 @@ def run(cfg: Config) -> dict:
     return table
 
 
+def _warn_reserved(world_seeds) -> None:
+    """A warning on stderr when an evaluation runs in the benchmark's reserved test seeds."""
+    import sys
+
+    from visavoid.evaluation.protocol import reserved_warning
+
+    warning = reserved_warning(world_seeds, "evaluate")
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
+
+
 def aerial_specs(cfg: Config) -> list:
-    """The aerial trials: for every label the same hover starts of every class."""
+    """The aerial trials: for every label the same hover starts of every class (`mrf` with
+    its region model; `blind`, `random` and `truth` need none)."""
     from visavoid.evaluation.aerial_trials import CLASS_WORLDS, aerial_specs
     from visavoid.policies import make_policy
     from visavoid.robot.specs import AerialConfig
@@ -393,12 +432,14 @@ def aerial_specs(cfg: Config) -> list:
     entries = _entries(cfg)
     if not entries:
         raise ConfigError("--policies is empty; name at least one policy.")
-    others = sorted({name for name in entries.values() if name != "mrf"})
+    hover = ("mrf", "blind", "random", "truth")
+    others = sorted({name for name in entries.values() if name not in hover})
     if others or cfg.robot != "aerial":
         raise ConfigError(
-            f"The aerial robot flies the mrf policy only, and mrf flies the aerial robot; got "
-            f"policies {others or sorted(set(entries.values()))} with --robot {cfg.robot}. "
-            "Run ground policies and mrf in separate evaluations."
+            f"The aerial robot flies the mrf policy (and its baselines blind, random and "
+            f"truth) only, and they fly the aerial robot; got policies "
+            f"{others or sorted(set(entries.values()))} with --robot {cfg.robot}. Run ground "
+            "policies and mrf in separate evaluations."
         )
     classes = [c.strip() for c in cfg.classes.split(",") if c.strip()]
     bad = [c for c in classes if c not in CLASS_WORLDS]
@@ -410,22 +451,25 @@ def aerial_specs(cfg: Config) -> list:
     if cfg.trials < 1 or cfg.workers < 1:
         raise ConfigError("--trials and --workers must be at least 1.")
     specs = []
-    for label in entries:
+    for label, name in entries.items():
         options = dict(per_label.get(label, {}))
         model = options.pop("model", None) or (None if cfg.model is None else str(cfg.model))
-        if model is None:
-            raise ConfigError(f"{label} needs a trained region model: pass --model PATH.")
-        # a missing model or a bad option stops here, not in every trial
-        make_policy("mrf", AerialConfig(), model=model, **{"classes": classes, **options})
+        if name == "mrf":
+            if model is None:
+                raise ConfigError(f"{label} needs a trained region model: pass --model PATH.")
+            # a missing model or a bad option stops here, not in every trial
+            make_policy("mrf", AerialConfig(), model=model, **{"classes": classes, **options})
         specs += aerial_specs(
             classes,
-            model,
+            model or "",
             cfg.trials,
             world_seed=cfg.world_seed,
             seed=cfg.seed,
             per_class=cfg.per_class,
             execution_noise_m=cfg.execution_noise_m,
             flank=cfg.flank,
+            placement=cfg.placement,
+            policy=name,
             policy_options=options,
             label=label,
         )
@@ -493,6 +537,7 @@ def run_courses(cfg: Config) -> dict:
     )
 
     specs = course_specs(cfg)
+    _warn_reserved({s.world_seed for s in specs})
     results = run_course_trials(specs, workers=cfg.workers, progress=cfg.progress)
     table = summarize_courses(results)
     _write_results(cfg, courses=table, trials=[r.summary() for r in results])
@@ -554,15 +599,17 @@ def run_aerial(cfg: Config) -> dict:
     )
 
     specs = aerial_specs(cfg)
+    _warn_reserved({s.world_seed for s in specs})
     results = run_aerial_trials(specs, workers=cfg.workers, progress=cfg.progress)
     table = table_two(results)
     _write_results(cfg, table_two=table, trials=[r.summary() for r in results])
     markdown = table_two_markdown(table)
     (cfg.out / "table_two.md").write_text(markdown + "\n")
     # the sheet: the first failures, then the first trials of each class, up to 12
-    sheet = [r for r in results if not r.success][:6]
-    for klass in dict.fromkeys(r.spec.klass for r in results):
-        sheet += [r for r in results if r.spec.klass == klass and r not in sheet][:2]
+    mapped = [r for r in results if r.spec.policy == "mrf"]  # the baselines draw no map
+    sheet = [r for r in mapped if not r.success][:6]
+    for klass in dict.fromkeys(r.spec.klass for r in mapped):
+        sheet += [r for r in mapped if r.spec.klass == klass and r not in sheet][:2]
     sheet = sheet[: max(cfg.maps, 0) * 4]
     if sheet:
         shots = [run_aerial_trial(r.spec, keep_image=True) for r in sheet]

@@ -66,7 +66,18 @@ class Config:
     seed: int = seed_opt(
         "the initial weights and the batch order (mrf: also the rendered images and the split)"
     )
-    images: int = opt(120, "mrf: labelled images to render (80/20 split per world)")
+    images: int = opt(
+        120,
+        "mrf: labelled images to render, split by world instance into train, validation and "
+        "test (--val-fraction, --test-fraction, per world)",
+    )
+    val_fraction: float = opt(
+        0.2,
+        "mrf: share of the world instances held out for validation, where the coupling and the "
+        "prior are chosen (with --labelled: of the train folder, in blocks of 8 files); cnn: "
+        "share of the episodes held out for validation, where the epoch kept is chosen (the "
+        "best; ties: the earlier; 0: none, the last epoch is kept)",
+    )
     labelled: Path | None = opt(
         None,
         "mrf: a labelled image folder in the CamVid layout (train/, trainannot/, val/, "
@@ -77,8 +88,17 @@ class Config:
     max_nonzero: int = opt(20, "mrf: non-zero weight budget per model (0: no budget)")
     max_samples: int = opt(4000, "mrf: training cells per model (0: all)")
     cardinality: int = opt(0, "mrf: unique non-zero weights per model (0: full)")
-    coupling: float = opt(0.4, "mrf: MRF coupling J, nats")
-    prior_log_odds: float = opt(0.0, "mrf: added to each cell's log-odds before the MRF, nats")
+    coupling: str = opt(
+        "0.2,0.4,0.6,0.8",
+        "mrf: MRF coupling J, nats; comma-separated candidates: the best on the validation "
+        "images (mean F1 over the classes) is kept (not tried with --inference spiking, "
+        "whose coupling is its own)",
+    )
+    prior_log_odds: str = opt(
+        "0,0.3,0.6",
+        "mrf: added to each cell's log-odds before the MRF, nats; comma-separated candidates, "
+        "chosen on the validation images with --coupling",
+    )
     cell_px: int = opt(8, "mrf: side of a feature cell, px (the paper: e.g. 8x8)")
     image_height: int = opt(96, "mrf: height of the rendered images, px (width 4/3 of it)")
     inference: str = opt("bp", "mrf: MRF inference", choices=["bp", "paper", "spiking"])
@@ -135,7 +155,12 @@ class Config:
     balance: str = opt(
         "undersample", "cnn: class balancing", choices=["undersample", "weights", "none"]
     )
-    test_fraction: float = opt(0.2, "cnn: share of the episodes held out for testing")
+    test_fraction: float = opt(
+        0.2,
+        "cnn: share of the episodes held out for testing, read only by the model kept; mrf: "
+        "share of the world instances held out for testing (rendered images; --labelled "
+        "tests on its val folder)",
+    )
     split: str = opt(
         "episodes",
         "cnn: test on held-out episodes, or on random frames of the balanced set as the paper "

@@ -1,5 +1,13 @@
-"""`visavoid train cnn`: the FumeBot CNN pilot on a key-driving dataset, tested on held-out
-episodes (never held-out frames: neighbouring frames are near-duplicates)."""
+"""`visavoid train cnn`: the FumeBot CNN pilot on a key-driving dataset, split by episode
+(whole drives; never frames: neighbouring frames are near-duplicates) into training,
+validation and test drives. Whatever the trainer chooses (the epoch whose weights are
+kept: the best on validation) it chooses on the validation drives; the test drives are
+read once, by the model kept, for the report's `test_*` figures.
+
+Example:
+    visavoid train cnn --data data/keys --epochs 15 --out models/cnn
+    visavoid train cnn --data data/keys --val-fraction 0.2 --test-fraction 0.2 --out models/cnn
+"""
 
 from __future__ import annotations
 
@@ -11,15 +19,43 @@ import numpy as np
 
 from visavoid.errors import ConfigError
 
+#: the report's words for how the weights kept were chosen
+CHOSEN_BY = {
+    "val": "the best validation accuracy (ties: the earlier epoch)",
+    "none": "the last epoch (--val-fraction 0: no validation drives, nothing chosen)",
+    "frames": (
+        "the last epoch (--split frames, the paper's protocol, has no validation split: "
+        "its per-epoch test_accuracy is on the test frames, which choose nothing)"
+    ),
+}
+
+#: the report's note on what its held-out figures are
+NOTES = {
+    "val": (
+        "test_*: the test drives, read once, by the model kept (chosen_epoch, the best on "
+        "the validation drives: val_accuracy, and per epoch in history)"
+    ),
+    "none": "test_*: the test drives, read once, by the last epoch's model (no validation)",
+    "frames": (
+        "--split frames: no validation split; test_* are random frames of the balanced "
+        "set, scored every epoch (history) as the paper did, and beside near-duplicates "
+        "of training frames"
+    ),
+}
+
 
 def run(cfg) -> dict:
     """Train, test (float32 and int8) and save; return the report (`OUT.report.json`).
 
     The test accuracy is over the test frames as they come (mostly W: the real share of
-    each key when driving), and balanced (the mean of the per-key accuracies)."""
+    each key when driving), and balanced (the mean of the per-key accuracies); beside it
+    the references (`reference_scores`: always W, repeating the previous key, and the
+    key-switch frames). With `--split episodes` the test drives are loaded only after
+    training, so nothing during training can read them."""
     from visavoid.core.checkpoint import checkpoint_paths
     from visavoid.data import Dataset
     from visavoid.fumebot.cnn import CNNPilot, partial_model_path
+    from visavoid.fumebot.cnn_train import episode_splits, fit_on_validation
     from visavoid.fumebot.metrics import (
         accuracy,
         balanced_accuracy,
@@ -29,12 +65,12 @@ def run(cfg) -> dict:
         plot_accuracy_history,
         previous_key_accuracy,
         quantized_accuracies,
+        reference_scores,
         switch_scores,
     )
     from visavoid.fumebot.samples import (
         class_counts,
         concat_samples,
-        episode_split,
         frames_from_switch,
         load_key_samples,
         undersample,
@@ -70,14 +106,16 @@ def run(cfg) -> dict:
         threads=cfg.threads or None,
     )
     ds = Dataset(data)  # the parameters are checked first: no data is read for bad ones
+    heads = {"side": cfg.side_weight > 0, "rays": cfg.ray_weight > 0}
+    val = test = None
+    val_eps: list[int] = []
     if cfg.split == "episodes":
-        train_eps, test_eps = episode_split(
-            [e.index for e in ds.episodes], cfg.test_fraction, cfg.seed
+        train_eps, val_eps, test_eps = episode_splits(
+            [e.index for e in ds.episodes], cfg.val_fraction, cfg.test_fraction, cfg.seed
         )
-        heads = {"side": cfg.side_weight > 0, "rays": cfg.ray_weight > 0}
         train = load_key_samples(data, train_eps, **heads)
-        test = load_key_samples(data, test_eps, **heads)
-        train_idx = test_idx = None
+        val = load_key_samples(data, val_eps, **heads) if val_eps else None
+        train_idx = test_idx = None  # the test drives are loaded after training
         extra = [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
         if extra:  # aggregated sets (DAgger rounds): all their episodes train
             train = concat_samples([train] + [load_key_samples(p, **heads) for p in extra])
@@ -106,16 +144,19 @@ def run(cfg) -> dict:
         "fps": ds.meta.label_semantics.get("fps"),
         "robot_config": ds.meta.robot_config,
         "train_episodes": train_eps,
+        "val_episodes": val_eps,
         "test_episodes": test_eps,
     }
     n_train = len(train) if train_idx is None else len(train_idx)
-    n_test = len(test) if test_idx is None else len(test_idx)
+    n_val = 0 if val is None else len(val)
     print(
-        f"cnn ({cfg.arch}, memory {cfg.memory}): {n_train} training frames, {n_test} test "
+        f"cnn ({cfg.arch}, memory {cfg.memory}): {n_train} training frames, "
         + (
-            f"frames in {len(test_eps)} held-out episodes"
+            f"{n_val} validation frames in {len(val_eps)} episodes, {len(test_eps)} test "
+            f"episodes kept aside until the model is chosen"
             if cfg.split == "episodes"
-            else "frames drawn at random from the same episodes (the paper's split)"
+            else f"{len(test_idx)} test frames drawn at random from the same episodes (the "
+            f"paper's split; no validation)"
         )
     )
     if cfg.resume:
@@ -127,22 +168,37 @@ def run(cfg) -> dict:
         m.save(partial)  # OUT itself keeps the previous model until the run is complete
         m.save_training_state(cfg.out)
 
-    model.fit(
-        train,
-        test,
-        train_idx=train_idx,
-        test_idx=test_idx,
-        progress=True,
-        on_epoch=checkpoint,
-        resume=cfg.out if cfg.resume else None,
-    )
+    resume = cfg.out if cfg.resume else None
+    if val is not None:  # the weights kept are those of the best validation epoch
+        chosen_by = "val"
+        chosen = fit_on_validation(
+            model, train, val, progress=True, on_epoch=checkpoint, resume=resume
+        )
+    else:  # --split frames scores its test frames every epoch, as before; keeps the last
+        chosen_by = "frames" if cfg.split == "frames" else "none"
+        model.fit(
+            train,
+            test,
+            train_idx=train_idx,
+            test_idx=test_idx,
+            progress=True,
+            on_epoch=checkpoint,
+            resume=resume,
+        )
+        chosen = len(model.history_)
     seconds = time.perf_counter() - t0
+    model.meta_["chosen_epoch"] = chosen
     json_path, _ = model.save(cfg.out)
     for path in checkpoint_paths(partial):
         path.unlink(missing_ok=True)
+    del train, val  # the model is final: now, and only now, the test drives are read
+    if test is None:
+        test = load_key_samples(data, test_eps, **heads)
+    n_test = len(test) if test_idx is None else len(test_idx)
     idx = np.arange(len(test)) if test_idx is None else test_idx
     test_keys = test.key[idx]
     predicted = model.scores(test, test_idx).argmax(1)
+    chosen_record = model.history_[chosen - 1]
     report = {
         "dataset": str(data),
         "arch": cfg.arch,
@@ -150,7 +206,11 @@ def run(cfg) -> dict:
         "prev_key": cfg.prev_key,
         "parameters": int(sum(p.numel() for p in model.net_.parameters())),
         "split": cfg.split,
+        "val_fraction": cfg.val_fraction if cfg.split == "episodes" else None,
+        "test_fraction": cfg.test_fraction if cfg.split == "episodes" else None,
+        "episodes": {"train": train_eps, "val": val_eps, "test": test_eps},
         "train_frames": n_train,
+        "val_frames": n_val,
         "test_frames": n_test,
         "class_counts": model.class_counts_,
         "test_counts": class_counts(test_keys).tolist(),
@@ -159,12 +219,23 @@ def run(cfg) -> dict:
         "seconds": round(seconds, 1),
         "train_samples_per_s": round(median_samples_per_s(model.history_), 1),
         "history": model.history_,
+        "chosen_epoch": chosen,
+        "chosen_by": CHOSEN_BY[chosen_by],
+        "val_accuracy": _round4(chosen_record.get("val_accuracy")),
         "test_accuracy": round(accuracy(test_keys, predicted), 4),
         "test_balanced_accuracy": round(balanced_accuracy(test_keys, predicted), 4),
         # the reference an action-memory model must beat: press the key pressed before
         "test_accuracy_repeat_previous_key": round(previous_key_accuracy(test, idx), 4),
         "confusion": confusion_matrix(test_keys, predicted).tolist(),
     }
+    references = reference_scores(test, predicted, idx)
+    references.pop("accuracy_repeat_previous_key")  # in the report already, as above
+    report.update({f"test_{k}": _round4(v) for k, v in references.items()})
+    report["notes"] = [
+        NOTES[chosen_by],
+        "test_accuracy_key_switches*: over the test frames whose key differs from the "
+        "previous frame's; repeating the previous key scores 0 there by construction",
+    ]
     if test_idx is None:  # held-out episodes: where the errors are, by the key switches
         scores = switch_scores(frames_from_switch(test), test_keys, predicted)
         report.update({f"test_{k}": _round4(v) for k, v in scores.items()})
@@ -182,16 +253,18 @@ def run(cfg) -> dict:
             report[f"test_accuracy_{runtime}"] = round(value, 4)
     figure = json_path.with_name(json_path.stem + ".accuracy.png")
     title = f"{cfg.arch} / memory {cfg.memory}" + (" + previous key" if cfg.prev_key else "")
-    plot_accuracy_history(figure, model.history_, title)
+    plot_accuracy_history(figure, model.history_, title, chosen_epoch=chosen)
     report["figures"] = [str(figure)]
     json_path.with_name(json_path.stem + ".report.json").write_text(
         json.dumps(report, indent=1) + "\n"
     )
     int8 = report.get("test_accuracy_int8")
+    val_acc = report["val_accuracy"]
     print(
         f"cnn: {cfg.epochs} epochs in {report['seconds']} s "
-        f"({report['train_samples_per_s']} samples/s); test accuracy "
-        f"{report['test_accuracy']:.3f}"
+        f"({report['train_samples_per_s']} samples/s); epoch {chosen} kept"
+        + ("" if val_acc is None else f" (validation accuracy {val_acc:.3f})")
+        + f"; test accuracy {report['test_accuracy']:.3f}"
         + ("" if int8 is None else f" (int8 {int8:.3f})")
         + f" -> {json_path}"
     )
@@ -208,13 +281,24 @@ def _check_same_data(out, meta: dict) -> None:
     if partial.exists():  # an interrupted run: its last epoch is there, not at OUT
         json_path = partial
     saved = read_json(json_path, "CNNPilot").get("meta") or {}
-    keys = ("dataset", "extra", "split", "test_frames", "train_episodes", "test_episodes")
-    differ = [k for k in keys if saved.get(k) != meta.get(k)]
+    keys = (
+        "dataset",
+        "extra",
+        "split",
+        "test_frames",
+        "train_episodes",
+        "val_episodes",
+        "test_episodes",
+    )
+    # a run saved before the validation split has no val_episodes: it validated on nothing
+    differ = [k for k in keys if saved.get(k, [] if k == "val_episodes" else None) != meta.get(k)]
     if differ:
         raise ConfigError(
             f"--resume: the run at {json_path} trained on other data ({', '.join(differ)} "
             f"differ: saved {[saved.get(k) for k in differ]}); give the same --data, --extra, "
-            f"--split, --test-fraction and --seed, or start a new run without --resume."
+            f"--split, --val-fraction, --test-fraction and --seed, or start a new run "
+            f"without --resume (a run saved before there were validation drives goes on "
+            f"only with --val-fraction 0)."
         )
 
 

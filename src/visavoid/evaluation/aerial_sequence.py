@@ -8,7 +8,8 @@ ends at the goal line, at a collision, or after `max_steps` manoeuvres.
 
 Beside the learned policy, two references fly the same courses: `truth`, the simulator's
 per-pixel labels through the same masks and preference order (what a perfect obstacle
-map would choose), and `forward`, which never looks.
+map would choose; `visavoid.mrf.baselines.TruthPolicy`, shared with the hover trials),
+and `forward`, which never looks.
 
 >>> result = fly_sequence(TruthPolicy(), world_seed=0)
 >>> result.reached, result.collided, result.chosen[:2]
@@ -22,49 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.core.step import Decision, ReportingPolicy
+from visavoid.core.step import Decision
+from visavoid.mrf.baselines import SEQUENCE_CLASSES, TruthPolicy  # shared with the hover
 from visavoid.robot.interfaces import Manoeuvre
 from visavoid.tasks.sequence import SequenceResult, SequenceTask
-
-#: the classes the paper ran in parallel on this flight
-SEQUENCE_CLASSES = ("fence", "pole")
-
-
-class TruthPolicy(ReportingPolicy):
-    """The true per-pixel labels through the manoeuvre masks and preference order: the
-    choice a perfect obstacle map would make (an expert: it reads `obs.truth`).
-
-    Args:
-        classes: the obstacle classes looked at.
-        threshold: a manoeuvre is safe below this share of obstacle pixels in its mask.
-        order: the preference order (default: the classes', as the mrf policy).
-    """
-
-    name = "truth"
-    expert = True
-
-    def __init__(self, classes=SEQUENCE_CLASSES, *, threshold: float = 0.1, order=None):
-        from visavoid.mrf.policy import DEFAULT_MASKS, preference_order
-
-        self.classes = tuple(classes)
-        self.threshold = float(threshold)
-        self.order = tuple(order or preference_order(self.classes))
-        self.masks = DEFAULT_MASKS
-        self.info: dict = {}
-
-    def reset(self, seed: int | None = None) -> None:
-        self.info = {}
-
-    def _act(self, obs) -> Manoeuvre:
-        from visavoid.mrf.policy import choose, truth_scores
-
-        if obs.truth is None or not obs.truth.labels:
-            raise ValueError("TruthPolicy reads the simulator's labels; this robot has none.")
-        labels = next(iter(obs.truth.labels.values()))
-        scores = truth_scores(labels, self.classes, self.masks)
-        chosen, safe = choose(scores, self.order, self.threshold)
-        self.info = {"scores": scores, "chosen": chosen, "all_unsafe": not safe}
-        return Manoeuvre(chosen)
 
 
 class ForwardPolicy:

@@ -20,12 +20,26 @@ Three rates, as the paper's:
 `blocked` marks the trials whose forward flight would hit something: there the policy had
 to see the obstacle and evade it.
 
+Not in the paper: **passed**, the chosen manoeuvre flown (with the noise) touched nothing
+*and* ended past the obstacle along the hover's line of sight to it
+(`visavoid.tasks.aerial`), a success a manoeuvre that only keeps away cannot meet; with it
+`avoidable` (some manoeuvre of the library flies clear) and `passable` (some flies clear
+and ends past the obstacle), the ceilings of the two successes.
+
 For vertical obstacles the paper's order starts with diagonal-left, and one obstacle ahead
 seldom blocks a diagonal, so a policy that never looks does well on that protocol. With
 `flank=True` (not in the paper) a copy of an obstacle of the trial's class stands on the
 path of the left or the right diagonal (the side drawn from the trial's seed), 2.5-5 m out
 and in view: a fixed choice now fails about half the time and only the image tells which
 side is free.
+
+**The harder protocol** (`HARDER`: `placement="random"` and `flank=True`; not in the paper):
+the hover is also moved along its line of sight to 2-4 m from the obstacle (so that every
+manoeuvre reaches past it) and turned by up to 20°, both drawn from the trial's seeds, so
+the obstacle ahead can stand in the way of a diagonal too. `aerial_comparison` runs the
+`mrf` policy and the references (`blind`, `random`, `truth`: `visavoid.mrf.baselines`) on
+the same trials and gives every rate with its Wilson interval; measured in
+docs/aerial-trials-notes.md ("A harder protocol and its baselines").
 """
 
 from __future__ import annotations
@@ -36,15 +50,24 @@ from collections.abc import Sequence
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.errors import ConfigError
+from visavoid.evaluation.protocol import format_rate, rate
 from visavoid.robot.interfaces import MANOEUVRES
 from visavoid.tasks.aerial import (
     CLASS_WORLDS,
     FALSE_SHARE_MAX,
     FOUND_MIN,
+    PLACEMENTS,
+    POLICIES,
     AerialTrialResult,
     AerialTrialSpec,
     HoverTask,
 )
+
+#: the harder protocol's options of `AerialTrialSpec` (see the module docstring)
+HARDER = {"placement": "random", "flank": True}
+#: the policies `aerial_comparison` runs by default: the references, then the learned one
+COMPARISON_POLICIES = ("blind", "random", "truth", "mrf")
 
 
 def run_aerial_trial(spec: AerialTrialSpec, *, keep_image: bool = False):
@@ -106,8 +129,10 @@ def table_two(results: Sequence[AerialTrialResult]) -> dict:
 
     Returns:
         label -> class (and "total") -> {trials, classification, verdicts, found, motion,
-        overall, blocked, overall_blocked, unavoidable, overall_avoidable, all_unsafe,
-        chosen (manoeuvre -> share), spikes_per_frame, energy_j_per_frame, median_ms}.
+        overall, blocked, overall_blocked, unavoidable, overall_avoidable, passed,
+        passable, passed_passable, all_unsafe, chosen (manoeuvre -> share),
+        spikes_per_frame, energy_j_per_frame, median_ms}. Classification and found are
+        over the trials whose policy made a map (NaN for `blind` and `random`).
     """
     out: dict = {}
     for label in dict.fromkeys(r.spec.name for r in results):
@@ -126,19 +151,24 @@ def _rates(rs: Sequence[AerialTrialResult]) -> dict:
 
     blocked = [r for r in rs if r.blocked]
     avoidable = [r for r in rs if r.avoidable]
+    passable = [r for r in rs if r.passable]
+    mapped = [r for r in rs if not np.isnan(r.found)]
     spikes = [r.n_spikes for r in rs if r.n_spikes is not None]
     energy = [r.energy_j for r in rs if r.energy_j is not None]
     return {
         "trials": len(rs),
-        "classification": share(r.classification_ok for r in rs),
+        "classification": share(r.classification_ok for r in mapped),
         "verdicts": share(r.verdicts_ok for r in rs),
-        "found": share(r.found for r in rs),
+        "found": share(r.found for r in mapped),
         "motion": share(r.motion_ok for r in rs),
         "overall": share(r.success for r in rs),
         "blocked": len(blocked),
         "overall_blocked": share(r.success for r in blocked),
         "unavoidable": len(rs) - len(avoidable),
         "overall_avoidable": share(r.success for r in avoidable),
+        "passed": share(r.passed for r in rs),
+        "passable": len(passable),
+        "passed_passable": share(r.passed for r in passable),
         "all_unsafe": share(r.all_unsafe for r in rs),
         "chosen": {m: share(r.chosen == m for r in rs) for m in MANOEUVRES},
         "spikes_per_frame": float(np.mean(spikes)) if spikes else None,
@@ -148,10 +178,11 @@ def _rates(rs: Sequence[AerialTrialResult]) -> dict:
 
 
 def table_two_markdown(table: dict) -> str:
-    """Table II as markdown, one row per label and class."""
+    """Table II as markdown, one row per label and class ("passed": clear and past the
+    obstacle; "passable": trials where some manoeuvre is; "-": no map to classify)."""
     head = ("policy", "class", "tests", "class.", "motion", "overall", "blocked",
-            "overall when blocked", "unavoidable", "spikes/frame", "energy/frame",
-            "ms")  # fmt: skip
+            "overall when blocked", "unavoidable", "passed", "passable", "spikes/frame",
+            "energy/frame", "ms")  # fmt: skip
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label, rows in table.items():
         for klass, r in rows.items():
@@ -162,12 +193,133 @@ def table_two_markdown(table: dict) -> str:
                 else (f"{r['energy_j_per_frame'] * 1e9:.2f} nJ")
             )
             blocked_rate = "-" if not r["blocked"] else f"{100 * r['overall_blocked']:.1f} %"
+            c = r["classification"]
+            classified = "-" if np.isnan(c) else f"{100 * c:.1f} %"
             lines.append(
-                f"| {label} | {klass} | {r['trials']} | {100 * r['classification']:.1f} % | "
+                f"| {label} | {klass} | {r['trials']} | {classified} | "
                 f"{100 * r['motion']:.1f} % | {100 * r['overall']:.1f} % | {r['blocked']} | "
-                f"{blocked_rate} | {r['unavoidable']} | {spikes} | {energy} | "
-                f"{r['median_ms']:.1f} |"
+                f"{blocked_rate} | {r['unavoidable']} | {100 * r['passed']:.1f} % | "
+                f"{r['passable']} | {spikes} | {energy} | {r['median_ms']:.1f} |"
             )
+    return "\n".join(lines)
+
+
+def aerial_comparison(
+    model,
+    classes: Sequence[str],
+    trials: int,
+    *,
+    world_seed: int,
+    seed: int = 0,
+    placement: str = "paper",
+    flank: bool = False,
+    policies: Sequence[str] = COMPARISON_POLICIES,
+    execution_noise_m: float = 0.2,
+    workers: int = 2,
+    progress: bool = False,
+) -> dict:
+    """Every policy of `policies` on the same hover trials: `trials` per class from world
+    seed `world_seed` on (`aerial_specs`), the same hovers, flank obstacles and noise draws.
+
+    The paper's protocol is `placement="paper", flank=False`; the harder one `**HARDER`
+    (`placement="random", flank=True`). The caller picks the seeds: validation seeds
+    (50,000-59,999, `visavoid.evaluation.protocol`) for every choice, the reserved test
+    seeds for the benchmark's figures only.
+
+    Args:
+        model: the region model (`visavoid train mrf`) for "mrf"; None when `policies`
+            holds only references.
+        classes: the obstacle classes faced, each in its world ("tree", "fence", "pole").
+        trials: trials per class and policy.
+        world_seed, seed: the first world seed and the first robot seed.
+        placement, flank: the protocol (`AerialTrialSpec`).
+        policies: hover-trial policies (`visavoid.tasks.aerial.POLICIES`).
+        execution_noise_m: per-axis noise of the flown waypoints, m.
+        workers: processes running trials.
+
+    Returns:
+        {"protocol": the options above, "table": policy -> class (and "total") ->
+        {"trials": n, "passed", "overall", "motion", "classification" (None for a policy
+        without a map), "blocked", "avoidable", "passable", "passed_when_passable":
+        `protocol.rate` records (rate, k, n and the 95 % Wilson interval), "chosen":
+        manoeuvre -> share}, "trials": the trials' `summary()` records}.
+
+    Raises:
+        ConfigError: an unknown policy or placement, or "mrf" without a model.
+
+    >>> out = aerial_comparison(None, ["pole"], 1, world_seed=50_000, policies=["blind"],
+    ...                         workers=1)
+    >>> out["table"]["blind"]["pole"]["overall"]["n"], out["protocol"]["placement"]
+    (1, 'paper')
+    """
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown or not policies:
+        raise ConfigError(
+            f"aerial_comparison runs hover-trial policies of {list(POLICIES)}; got "
+            f"{list(policies)}."
+        )
+    if placement not in PLACEMENTS:
+        raise ConfigError(f"placement must be one of {list(PLACEMENTS)}; got {placement!r}.")
+    if "mrf" in policies and model is None:
+        raise ConfigError(
+            "aerial_comparison: policy 'mrf' needs a region model (`visavoid train mrf`); "
+            "pass model=PATH or leave 'mrf' out of policies."
+        )
+    protocol = {"classes": list(classes), "trials": int(trials), "world_seed": int(world_seed),
+                "seed": int(seed), "placement": placement, "flank": bool(flank),
+                "execution_noise_m": float(execution_noise_m),
+                "policies": list(policies)}  # fmt: skip
+    specs = []
+    for policy in policies:
+        specs += aerial_specs(
+            classes, "" if model is None else str(model), trials, world_seed=world_seed,
+            seed=seed, placement=placement, flank=flank, policy=policy,
+            execution_noise_m=execution_noise_m,
+        )  # fmt: skip
+    results = run_aerial_trials(specs, workers=workers, progress=progress)
+    table = {}
+    for policy in policies:
+        mine = [r for r in results if r.spec.policy == policy]
+        groups = {k: [r for r in mine if r.spec.klass == k] for k in classes}
+        groups["total"] = mine
+        table[policy] = {k: _rate_records(v) for k, v in groups.items()}
+    return {"protocol": protocol, "table": table, "trials": [r.summary() for r in results]}
+
+
+def _rate_records(rs: Sequence[AerialTrialResult]) -> dict:
+    def count(flags) -> dict:
+        flags = [bool(f) for f in flags]
+        return rate(sum(flags), len(flags))
+
+    mapped = [r for r in rs if not np.isnan(r.found)]
+    return {
+        "trials": len(rs),
+        "passed": count(r.passed for r in rs),
+        "overall": count(r.success for r in rs),
+        "motion": count(r.motion_ok for r in rs),
+        "classification": count(r.classification_ok for r in mapped) if mapped else None,
+        "blocked": count(r.blocked for r in rs),
+        "avoidable": count(r.avoidable for r in rs),
+        "passable": count(r.passable for r in rs),
+        "passed_when_passable": count(r.passed for r in rs if r.passable),
+        "chosen": {
+            m: round(float(np.mean([r.chosen == m for r in rs])), 4) if rs else None
+            for m in MANOEUVRES
+        },
+    }
+
+
+def comparison_markdown(comparison: dict) -> str:
+    """`aerial_comparison`'s table as markdown: one row per policy and class, each rate
+    as "85 % [78-90] (17/20)"."""
+    cols = ("passed", "overall", "motion", "classification", "avoidable", "passable")
+    head = ("policy", "class", "passed (clear, past)", "overall (clear)", "motion",
+            "class.", "avoidable", "passable")  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for policy, rows in comparison["table"].items():
+        for klass, r in rows.items():
+            cells = ["-" if r[c] is None else format_rate(r[c]) for c in cols]
+            lines.append(f"| {policy} | {klass} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -228,12 +380,16 @@ def save_trial_sheet(path, shots, *, title: str | None = None, columns: int = 4)
 
 __all__ = [
     "CLASS_WORLDS",
+    "COMPARISON_POLICIES",
     "FALSE_SHARE_MAX",
     "FOUND_MIN",
+    "HARDER",
     "AerialTrialResult",
     "AerialTrialSpec",
     "HoverTask",
+    "aerial_comparison",
     "aerial_specs",
+    "comparison_markdown",
     "run_aerial_trial",
     "run_aerial_trials",
     "save_trial_sheet",

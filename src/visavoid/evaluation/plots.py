@@ -161,6 +161,44 @@ def save_paths(
     return _save(fig, path)
 
 
+def save_rates(
+    path: str | Path,
+    groups: dict[str, dict[str, dict]],
+    *,
+    title: str,
+    ylabel: str = "success",
+    target: float | None = None,
+    highlight: tuple[str, ...] = (),
+) -> Path:
+    """Write a PNG of rates with their 95 % intervals: one panel per group (a world, a
+    protocol), one bar per policy. `groups`: group -> label -> `protocol.rate` record;
+    `target` draws the headline's target as a dashed line; the `highlight` labels (the
+    learned policies; default the first) are drawn in colour, the baselines in grey."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.6), dpi=110,
+                             squeeze=False, sharey=True)  # fmt: skip
+    for ax, (group, rates) in zip(axes[0], groups.items(), strict=True):
+        labels = list(rates)
+        value = [100 * (rates[k]["rate"] or 0.0) for k in labels]
+        low = [v - 100 * rates[k]["low"] for v, k in zip(value, labels, strict=True)]
+        high = [100 * rates[k]["high"] - v for v, k in zip(value, labels, strict=True)]
+        lit = highlight or labels[:1]
+        colours = ["#3a6ea5" if k in lit else "#9aa5b1" for k in labels]
+        ax.bar(range(len(labels)), value, color=colours, yerr=[low, high], capsize=3)
+        ax.set_xticks(range(len(labels)), labels, rotation=35, ha="right", fontsize=8)
+        ax.set_ylim(0, 105)
+        ax.set_title(group, fontsize=10)
+        if target is not None:
+            ax.axhline(100 * target, ls="--", color="#c04040", lw=1)
+    axes[0][0].set_ylabel(f"{ylabel}, % (95 % interval)")
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
 def _save(fig, path: str | Path) -> Path:
     """Lay out, write and close a figure; missing folders are made."""
     import matplotlib.pyplot as plt

@@ -12,17 +12,21 @@ worker processes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from visavoid._validation import check_range
+from visavoid.evaluation.protocol import rate
 from visavoid.tasks.ground import (
+    REFERENCE_POLICY,
     GroundTask,
     TrialResult,
     TrialSpec,
     covered_area_m2,
+    ground_success,
     trial_result,
 )
 
@@ -45,10 +49,82 @@ def run_trial(spec: TrialSpec) -> TrialResult:
 
 
 def run_trials(
-    specs: Sequence[TrialSpec], *, workers: int = 2, progress: bool = True
+    specs: Sequence[TrialSpec],
+    *,
+    workers: int = 2,
+    progress: bool = True,
+    reference: bool = False,
 ) -> list[TrialResult]:
-    """Run `specs` in `workers` processes (1: in this process); results in spec order."""
-    return run_parallel(run_trial, specs, workers=workers, progress=progress, desc="trials")
+    """Run `specs` in `workers` processes (1: in this process); results in spec order.
+
+    With `reference`, the reference policy (`REFERENCE_POLICY`, the VFF expert) also drives
+    from every distinct start, in the same pool, and every result is scored against it
+    (`TrialResult.success`)."""
+    refs = reference_specs(specs) if reference else []
+    # a start where the reference already drives as one of `specs` needs no second run
+    own = {_start_key(s) for s in specs if _is_reference(s)}
+    refs = [r for r in refs if _start_key(r) not in own]
+    done = run_parallel(
+        run_trial, [*specs, *refs], workers=workers, progress=progress, desc="trials"
+    )
+    results, ref_results = done[: len(specs)], done[len(specs) :]
+    if reference:
+        score_success(results, [*ref_results, *(r for r in results if _is_reference(r.spec))])
+    return results
+
+
+def _is_reference(spec: TrialSpec) -> bool:
+    """The spec is the reference's own trial (the reference policy, default options)."""
+    return spec.policy == REFERENCE_POLICY and not spec.policy_options and spec.stop_on_collision
+
+
+def _start_key(spec: TrialSpec) -> tuple:
+    """What makes two trials start alike: the world, its layout, the start, the time, the
+    robot and its seed (the policy aside)."""
+    return (
+        spec.world,
+        spec.world_seed,
+        spec.start,
+        spec.duration_s,
+        spec.seed,
+        spec.robot,
+        tuple(sorted(spec.world_options.items())),
+    )
+
+
+def reference_specs(specs: Sequence[TrialSpec]) -> list[TrialSpec]:
+    """The reference's trial from every distinct start of `specs` (in first-seen order)."""
+    out = {}
+    for spec in specs:
+        out.setdefault(
+            _start_key(spec),
+            dataclasses.replace(
+                spec,
+                policy=REFERENCE_POLICY,
+                policy_options={},
+                label="reference",
+                stop_on_collision=True,
+            ),
+        )
+    return list(out.values())
+
+
+def score_success(results: Sequence[TrialResult], references: Sequence[TrialResult]) -> None:
+    """Set every result's `success` against the reference trial from its start.
+
+    Raises:
+        ValueError: a result with no reference trial from its start.
+    """
+    by_start = {_start_key(r.spec): r.distance_m for r in references}
+    for r in results:
+        key = _start_key(r.spec)
+        if key not in by_start:
+            raise ValueError(
+                f"No reference trial from the start of {r.spec.name} (world {r.spec.world} "
+                f"seed {r.spec.world_seed}, start {r.spec.start}); run the references with "
+                f"`reference_specs`."
+            )
+        r.score(by_start[key])
 
 
 def run_parallel(fn, specs: Sequence, *, workers: int = 2, progress: bool = True, desc: str):
@@ -99,16 +175,27 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, dict]:
     collided), mean distance, mean area covered, median of the trials' minimum clearances,
     switch rate, step time,
     and the mean share of steps in each `info["mode"]` (e.g. how long a policy spent in its
-    stop-and-turn)."""
+    stop-and-turn). Rates come as `protocol.rate` records too (with their 95 % Wilson
+    intervals): `collision_free_rate`, and `success` where the trials were scored against
+    the reference (`run_trials(..., reference=True)`), with the reference's mean distance."""
     groups: dict[str, list[TrialResult]] = {}
     for r in results:
         groups.setdefault(r.spec.name, []).append(r)
     out = {}
     for name, rs in groups.items():
         hits = [r.time_to_collision_s for r in rs if r.collided]
+        free = sum(not r.collided for r in rs)
+        scored = all(r.success is not None for r in rs)
         out[name] = {
             "trials": len(rs),
-            "collision_free": round(sum(not r.collided for r in rs) / len(rs), 4),
+            "collision_free": round(free / len(rs), 4),
+            "collision_free_rate": rate(free, len(rs)),
+            "success": rate(sum(bool(r.success) for r in rs), len(rs)) if scored else None,
+            "mean_reference_distance_m": round(
+                float(np.mean([r.reference_distance_m for r in rs])), 3
+            )
+            if scored
+            else None,
             "mean_time_to_collision_s": round(float(np.mean(hits)), 3) if hits else None,
             "mean_distance_m": round(float(np.mean([r.distance_m for r in rs])), 3),
             "mean_area_m2": round(float(np.mean([r.area_m2 for r in rs])), 3),
@@ -128,10 +215,13 @@ __all__ = [
     "TrialResult",
     "TrialSpec",
     "covered_area_m2",
+    "ground_success",
     "random_starts",
+    "reference_specs",
     "run_parallel",
     "run_trial",
     "run_trials",
+    "score_success",
     "summarize",
     "trial_result",
 ]

@@ -5,6 +5,8 @@
 - `samples`: flow samples collected while the expert (or a network, for aggregation) drives;
 - `nnoa`: the 1536-8-31 network trained with RPROP (a scikit-learn estimator);
 - `policy`: the `nnoa` policy and its typed config (`NNOAPolicyConfig`);
+- `balance`: the `flow-balance` baseline, the classical flow-balance steering on the same
+  pipeline (`FlowBalancePolicy`, `FlowBalanceConfig`);
 - `metrics`: the recovery network's scores and the training curve (`train nnoa`);
 - `weights`: the paper's Section 7 analysis of the trained weights.
 """

@@ -1,4 +1,5 @@
-"""Training the FumeBot CNN pilot: the loop over epochs, the weight average, resuming.
+"""Training the FumeBot CNN pilot: the loop over epochs, the weight average, the epoch
+kept, resuming.
 
 `CNNPilot.fit` runs one `TrainingRun`: Adam on the key loss (cross-entropy, balanced per
 `balance`) plus the side clearance head's squared errors and the ray range head's
@@ -8,6 +9,11 @@ place of the raw weights. After every epoch `on_epoch` may save the model and th
 state (`TrainingRun.save_state`, `PATH.train.pt`), from which `TrainingRun.resume` goes on
 with the same weights, Adam moments and random streams: the resumed run ends where an
 unbroken run of the same epochs ends.
+
+`fit_on_validation` is `fit` with validation episodes instead of test ones: after every
+epoch it scores them, and it keeps the weights of the epoch best there (`TrainingRun`'s
+`validation`). `episode_splits` draws the three sets of drives, train / validation / test,
+so that nothing the trainer chooses is chosen on the drives it is tested on.
 
 >>> near, far = torch.tensor([[0.1]]), torch.tensor([[1.0]])
 >>> bool(ray_loss(near + 0.1, near) > 5 * ray_loss(far - 0.1, far))
@@ -69,6 +75,93 @@ def training_state_path(path) -> Path:
     return json_path.with_name(json_path.name[: -len(".json")] + ".train.pt")
 
 
+def episode_splits(
+    episodes, val_fraction: float, test_fraction: float, seed: int = 0
+) -> tuple[list[int], list[int], list[int]]:
+    """(train, validation, test) episode indices: whole episodes (drives) to each side,
+    never frames, drawn from one seeded permutation.
+
+    The test episodes are the first `n_test = min(n - 1, max(1, round(test_fraction *
+    n)))` of the permutation, as `visavoid.fumebot.samples.episode_split` draws them: a
+    seed holds out the drives it held out before there was a validation split, so test
+    figures stay comparable. The validation episodes are the next `max(1,
+    round(val_fraction * n))` (none for `val_fraction` 0), the rest train.
+
+    Args:
+        episodes: episode indices (duplicates and order do not matter).
+        val_fraction: share of the episodes for validation, in [0, 1).
+        test_fraction: share of the episodes for testing, in (0, 1).
+        seed: the permutation's seed.
+
+    Returns:
+        Three sorted lists of ints, disjoint, together the episodes.
+
+    Raises:
+        ConfigError: a fraction out of range, or too few episodes for the splits asked:
+            three need at least 3 episodes; with 2, pass val_fraction 0 (no validation).
+
+    >>> train, val, test = episode_splits(range(10), 0.2, 0.2, seed=0)
+    >>> len(train), len(val), len(test), sorted(train + val + test) == list(range(10))
+    (6, 2, 2, True)
+    """
+    episodes = sorted(set(int(e) for e in episodes))
+    n = len(episodes)
+    for name, value, low_open in (("test", test_fraction, True), ("val", val_fraction, False)):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (ok and (0 < value < 1 if low_open else 0 <= value < 1)):
+            interval = "(0, 1)" if low_open else "[0, 1)"
+            raise ConfigError(
+                f"--{name}-fraction must be in {interval}: the share of the episodes held "
+                f"out for {'testing' if name == 'test' else 'validation'}. Got {value!r}."
+            )
+    if n < 2:
+        raise ConfigError(f"Splitting by episode needs at least 2 episodes; got {n}. Record more.")
+    n_test = min(n - 1, max(1, round(test_fraction * n)))
+    n_val = max(1, round(val_fraction * n)) if val_fraction > 0 else 0
+    if n - n_test - n_val < 1:
+        raise ConfigError(
+            f"{n} episodes leave none to train on with --val-fraction {val_fraction} "
+            f"({n_val} validation episode(s)) and --test-fraction {test_fraction} ({n_test} "
+            f"test episode(s)): a training, a validation and a test split need at least 3 "
+            f"episodes. Record more, lower the fractions, or pass --val-fraction 0 to train "
+            f"on the rest without validation (the last epoch is kept)."
+        )
+    order = [int(e) for e in np.random.default_rng(seed).permutation(episodes)]
+    test, val = order[:n_test], order[n_test : n_test + n_val]
+    return sorted(order[n_test + n_val :]), sorted(val), sorted(test)
+
+
+def fit_on_validation(
+    pilot: CNNPilot,
+    train: KeySamples,
+    val: KeySamples,
+    *,
+    train_idx: np.ndarray | None = None,
+    progress: bool = False,
+    on_epoch=None,
+    resume=None,
+) -> int:
+    """`CNNPilot.fit`, scoring `val` (validation samples, all of them) after every epoch
+    in place of test samples: each epoch's record holds `val_accuracy` (and, with
+    `average`, `val_accuracy_raw`: the raw weights'), and the pilot ends with the weights
+    of the epoch of the best `val_accuracy`, the earlier epoch on a tie (with `average`
+    the averaged weights, which are the ones tested, saved and driven). `resume` goes on
+    with the best epoch so far too. The history keeps every epoch.
+
+    Returns:
+        The epoch kept, 1-based.
+
+    Raises:
+        CheckpointError: as `CNNPilot.fit`, and a `resume` run saved without validation.
+    """
+    run = TrainingRun(pilot, train, train_idx=train_idx)
+    if resume is not None:
+        run.resume(resume)
+    pilot._training = run  # what `CNNPilot.save_training_state` saves
+    run.run(val, progress=progress, on_epoch=on_epoch, validation=True)
+    return run.best["epoch"]
+
+
 def ray_loss(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """The ray head's loss: squared errors weighted toward near rays (`RAY_LOSS_NEAR`)."""
     return ((target - estimate) ** 2 / (target + RAY_LOSS_NEAR)).mean()
@@ -126,7 +219,9 @@ class TrainingRun:
     """One training run of `pilot` (see `CNNPilot.fit` for the arguments): builds a fresh
     network into `pilot.net_`, then `run()` trains it, filling `pilot.history_` and
     `pilot.class_counts_`. The run keeps its optimiser, random streams and weight average
-    for `save_state`, so that `resume` can go on from there."""
+    for `save_state`, so that `resume` can go on from there; on validation samples
+    (`run(validation=True)`) also the best epoch so far (`best`: its "epoch", "accuracy"
+    and "weights"), whose weights the network gets when the run ends."""
 
     def __init__(self, pilot: CNNPilot, train: KeySamples, *, train_idx=None):
         if len(train) == 0:
@@ -168,16 +263,45 @@ class TrainingRun:
         p.history_ = []
         self.average = None if not p.average else WeightAverage(p.net_, p.average, p.average_warmup)
         self.first_epoch = 0
+        self.best: dict | None = None
 
-    def run(self, test=None, *, test_idx=None, progress=False, on_epoch=None) -> None:
-        """Train from `first_epoch` (0, or where `resume` left off) to `pilot.epochs`; the
-        run lets go of the training samples when it ends."""
+    def run(
+        self, test=None, *, test_idx=None, progress=False, on_epoch=None, validation=False
+    ) -> None:
+        """Train from `first_epoch` (0, or where `resume` left off) to `pilot.epochs`,
+        scoring the held-out samples `test_idx` of `test` after every epoch; the run lets
+        go of the training samples when it ends.
+
+        `validation`: the held-out samples are validation ones: the records name them
+        `val_accuracy` (not `test_accuracy`), and the network ends with the weights of the
+        epoch best on them (`best`; ties: the earlier epoch), not the last.
+
+        Raises:
+            CheckpointError: `validation`, resumed from a run saved without it."""
+        if validation and (test is None or not len(test)):
+            raise ValueError("validation=True needs validation samples.")
+        if validation and self.first_epoch and self.best is None:
+            raise CheckpointError(
+                "The saved run was trained without validation samples, so its best epoch is "
+                "unknown; start the run again without resuming."
+            )
         try:
-            self._epochs(test, test_idx, progress, on_epoch)
+            self._epochs(test, test_idx, progress, on_epoch, "val" if validation else "test")
+            if validation:
+                self.pilot.net_.load_state_dict(self.best["weights"])
         finally:
             self.train = self.idx = None  # the pilot keeps the run, not the data
 
-    def _epochs(self, test, test_idx, progress, on_epoch) -> None:
+    def _keep_if_best(self, record: dict) -> None:
+        """Keep the network's weights (the averaged ones under `average`) when this epoch's
+        validation accuracy beats every earlier epoch's (a tie keeps the earlier)."""
+        accuracy = record["val_accuracy"]
+        if self.best is not None and not accuracy > self.best["accuracy"]:
+            return
+        weights = {k: v.detach().clone() for k, v in self.pilot.net_.state_dict().items()}
+        self.best = {"epoch": record["epoch"], "accuracy": accuracy, "weights": weights}
+
+    def _epochs(self, test, test_idx, progress, on_epoch, held="test") -> None:
         from tqdm import tqdm
 
         p, train, idx, rng, opt = self.pilot, self.train, self.idx, self.rng, self.opt
@@ -216,10 +340,12 @@ class TrainingRun:
                 "train_accuracy": p.accuracy(train, idx[: min(len(idx), 5000)]),
             }
             if test is not None and len(test):
-                record["test_accuracy"] = p.accuracy(test, test_idx)
+                record[f"{held}_accuracy"] = p.accuracy(test, test_idx)
             if raw is not None:
-                record["test_accuracy_raw"] = raw
+                record[f"{held}_accuracy_raw"] = raw
             p.history_.append(record)
+            if held == "val":
+                self._keep_if_best(record)
             if on_epoch is not None:
                 p.net_.eval()
                 on_epoch(p, record)
@@ -279,6 +405,8 @@ class TrainingRun:
         }
         if self.average is not None:
             state["average"] = self.average.state()
+        if self.best is not None:
+            state["best"] = dict(self.best)
         tmp = out.with_name(out.name + ".tmp")
         torch.save(state, tmp)
         os.replace(tmp, out)
@@ -357,6 +485,13 @@ class TrainingRun:
             self.rng.bit_generator.state = json.loads(state["numpy_rng"])
             if self.average is not None:
                 self.average.load(state["average"])
+            if "best" in state:
+                best = state["best"]
+                self.best = {
+                    "epoch": int(best["epoch"]),
+                    "accuracy": float(best["accuracy"]),
+                    "weights": dict(best["weights"]),
+                }
         except (KeyError, TypeError, ValueError, RuntimeError) as e:
             raise CheckpointError(
                 f"{state_path}: the saved state does not fit this model ({e}); start the run again."

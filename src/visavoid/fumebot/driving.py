@@ -267,10 +267,28 @@ def plan_key_episodes(
     *,
     world_seed: int = 0,
     seed: int = 0,
+    first_episode: int = 0,
     **spec_fields,
 ) -> list[KeyEpisodeSpec]:
     """Episode specs for each course text ('name' or 'name:variant'; a bare name with
-    variants cycles through them), one world seed per episode, starts cycling."""
+    variants cycles through them), one world seed per episode, starts cycling.
+
+    Args:
+        courses: course texts, e.g. ["corridor-obstacles", "cylinder-course:plain"].
+        episodes_per_course: episodes planned per course in this call.
+        world_seed: the world seed of episode k is `world_seed + k`.
+        seed: the robot's and operator's seeds derive from it, the course and k.
+        first_episode: this call's episodes are episodes `first_episode + k` of a
+            collection planned call by call (`collect-keys --frames` plans rounds of
+            `--workers` episodes): the variant of episode k is variant `(first_episode +
+            k) mod n`, so the variants cycle over the whole collection. Planned from k
+            alone, two workers drove only corridor a and b, one worker only a. World
+            seeds, starts and seeds do not depend on it.
+        spec_fields: the other `KeyEpisodeSpec` fields (seconds, fps, ...).
+
+    >>> [s.world_options["variant"] for s in plan_key_episodes(["gate"], 1, first_episode=1)]
+    ['lying']
+    """
     specs = []
     for c, text in enumerate(courses):
         name, options = parse_course(text)
@@ -279,7 +297,7 @@ def plan_key_episodes(
             specs.append(
                 KeyEpisodeSpec(
                     name,
-                    variants[k % len(variants)],
+                    variants[(first_episode + k) % len(variants)],
                     world_seed=world_seed + k,
                     start=k,
                     seed=seed * 100_003 + c * 10_007 + k,

@@ -10,6 +10,8 @@ frame and `predicted` the pilot's best-scoring key, both (n,) class indices into
 - `confusion_matrix`: frame counts per key pressed and key predicted;
 - `previous_key_accuracy`: the reference an action-memory model must beat, pressing again
   the key pressed at the frame before;
+- `reference_scores`: beside the model's accuracy, always pressing W and repeating the
+  previous key, over all the frames and over the key-switch frames (`key_switch_frames`);
 - `switch_scores`: where the errors are, near the operator's key switches or away from them;
 - `head_errors`: a second head's (side clearance, ray ranges) mean absolute error beside
   that of its best constant;
@@ -127,6 +129,70 @@ def previous_key_accuracy(samples, idx=None) -> float:
     return float(np.mean(previous_keys(samples, idx) == samples.key[idx]))
 
 
+def key_switch_frames(samples) -> np.ndarray:
+    """(n,) bool: the frames where the key pressed differs from the one pressed at the
+    frame before in the same episode (an episode's first frame is none: it has no frame
+    before). Repeating the previous key is wrong at every one of them, by definition.
+
+    Args:
+        samples: `KeySamples`, in episode order.
+
+    >>> from visavoid.fumebot.samples import KeySamples
+    >>> s = KeySamples(gray=np.zeros((5, 60, 80), np.uint8), key=np.array([0, 1, 1, 2, 1]),
+    ...     episode=np.array([0, 0, 0, 1, 1]), frame=np.array([0, 1, 2, 0, 1]))
+    >>> key_switch_frames(s).tolist()
+    [False, True, False, False, True]
+    """
+    from visavoid.fumebot.samples import frames_from_switch
+
+    return frames_from_switch(samples) == 0
+
+
+def reference_scores(samples, predicted, idx=None) -> dict[str, float | int | None]:
+    """The references beside a model's accuracy on frames `idx`: always W (the majority
+    key when driving) and repeating the previous key (`previous_key_accuracy`), and all
+    three over the key-switch frames among them (`key_switch_frames`), where a model
+    that only holds its key scores nothing.
+
+    Args:
+        samples: `KeySamples`, in episode order.
+        predicted: (m,) the model's keys at the frames `idx`.
+        idx: (m,) sample indices (all by default).
+
+    Returns:
+        `accuracy_always_w`, `accuracy_repeat_previous_key`; `key_switch_frames` (their
+        number), `accuracy_key_switches` (the model's), `accuracy_key_switches_always_w`
+        and `accuracy_key_switches_repeat_previous_key` (0 by construction: at a switch
+        the previous key is never the key pressed), the three None without a switch frame.
+
+    >>> from visavoid.fumebot.samples import KeySamples
+    >>> s = KeySamples(gray=np.zeros((4, 60, 80), np.uint8), key=np.array([1, 1, 0, 0]),
+    ...     episode=np.zeros(4, int), frame=np.arange(4))
+    >>> r = reference_scores(s, np.array([1, 1, 1, 0]))
+    >>> r["accuracy_always_w"], r["key_switch_frames"], r["accuracy_key_switches"]
+    (0.5, 1, 0.0)
+    """
+    from visavoid.fumebot.cnn_inputs import previous_keys
+
+    idx = np.arange(len(samples)) if idx is None else np.asarray(idx)
+    truth, predicted = samples.key[idx], np.asarray(predicted)
+    always_w = np.full(len(idx), KEYS.index("W"))
+    repeat = previous_keys(samples, idx)
+    switch = key_switch_frames(samples)[idx]
+
+    def on_switches(keys):
+        return accuracy(truth[switch], keys[switch]) if switch.any() else None
+
+    return {
+        "accuracy_always_w": accuracy(truth, always_w),
+        "accuracy_repeat_previous_key": accuracy(truth, repeat),
+        "key_switch_frames": int(switch.sum()),
+        "accuracy_key_switches": on_switches(predicted),
+        "accuracy_key_switches_always_w": on_switches(always_w),
+        "accuracy_key_switches_repeat_previous_key": on_switches(repeat),
+    }
+
+
 def switch_scores(
     distance, truth, predicted, *, near_frames: int = NEAR_SWITCH_FRAMES
 ) -> dict[str, float | None]:
@@ -218,15 +284,19 @@ def median_samples_per_s(history: list[dict]) -> float:
     return float(np.median([h["samples_per_s"] for h in history]))
 
 
-def plot_accuracy_history(path, history: list[dict], title: str) -> Path:
-    """Draw the training (balanced) and, where recorded, test accuracy per epoch, with the
-    paper's 95 %, into a PNG.
+def plot_accuracy_history(
+    path, history: list[dict], title: str, *, chosen_epoch: int | None = None
+) -> Path:
+    """Draw the training (balanced) and, where recorded, validation or test accuracy per
+    epoch, with the paper's 95 %, into a PNG.
 
     Args:
         path: the PNG to write (its folder must exist).
         history: `CNNPilot.history_`: per epoch `epoch`, `train_accuracy` and optionally
-            `test_accuracy`.
+            `val_accuracy` (validation drives) or `test_accuracy` (`--split frames`: the
+            test frames, scored every epoch as the paper did).
         title: the figure's title.
+        chosen_epoch: the epoch whose weights were kept, marked (None: not marked).
 
     Returns:
         The path written.
@@ -237,8 +307,14 @@ def plot_accuracy_history(path, history: list[dict], title: str) -> Path:
     ax = fig.add_subplot()
     epochs = [h["epoch"] for h in history]
     ax.plot(epochs, [h["train_accuracy"] for h in history], label="train (balanced)")
-    if history and "test_accuracy" in history[0]:
-        ax.plot(epochs, [h["test_accuracy"] for h in history], label="test (held-out episodes)")
+    for key, label in (
+        ("val_accuracy", "validation (held-out drives)"),
+        ("test_accuracy", "test (held-out episodes)"),
+    ):
+        if history and key in history[0]:
+            ax.plot(epochs, [h[key] for h in history], label=label)
+    if chosen_epoch is not None:
+        ax.axvline(chosen_epoch, color="black", lw=0.8, ls=":", label="epoch kept")
     ax.axhline(0.95, color="grey", lw=0.8, ls="--", label="paper 95 %")
     ax.set_xlabel("epoch")
     ax.set_ylabel("accuracy")
@@ -255,10 +331,12 @@ __all__ = [
     "balanced_accuracy",
     "confusion_matrix",
     "head_errors",
+    "key_switch_frames",
     "median_samples_per_s",
     "per_key_accuracy",
     "plot_accuracy_history",
     "previous_key_accuracy",
     "quantized_accuracies",
+    "reference_scores",
     "switch_scores",
 ]

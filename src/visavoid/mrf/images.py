@@ -20,7 +20,11 @@ uint8 per-pixel `ObstacleClass` labels):
 
 `LabelledImages.write_folder(root, split)` writes the CamVid layout plus `classes.json`, so
 rendered images can be loaded back (or shared) like the real data. `train_val_split` is the
-seeded 80/20 split of the paper.
+seeded 80/20 split of the paper, by image. `instance_split` splits three ways (train,
+validation, test) by the world instance an image comes from (`world_instance`; for a loaded
+folder, blocks of consecutive files, `file_blocks`), so that no instance's renders are on
+two sides: renders of one instance share the layout, the obstacles and the light, and an
+image split lets the test images be near-copies of training images.
 
 `classes.json`: ``{"format": "visavoid.class_map", "format_version": 1, "classes": [names by
 index], "obstacles": {"tree": [indices], "building": [...], ...}}``; indices not listed
@@ -228,6 +232,123 @@ class LabelledImages:
         return root
 
 
+def world_instance(name: str) -> str:
+    """The world instance, "<world>-<world seed>", that a rendered image was taken in.
+
+    `render_labelled_images` names its images "<world>-<world seed>-<index>.png"; the
+    renders of one instance share its layout, so they belong on one side of a split.
+
+    Raises:
+        ValueError: `name` is not in that form (a loaded file: use `file_blocks`).
+
+    >>> world_instance("trees-1826701615-0009.png")
+    'trees-1826701615'
+    """
+    parts = Path(name).stem.rsplit("-", 2)
+    if len(parts) != 3 or not (parts[0] and parts[1].isdigit() and parts[2].isdigit()):
+        raise ValueError(
+            f"{name!r} is not the name of a rendered image (<world>-<world seed>-<index>.png), "
+            "so its world instance is unknown; group loaded files with file_blocks(names)."
+        )
+    return f"{parts[0]}-{parts[1]}"
+
+
+def file_blocks(names: Sequence[str], size: int = 8) -> tuple[str, ...]:
+    """Groups of `size` consecutive files in file-name order, for splitting a loaded folder.
+
+    A labelled folder says nothing of where its images were taken, but neighbouring names
+    are usually neighbouring frames of one video (CamVid: `0016E5_08010.png`, one second
+    apart), as alike as the renders of one world instance; blocks keep them together.
+
+    Returns:
+        (N,) block names, "block-<k>", in the order of `names`.
+
+    >>> file_blocks(["b.png", "a.png", "c.png"], size=2)
+    ('block-0', 'block-0', 'block-1')
+    """
+    check_range("file_blocks", "size", size, 1, kind=int)
+    rank = np.empty(len(names), dtype=np.int64)
+    rank[np.argsort(np.asarray(names, dtype=object), kind="stable")] = np.arange(len(names))
+    return tuple(f"block-{r // size}" for r in rank)
+
+
+def instance_split(
+    instances: Sequence[str],
+    *,
+    val_fraction: float = 0.2,
+    test_fraction: float = 0.2,
+    seed: int = 0,
+    strata: Sequence[str] | None = None,
+):
+    """Seeded three-way split by instance: all items of an instance go to one part.
+
+    Within each stratum (e.g. each world; all items when None) the instances are shuffled
+    with `seed` and `round(fraction * m)` of its m instances go to validation and to test,
+    at least one each when the stratum has three or more instances (so every world is in
+    every part), train always keeping at least one. The fractions count instances, not
+    images: an instance given up early holds fewer renders.
+
+    Args:
+        instances: (N,) the instance of each item (`world_instance` of its name).
+        val_fraction, test_fraction: shares of the instances, each in [0, 1), summing to
+            less than 1.
+        seed: the shuffle; the same seed and items give the same split.
+        strata: (N,) the stratum of each item (constant over an instance), or None.
+
+    Returns:
+        (train, val, test): sorted int64 item indices; each item in exactly one.
+
+    Raises:
+        ConfigError: a fraction outside [0, 1) or fractions summing to 1 or more.
+        ValueError: `strata` of another length, or an instance in two strata.
+
+    >>> inst = ["a", "a", "b", "c", "c", "d", "e"]
+    >>> train, val, test = instance_split(inst, seed=0)
+    >>> len(train) + len(val) + len(test), len(val) > 0 and len(test) > 0
+    (7, True)
+    >>> {inst[i] for i in val} & {inst[i] for i in train}
+    set()
+    """
+    for name, f in (("val_fraction", val_fraction), ("test_fraction", test_fraction)):
+        check_range("instance_split", name, f, 0.0, 1.0)
+    if val_fraction + test_fraction >= 1:
+        raise ConfigError(
+            f"Got {val_fraction} for val_fraction and {test_fraction} for test_fraction; "
+            "their sum must be below 1 to leave instances for training."
+        )
+    instances = [str(i) for i in instances]
+    strata = [""] * len(instances) if strata is None else [str(s) for s in strata]
+    if len(strata) != len(instances):
+        raise ValueError(
+            f"strata has {len(strata)} labels for {len(instances)} items; give one per item."
+        )
+    stratum_of: dict[str, str] = {}
+    for inst, stratum in zip(instances, strata, strict=True):
+        if stratum_of.setdefault(inst, stratum) != stratum:
+            raise ValueError(
+                f"Instance {inst!r} is in strata {stratum_of[inst]!r} and {stratum!r}; an "
+                "instance must lie in one stratum."
+            )
+    rng = np.random.default_rng(seed)
+    part_of: dict[str, int] = {}  # instance -> 0 train, 1 validation, 2 test
+    for stratum in dict.fromkeys(strata):
+        members = [i for i, s in stratum_of.items() if s == stratum]
+        m = len(members)
+        counts = [math.floor(f * m + 0.5) for f in (val_fraction, test_fraction)]
+        if m >= 3:
+            counts = [
+                max(k, 1 if f > 0 else 0)
+                for k, f in zip(counts, (val_fraction, test_fraction), strict=True)
+            ]
+        while sum(counts) > m - 1 and sum(counts) > 0:
+            counts[counts.index(max(counts))] -= 1
+        order = rng.permutation(m)
+        for rank, j in enumerate(order):
+            part_of[members[j]] = 1 if rank < counts[0] else 2 if rank < sum(counts) else 0
+    part = np.array([part_of[i] for i in instances], dtype=np.int64)
+    return tuple(np.flatnonzero(part == k).astype(np.int64) for k in range(3))
+
+
 def train_val_split(n: int, *, val_fraction: float = 0.2, seed: int = 0, groups=None):
     """Seeded split of `n` items into train and validation indices (the paper's 80/20).
 
@@ -284,6 +405,8 @@ def render_labelled_images(
         n: images to render.
         worlds: outdoor world names (`visavoid.sim.worlds.world_names("outdoor")`).
         seed: seeds the world seeds, altitudes and poses; the same seed, the same images.
+            A world seed drawn in the benchmark's reserved test range
+            (`evaluation.protocol.TEST_SEEDS`) is drawn again.
         size: (height_px, width_px) of the camera image.
         per_world: images per world instance; more instances give more variety.
         distance_m: (min, max) horizontal distance to the obstacle faced, m; min is also the
@@ -300,6 +423,7 @@ def render_labelled_images(
     Raises:
         ValueError: bad arguments, or a world that is not outdoor.
     """
+    from visavoid.evaluation.protocol import TEST_SEEDS as reserved
     from visavoid.robot.specs import AerialConfig
     from visavoid.sim.aerial_robot import AerialSimRobot
     from visavoid.sim.worlds import make_world, registry
@@ -334,6 +458,8 @@ def render_labelled_images(
         made = 0
         while made < count:
             world_seed = int(rng.integers(2**31))
+            while world_seed in reserved:  # never render the benchmark's test worlds
+                world_seed = int(rng.integers(2**31))
             world = make_world(name, world_seed, randomize=randomize)
             altitude = float(rng.uniform(*altitude_m))
             config = dataclasses.replace(
@@ -540,8 +666,11 @@ __all__ = [
     "VISAVOID_CLASS_MAP",
     "ClassMap",
     "LabelledImages",
+    "file_blocks",
+    "instance_split",
     "load_class_map",
     "load_labelled_folder",
     "render_labelled_images",
     "train_val_split",
+    "world_instance",
 ]

@@ -17,8 +17,17 @@ What the MRF paper reports (Section VI.A):
 - **The report of `visavoid train mrf`**: `class_masks` makes the per-class truth of label
   images, `held_out_maps` runs a fitted region model over held-out images (its local,
   prior-shifted and MRF cell labels, spikes, energy and time per image), `class_scores`
-  assembles one row of Table I (per class, their average and any obstacle) and
-  `markdown_rows` formats rows as a markdown table of percent.
+  assembles one row of Table I (per class, their average and any obstacle) over all the
+  images or, as the paper counts, only over the images showing each class,
+  `chance_scores` the row of a chance labelling, `mean_f1` the score that picks the MRF's
+  settings on validation images, `paper_rows` the paper's own rows, and `markdown_rows`
+  formats rows as a markdown table of percent.
+
+**All images or only those showing the class.** Counted only over the images whose truth
+shows class c, a classifier's false positives on every other image are left out: on the
+rendered worlds (`visavoid train mrf --images 240`) the full MRF's fence labels have 88.8 %
+precision counted that way and 57.8 % over all 56 test images, its pole labels 64.3 % and
+44.1 %. `visavoid train mrf` reports both, with all images as its headline.
 
 The lower region is the bottom `lower_fraction` of the image rows (half by default; the
 paper does not say how much). Grid boundaries are `round(k * size / n)`, so every pixel of
@@ -397,28 +406,37 @@ def class_masks(labels, classes: Sequence[str]) -> np.ndarray:
     return np.stack([labels == int(class_value(c)) for c in classes], axis=1)
 
 
-def class_scores(pred_px, truth_px, classes: Sequence[str]) -> dict:
+def class_scores(
+    pred_px, truth_px, classes: Sequence[str], *, only_images_with_class: bool = True
+) -> dict:
     """One row of Table I: pixel precision and recall of predicted maps against the truth.
 
     Args:
         pred_px: (N, C, H, W) bool predicted pixel maps per class.
         truth_px: (N, C, H, W) bool true pixel maps (`class_masks`).
         classes: the C class names.
+        only_images_with_class: score class c over the images whose truth shows c (the
+            paper's per-class test images), or over all N images (False: false positives
+            on images without the class count too).
 
     Returns:
-        JSON-able: per class, `PRScore.to_dict()` over the images whose truth shows the
-        class; `average`, the mean precision and recall over the classes shown (an
-        undefined precision counting 0; None when no class shows); `any`, the OR-combined
-        map against every obstacle pixel of every image.
+        JSON-able: per class, `PRScore.to_dict()` over the images counted; `average`, the
+        mean precision and recall over the classes shown (an undefined precision counting
+        0; None when no class shows); `any`, the OR-combined map against every obstacle
+        pixel of every image (the same either way).
 
     >>> truth = np.zeros((2, 2, 1, 2), bool); truth[0, 0, 0, 0] = True
     >>> pred = np.zeros_like(truth); pred[:, 0, 0, :] = True  # class a everywhere, b never
     >>> s = class_scores(pred, truth, ["a", "b"])
     >>> s["a"]["precision"], s["b"]["recall"], s["average"], s["any"]["precision"]
     (0.5, None, {'precision': 0.5, 'recall': 1.0}, 0.25)
+    >>> class_scores(pred, truth, ["a", "b"], only_images_with_class=False)["a"]["precision"]
+    0.25
     """
     pred_px, truth_px = np.asarray(pred_px), np.asarray(truth_px)
-    per = per_class_precision_recall(pred_px, truth_px, classes, only_images_with_class=True)
+    per = per_class_precision_recall(
+        pred_px, truth_px, classes, only_images_with_class=only_images_with_class
+    )
     out = {k: v.to_dict() for k, v in per.items()}
 
     def zero(x):
@@ -430,6 +448,138 @@ def class_scores(pred_px, truth_px, classes: Sequence[str]) -> dict:
         "recall": float(np.mean([v.recall for v in shown])) if shown else None,
     }
     out["any"] = precision_recall(pred_px.any(axis=1), truth_px.any(axis=1)).to_dict()
+    return out
+
+
+def chance_scores(
+    train_truth_px, truth_px, classes: Sequence[str], *, only_images_with_class: bool
+) -> dict:
+    """The Table I row of chance, exactly: its expected precision and recall, no draw.
+
+    Chance labels each pixel with a class drawn from the training images' pixel frequencies
+    (q_c of the pixels are class c), independently of the image. Over any set of scored
+    pixels its expected true positives of class c are q_c times the true c pixels and its
+    predictions q_c times all pixels, so (to within the sampling noise of one draw, under
+    0.1 point on a 24-image test set) its precision is the share of c among the scored
+    pixels and its recall is q_c. Given exactly, the row needs no seed.
+
+    Args:
+        train_truth_px: (N_train, C, H, W) bool true maps of the training images.
+        truth_px: (N, C, H', W') bool true maps of the scored images.
+        classes: the C class names.
+        only_images_with_class: score class c only over the images whose truth shows c, as
+            `class_scores`.
+
+    Returns:
+        As `class_scores`, per class, `average` and `any` (the OR map: predicted with
+        probability sum q_c), but each entry holds `precision`, `recall` and `f1` only (None
+        where undefined: nothing predicted for q_c = 0, nothing true).
+
+    >>> train = np.zeros((1, 2, 1, 4), bool); train[0, 0, 0, 0] = True  # a: 1/4, b: 0
+    >>> test = np.zeros((2, 2, 1, 2), bool); test[0, 0, 0, :] = True  # a: 2 of 4 pixels
+    >>> s = chance_scores(train, test, ["a", "b"], only_images_with_class=False)
+    >>> s["a"]["precision"], s["a"]["recall"], s["b"]["precision"], s["any"]["recall"]
+    (0.5, 0.25, None, 0.25)
+    >>> chance_scores(train, test, ["a", "b"], only_images_with_class=True)["a"]["precision"]
+    1.0
+    """
+    train_t, t = np.asarray(train_truth_px, dtype=bool), np.asarray(truth_px, dtype=bool)
+    for name, a in (("train_truth_px", train_t), ("truth_px", t)):
+        if a.ndim != 4 or a.shape[1] != len(classes):
+            raise ValueError(
+                f"{name} must be (N, C, H, W) with C = {len(classes)} classes; got {a.shape}."
+            )
+    rate = train_t.mean(axis=(0, 2, 3))  # (C,) q_c
+
+    def entry(share: float, q: float, n_true: int) -> dict:
+        p = share if q > 0 else math.nan
+        r = q if n_true else math.nan
+        f1 = math.nan if math.isnan(p) or math.isnan(r) else (2 * p * r / (p + r) if p + r else 0.0)
+        return {k: None if math.isnan(v) else float(v) for k, v in
+                (("precision", p), ("recall", r), ("f1", f1))}  # fmt: skip
+
+    out, shown = {}, []
+    for c, name in enumerate(classes):
+        keep = t[:, c].any(axis=(1, 2)) if only_images_with_class else np.ones(len(t), bool)
+        n_true, n_px = int(t[keep, c].sum()), int(t[keep, c].size)
+        out[name] = entry(n_true / n_px if n_px else math.nan, float(rate[c]), n_true)
+        if n_true:
+            shown.append(out[name])
+    out["average"] = {
+        "precision": float(np.mean([e["precision"] or 0.0 for e in shown])) if shown else None,
+        "recall": float(np.mean([e["recall"] for e in shown])) if shown else None,
+    }
+    any_true = t.any(axis=1)
+    out["any"] = entry(float(any_true.mean()), float(rate.sum()), int(any_true.sum()))
+    return out
+
+
+def mean_f1(row: Mapping[str, dict], classes: Sequence[str]) -> float:
+    """The mean pixel F1 over the classes of a Table I row (`class_scores`) that show in the
+    truth: the one number `visavoid train mrf` compares settings by on validation images.
+
+    An undefined precision (nothing predicted) gives F1 0; NaN when no class shows.
+
+    >>> mean_f1({"a": {"precision": 0.5, "recall": 0.5}, "b": {"precision": None,
+    ...          "recall": 1.0}, "c": {"precision": None, "recall": None}}, ["a", "b", "c"])
+    0.25
+    """
+    f1 = []
+    for c in classes:
+        p, r = row[c].get("precision"), row[c].get("recall")
+        if r is None:
+            continue  # the class does not show
+        p = p or 0.0
+        f1.append(2 * p * r / (p + r) if p + r else 0.0)
+    return float(np.mean(f1)) if f1 else math.nan
+
+
+#: The paper's Table I (MRF paper, Section VI.A), percent as fractions, full cardinality
+#: ("110"): per class and the average over the classes; its test images are 20 % of 120.
+PAPER_TABLE_I = {
+    "chance": {"tree": (0.507, 0.520), "building": (0.701, 0.653), "fence": (0.289, 0.215),
+               "pole": (0.054, 0.044), "average": (0.293, 0.264)},
+    "local only, one model": {"tree": (0.800, 0.815), "building": (0.836, 0.910),
+                              "fence": (0.615, 0.926), "pole": (0.566, 0.947),
+                              "average": (0.718, 0.882)},
+    "local only, spatially varying": {"tree": (0.759, 0.855), "building": (0.912, 0.861),
+                                      "fence": (0.803, 0.921), "pole": (0.540, 0.867),
+                                      "average": (0.754, 0.876)},
+    "full MRF, one model": {"tree": (0.798, 0.948), "building": (0.890, 0.942),
+                            "fence": (0.821, 0.874), "pole": (0.808, 0.917),
+                            "average": (0.822, 0.923)},
+    "full MRF, spatially varying": {"tree": (0.819, 0.940), "building": (0.877, 0.963),
+                                    "fence": (0.950, 0.940), "pole": (0.631, 0.901),
+                                    "average": (0.819, 0.936)},
+}  # fmt: skip
+
+
+def paper_rows(classes: Sequence[str], *, bands: int) -> dict[str, dict]:
+    """The paper's Table I rows to set beside a model's: chance, local only and full MRF,
+    of its spatially varying models when `bands` > 1, else of its one model.
+
+    Returns:
+        Row name ("paper: ...") -> per class, `average` and `any`, each `{"precision",
+        "recall"}` (empty for a class the paper has not, for `any`, which it does not give,
+        and for `average` unless `classes` are the paper's four, which it averages): the
+        form `markdown_rows` reads.
+
+    >>> rows = paper_rows(TABLE_CLASSES, bands=3)
+    >>> list(rows)[2], rows["paper: full MRF, spatially varying"]["average"]
+    ('paper: full MRF, spatially varying', {'precision': 0.819, 'recall': 0.936})
+    >>> chance = paper_rows(["pole", "car"], bands=3)["paper: chance"]
+    >>> chance["pole"], chance["car"], chance["average"]
+    ({'precision': 0.054, 'recall': 0.044}, {}, {})
+    """
+    kind = "spatially varying" if bands > 1 else "one model"
+    out = {}
+    for name in ("chance", f"local only, {kind}", f"full MRF, {kind}"):
+        paper = PAPER_TABLE_I[name]
+        row = {}
+        for c in (*classes, "average", "any"):
+            given = c in paper and (c != "average" or set(classes) == set(TABLE_CLASSES))
+            row[c] = dict(zip(("precision", "recall"), paper[c], strict=True)) if given else {}
+        out[f"paper: {name}"] = row
     return out
 
 
@@ -532,6 +682,7 @@ def held_out_maps(model, features, prior_log_odds: float = 0.0) -> HeldOutMaps:
 
 
 __all__ = [
+    "PAPER_TABLE_I",
     "TABLE_CLASSES",
     "HeldOutMaps",
     "PRCurve",
@@ -540,10 +691,13 @@ __all__ = [
     "cell_occupancy",
     "cell_pr_curve",
     "cells_to_pixels",
+    "chance_scores",
     "class_masks",
     "class_scores",
     "held_out_maps",
     "markdown_rows",
+    "mean_f1",
+    "paper_rows",
     "per_class_precision_recall",
     "plot_pr_curves",
     "precision_recall",

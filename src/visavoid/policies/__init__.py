@@ -6,6 +6,11 @@ flat record). A policy registered with a typed config (`config_of`) is built fro
 config saved beside its model (`MODEL.policy.json`), if any, with the options given on top;
 the others take keyword options.
 
+Beside every headline run its baselines (issue 29): `standstill`, `spin` (on the spot at
+the robot's spin rate), `forward` (straight on at its cruise speed: FumeBot's W) and
+`constant` (any fixed command), and on the ground `flow-balance`, the classical optical-flow
+balance steering on the `nnoa` policy's flow pipeline (`visavoid.flow.balance`).
+
 >>> from visavoid.policies import make_policy, policy_names
 >>> "scripted" in policy_names()
 True
@@ -17,11 +22,14 @@ True
 from __future__ import annotations
 
 import inspect
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Annotated, Literal, Protocol, runtime_checkable
+
+from pydantic import Field
 
 from visavoid._validation import did_you_mean
 from visavoid.core import config as configs
@@ -296,6 +304,129 @@ class ConstantPolicy:
         return Decision(self.command)
 
 
+@configs.config("the standstill policy")
+class StandstillConfig:
+    """The `standstill` baseline takes no options: it never moves."""
+
+
+@configs.config("the spin policy")
+class SpinConfig:
+    """How the `spin` baseline turns on the spot."""
+
+    #: yaw rate, °/s; None: the robot's own spin rate (`spin_command`)
+    turn_deg_s: Annotated[float, Field(gt=0, le=180)] | None = None
+    #: the way it turns
+    side: Literal["left", "right"] = "left"
+
+
+@configs.config("the forward policy")
+class ForwardConfig:
+    """How fast the `forward` baseline drives straight on."""
+
+    #: forward speed, m/s; None: the robot's cruise speed (`cruise_command`)
+    speed_m_s: Annotated[float, Field(gt=0, le=2)] | None = None
+
+
+def cruise_command(robot_config) -> Command:
+    """Straight on at the robot's cruise speed: FumeBot's W key (`motion_command("W")`, so
+    the `forward` baseline is the course tests' "always W"), else the speed the VFF expert
+    and the `nnoa` policy drive the Pioneer at (0.2 m/s, the paper's).
+
+    >>> from visavoid.robot.specs import FumeBotConfig, PioneerConfig
+    >>> cruise_command(PioneerConfig()), cruise_command(FumeBotConfig()).v_m_s
+    (Command(v_m_s=0.2, w_rad_s=0.0), 0.25)
+    """
+    from visavoid.robot.fumebot_keys import motion_command
+    from visavoid.robot.specs import FumeBotConfig
+
+    if isinstance(robot_config, FumeBotConfig):
+        return motion_command("W", robot_config)
+    from visavoid.flow.vff import VFFConfig
+
+    return Command(VFFConfig().speed_m_s, 0.0)
+
+
+def spin_command(robot_config) -> Command:
+    """A left turn on the spot at the robot's spin rate: FumeBot's A key, else the Pioneer's
+    on-the-spot turn of the VFF fail-safe and the `nnoa` recovery (15 °/s).
+
+    >>> from visavoid.robot.specs import PioneerConfig
+    >>> round(math.degrees(spin_command(PioneerConfig()).w_rad_s), 6)
+    15.0
+    """
+    from visavoid.robot.fumebot_keys import motion_command
+    from visavoid.robot.specs import FumeBotConfig
+
+    if isinstance(robot_config, FumeBotConfig):
+        return motion_command("A", robot_config)
+    from visavoid.flow.vff import VFFConfig
+
+    return Command(0.0, math.radians(VFFConfig().failsafe_turn_deg_s))
+
+
+class BaselinePolicy:
+    """A trivial baseline (`standstill`, `spin`, `forward`): the same command every step,
+    reported with its mode; on FumeBot also with the key it equals (None for a stop or a
+    key the CNN lacks), so the course tests count its presses and do not take its frames
+    for rejections.
+
+    >>> from visavoid.robot.specs import PioneerConfig
+    >>> d = make_policy("spin", PioneerConfig(), side="right").decide(None)
+    >>> d.mode, d.action.v_m_s, d.action.w_rad_s < 0
+    ('spin', 0.0, True)
+    """
+
+    expert = False
+
+    def __init__(self, name: str, command: Command, mode: str, robot_config=None, config=None):
+        from visavoid.robot.specs import FumeBotConfig
+
+        self.name, self.command, self.mode, self.config = name, command, mode, config
+        self._report: dict = {}
+        if isinstance(robot_config, FumeBotConfig):
+            from visavoid.robot.fumebot_keys import FUMEBOT_MOTIONS, motion_command
+
+            keys = [k for k in FUMEBOT_MOTIONS if motion_command(k, robot_config) == command]
+            self._report = {"key": keys[0] if keys else None, "rejected": False}
+        self.info: dict = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        self.info = {}
+
+    def act(self, obs: Observation) -> Command:
+        return self.decide(obs).action
+
+    def decide(self, obs: Observation) -> Decision:
+        decision = Decision(self.command, mode=self.mode, info=self._report)
+        self.info = decision.as_info()
+        return decision
+
+
+def _standstill(robot_config, config, model=None):
+    return BaselinePolicy("standstill", Command(0.0, 0.0), "stand", robot_config, config)
+
+
+def _spin(robot_config, config, model=None):
+    w = spin_command(robot_config).w_rad_s
+    if config.turn_deg_s is not None:
+        w = math.radians(config.turn_deg_s)
+    w = abs(w) if config.side == "left" else -abs(w)
+    return BaselinePolicy("spin", Command(0.0, w), "spin", robot_config, config)
+
+
+def _forward(robot_config, config, model=None):
+    command = cruise_command(robot_config)
+    if config.speed_m_s is not None:
+        command = Command(config.speed_m_s, 0.0)
+    return BaselinePolicy("forward", command, "forward", robot_config, config)
+
+
+def _flow_balance(robot_config, config, model=None):
+    from visavoid.flow.balance import FlowBalancePolicy
+
+    return FlowBalancePolicy(robot_config, config)
+
+
 def _vff(robot_config, **options):
     from visavoid.flow.vff import VFFNavigator
 
@@ -353,4 +484,17 @@ register_policy(
     lambda robot_config, config, model=None: ConstantPolicy(config.v_m_s, config.w_rad_s),
     config_of=lambda: ConstantConfig,
     tasks=_BOTH,
+)
+#: the trivial baselines beside every headline (issue 29): they drive the course tests too
+for _name, _factory, _config in (
+    ("standstill", _standstill, StandstillConfig),
+    ("spin", _spin, SpinConfig),
+    ("forward", _forward, ForwardConfig),
+):
+    register_policy(_name, _factory, config_of=lambda c=_config: c, tasks=_BOTH)
+register_policy(
+    "flow-balance",
+    _flow_balance,
+    config_of=_of("visavoid.flow.balance", "FlowBalanceConfig"),
+    tasks=("ground",),
 )

@@ -2,13 +2,23 @@
 image, fly the one manoeuvre the policy picks.
 
 `AerialTrialSpec` names a trial, `HoverTask` runs it under `visavoid.runtime.rollout`: it
-builds the world (with the optional flank obstacle) and the `mrf` policy the spec asks
-for; at the start it flies every manoeuvre of the library exactly from the hover to learn
-which are truly safe; it stops after the one step; its metrics are an `AerialTrialResult`
-(see `visavoid.evaluation.aerial_trials` for the three rates).
+builds the world (with the optional flank obstacle), places the hover (the world's start
+as it is, or with `placement="random"` moved and turned), and builds the policy the spec
+asks for (`mrf`, or a reference of `visavoid.mrf.baselines`: `blind`, `random`, `truth`);
+at the start it flies every manoeuvre of the library exactly from the hover to learn which
+are truly safe and which end past the obstacle; it stops after the one step; its metrics
+are an `AerialTrialResult` (see `visavoid.evaluation.aerial_trials` for the rates).
+
+**Past the obstacle.** The line of sight runs from the hover through the solid it faces
+(a tree's trunk, a pole's column, a point of a fence's panel); `far_m` is where it leaves
+that solid. A flight ends past the obstacle when its last point lies beyond `far_m` along
+the line of sight. `passed` asks for that and a clear flight: a manoeuvre that stops short,
+turns back or hovers never passes, however clear it is.
 
 >>> AerialTrialSpec("pole", "model.npz").world_name
 'poles'
+>>> AerialTrialSpec("pole", "", policy="blind", placement="random").name
+'blind'
 """
 
 from __future__ import annotations
@@ -18,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from visavoid._validation import check_range
+from visavoid._validation import check_range, did_you_mean
 from visavoid.core.step import Step
 from visavoid.robot.interfaces import MANOEUVRES
 
@@ -30,6 +40,19 @@ FOUND_MIN = 0.5
 FALSE_SHARE_MAX = 0.1
 #: the outdoor world of each obstacle class
 CLASS_WORLDS = {"tree": "trees", "pole": "poles", "fence": "fences", "building": "buildings"}
+#: the hover-trial policies: the learned one and its references (`visavoid.mrf.baselines`)
+POLICIES = ("mrf", "blind", "random", "truth")
+#: where the hover stands: "paper", the world's start as it is (2.5-7.5 m before the
+#: obstacle, facing it); "random", moved along its line of sight and turned (below)
+PLACEMENTS = ("paper", "random")
+#: placement="random": the hover's distance from the faced solid's surface, m (near enough
+#: that every manoeuvre of the library reaches past the obstacle) ...
+RANDOM_DISTANCE_M = (2.0, 4.0)
+#: ... and its heading turned by a uniform draw up to this, degrees, so the obstacle stands
+#: anywhere from straight ahead to the edge of a diagonal's path (the diagonals fly 30°
+#: out; 30° was measured too, with fewer clean passes for the true labels:
+#: docs/aerial-trials-notes.md)
+RANDOM_HEADING_DEG = 20.0
 
 
 @dataclass(frozen=True)
@@ -49,8 +72,16 @@ class AerialTrialSpec:
             manoeuvre, m (wind, drift).
         flank: put a copy of an obstacle of the class on one diagonal's path (vertical
             classes only; see the module docstring).
-        policy_options: more options of `MRFPolicy` (threshold, order, inference).
-        label: name for tables (default "mrf").
+        policy_options: more options of the policy (`MRFPolicy`: threshold, order,
+            inference; the references: threshold, order).
+        label: name for tables (default: `policy`).
+        policy: "mrf" (the learned policy, from `model`) or a reference that needs no
+            model: "blind" (the first manoeuvre of the order, never looking), "random" (a
+            manoeuvre of the whole library drawn from `seed`), "truth" (the mrf decision
+            rule on the true labels).
+        placement: "paper" (the world's start) or "random" (the hover moved to
+            `RANDOM_DISTANCE_M` from the obstacle and turned by up to `RANDOM_HEADING_DEG`,
+            drawn from the trial's seeds; with `flank`, the harder protocol).
     """
 
     klass: str
@@ -64,6 +95,8 @@ class AerialTrialSpec:
     flank: bool = False
     policy_options: dict = field(default_factory=dict)
     label: str | None = None
+    policy: str = "mrf"
+    placement: str = "paper"
 
     def __post_init__(self) -> None:
         if self.klass not in CLASS_WORLDS:
@@ -71,10 +104,14 @@ class AerialTrialSpec:
                 f"Aerial trials face one of {sorted(CLASS_WORLDS)}; got class {self.klass!r}."
             )
         check_range("AerialTrialSpec", "execution_noise_m", self.execution_noise_m, 0.0, 5.0)
+        if self.policy not in POLICIES:
+            raise did_you_mean("Hover-trial policy", str(self.policy), POLICIES)
+        if self.placement not in PLACEMENTS:
+            raise did_you_mean("Hover placement", str(self.placement), PLACEMENTS)
 
     @property
     def name(self) -> str:
-        return self.label or "mrf"
+        return self.label or self.policy
 
     @property
     def world_name(self) -> str:
@@ -107,6 +144,17 @@ class AerialTrialResult:
     n_spikes: int | None
     energy_j: float | None
     ms: float
+    #: the flown manoeuvre touched nothing and ended past the obstacle (module docstring)
+    passed: bool = False
+    #: manoeuvre -> its exact flight touches nothing and ends past the obstacle
+    flight_passed: dict[str, bool] = field(default_factory=dict)
+    #: how far past the obstacle's far side the flight ended along the line of sight, m
+    #: (negative: short of it)
+    past_m: float = float("nan")
+    #: where the line of sight leaves the faced solid, m from the hover
+    far_m: float = float("nan")
+    #: placement="random": {"distance_m", "heading_deg", "fallback"}; else None
+    placement: dict | None = None
 
     @property
     def blocked(self) -> bool:
@@ -118,11 +166,18 @@ class AerialTrialResult:
         """Some manoeuvre of the library flies clear."""
         return any(self.flight_safe.values())
 
+    @property
+    def passable(self) -> bool:
+        """Some manoeuvre of the library flies clear and ends past the obstacle."""
+        return any(self.flight_passed.values())
+
     def summary(self) -> dict:
         """JSON-able record (without the paths)."""
         s = self.spec
         return {
             "label": s.name,
+            "policy": s.policy,
+            "placement": s.placement,
             "class": s.klass,
             "world": s.world_name,
             "world_seed": s.world_seed,
@@ -139,8 +194,14 @@ class AerialTrialResult:
             "classification_ok": self.classification_ok,
             "motion_ok": self.motion_ok,
             "success": self.success,
+            "passed": self.passed,
+            "past_m": round(self.past_m, 4),
+            "far_m": round(self.far_m, 4),
+            "flight_passed": self.flight_passed,
             "blocked": self.blocked,
             "avoidable": self.avoidable,
+            "passable": self.passable,
+            "hover": self.placement,
             "all_unsafe": self.all_unsafe,
             "flank": self.flank,
             "start_pose": list(self.start_pose),
@@ -154,14 +215,18 @@ class AerialTrialResult:
 class HoverTask:
     """An `AerialTrialSpec` as a one-step task.
 
-    Building it makes the world (and moves the flank obstacle in, with `spec.flank`) and
-    the robot config; `make_policy` builds the spec's `mrf` policy, which the metrics
-    judge (its classes, masks, threshold and obstacle map).
+    Building it makes the world, places the hover (`spec.placement`), moves the flank
+    obstacle in (with `spec.flank`) and makes the robot config; `make_policy` builds the
+    spec's policy, which the metrics judge (its classes, masks, threshold and obstacle map).
 
     Attributes:
         world, config: the outdoor world and the `AerialConfig`.
         flank: the diagonal the flank obstacle blocks, or None.
-        start_pose: index into `world.starts`.
+        start_pose: index into `world.starts` (the paper's placement) or the
+            `(x, y, yaw)` hover (placement="random").
+        sight: `(x, y, ux, uy)`: the hover and the unit line of sight to the faced solid.
+        far_m: where the line of sight leaves that solid, m from the hover.
+        placement: placement="random": {"distance_m", "heading_deg", "fallback"}; else None.
         policy: the policy being judged (set by `make_policy`, or assign one).
 
     >>> task = HoverTask(AerialTrialSpec("fence", "models/mrf"))
@@ -185,19 +250,39 @@ class HoverTask:
             )
         self.spec, self.world = spec, world
         self.config = AerialConfig(execution_noise_m=spec.execution_noise_m)
-        self.flank = _add_flank(world, spec, self.config) if spec.flank else None
-        self.start_pose = spec.start
+        self.start_pose, self.sight, self.far_m, self.placement = _place_hover(world, spec)
+        pose = world.starts[spec.start] if spec.placement == "paper" else self.start_pose
+        self.flank = _add_flank(world, spec, self.config, pose) if spec.flank else None
         self.policy = None
 
     def make_policy(self):
-        """The spec's `MRFPolicy` (its class only, with `per_class`); kept as `policy`."""
-        from visavoid.mrf.policy import MRFPolicy
+        """The spec's policy (its class only, with `per_class`); kept as `policy`.
 
-        options = dict(self.spec.policy_options)
-        if self.spec.per_class:
-            options["classes"] = [self.spec.klass]
-        self.policy = MRFPolicy(self.config, self.spec.model, **options)
+        `mrf` is `MRFPolicy` on `spec.model`; the references (`visavoid.mrf.baselines`)
+        need no model and, without `per_class`, look at every class of `CLASS_WORLDS`.
+        """
+        spec = self.spec
+        options = dict(spec.policy_options)
+        if spec.policy == "mrf":
+            from visavoid.mrf.policy import MRFPolicy
+
+            if spec.per_class:
+                options["classes"] = [spec.klass]
+            self.policy = MRFPolicy(self.config, spec.model, **options)
+            return self.policy
+        from visavoid.mrf.baselines import BASELINES
+
+        classes = [spec.klass] if spec.per_class else list(CLASS_WORLDS)
+        if spec.policy == "random":
+            options.setdefault("seed", spec.seed)
+        self.policy = BASELINES[spec.policy](classes, **options)
         return self.policy
+
+    def past_m(self, point) -> float:
+        """How far `point` ((2,) or (3,), m) lies past the obstacle's far side along the
+        line of sight, m (negative: short of it)."""
+        x, y, ux, uy = self.sight
+        return float((point[0] - x) * ux + (point[1] - y) * uy - self.far_m)
 
     def start(self, robot):
         """Capture the hover's image, fly every manoeuvre exactly from the hover (to know
@@ -242,6 +327,9 @@ class HoverTask:
         predicted_safe = info["safe"]
         found, false_share = _map_quality(info, self.labels_px, policy)
         pose = self.pose
+        past_m = self.past_m(self.path[-1])
+        flight_passed = {m: self.flight_safe[m] and self.past_m(self.plans[m][-1]) > 0.0
+                         for m in MANOEUVRES}  # fmt: skip
         return AerialTrialResult(
             spec=spec,
             chosen=chosen,
@@ -265,19 +353,50 @@ class HoverTask:
             n_spikes=info["n_spikes"],
             energy_j=info["energy_j"],
             ms=1e3 * step.act_s,
+            passed=not self.collided and past_m > 0.0,
+            flight_passed=flight_passed,
+            past_m=past_m,
+            far_m=self.far_m,
+            placement=self.placement,
         )
 
 
-def _add_flank(world, spec: AerialTrialSpec, config) -> str | None:
-    """Move a copy of an obstacle of the trial's class onto one diagonal's path; return the
-    diagonal, or None (a horizontal class, or no placement keeps the start clear)."""
+def _place_hover(world, spec: AerialTrialSpec):
+    """(start pose, line of sight, far_m, placement record) of the spec's hover.
+
+    "paper": the world's start; its line of sight is its heading. "random": the start moved
+    along its line of sight and turned (`visavoid.sim.worlds.outdoor.jittered_hover`), drawn
+    from the trial's seeds (`seed`, `world_seed`, `start`), so the same spec gives the same
+    hover and every policy of a comparison faces the same one.
+    """
+    import math
+
+    from visavoid.sim.worlds.outdoor import faced_solid, jittered_hover
+
+    if spec.placement == "paper":
+        x, y, yaw = world.starts[spec.start]
+        _, _, t_out = faced_solid(world, x, y, yaw)
+        return spec.start, (x, y, math.cos(yaw), math.sin(yaw)), t_out, None
+    rng = np.random.default_rng([spec.seed, spec.world_seed, spec.start, 23])
+    hover = jittered_hover(
+        world, spec.start, rng, distance_m=RANDOM_DISTANCE_M,
+        heading_rad=math.radians(RANDOM_HEADING_DEG),
+    )  # fmt: skip
+    record = {k: hover[k] for k in ("distance_m", "heading_deg", "fallback")}
+    return hover["pose"], hover["sight"], hover["far_m"], record
+
+
+def _add_flank(world, spec: AerialTrialSpec, config, pose) -> str | None:
+    """Move a copy of an obstacle of the trial's class onto the path of one diagonal of the
+    hover at `pose` ((x, y, yaw)); return the diagonal, or None (a horizontal class, or no
+    placement keeps the hover clear)."""
     from visavoid.mrf.policy import VERTICAL_CLASSES
     from visavoid.mrf.region_mrf import class_value
 
     if spec.klass not in VERTICAL_CLASSES:
         return None
     rng = np.random.default_rng([spec.seed, spec.world_seed, spec.start, 11])
-    x0, y0, yaw = world.starts[spec.start]
+    x0, y0, yaw = pose
     side = "diagonal-left" if rng.random() < 0.5 else "diagonal-right"
     fwd, left = np.asarray(config.manoeuvres[side][-1][:2], dtype=np.float64)
     heading = yaw + np.arctan2(left, fwd)
@@ -307,11 +426,14 @@ def _add_flank(world, spec: AerialTrialSpec, config) -> str | None:
 def _map_quality(info: dict, labels_px: np.ndarray, policy) -> tuple[float, float]:
     """(share of true obstacle pixels found, share of free pixels called obstacle) in the
     union of the default masks of the order's manoeuvres (the same region whatever masks a
-    run gives the policy); found is 1.0 when there is no obstacle there."""
+    run gives the policy); found is 1.0 when there is no obstacle there; both NaN for a
+    policy without a map."""
     from visavoid.mrf.metrics import cells_to_pixels
     from visavoid.mrf.policy import DEFAULT_MASKS
     from visavoid.mrf.region_mrf import class_value
 
+    if info.get("obstacle") is None:  # a policy that never looks: no map to judge
+        return float("nan"), float("nan")
     h, w = labels_px.shape
     view = np.zeros((h, w), bool)
     for mask in DEFAULT_MASKS:

@@ -78,6 +78,11 @@ class TrialResult:
         area_m2: floor area of the distinct 0.5 m grid cells the path went through, m²: a
             robot circling on the spot drives far but covers little.
         path: (steps + 1, 3) poses `[x_m, y_m, yaw_rad]`.
+        reference_distance_m: the distance the reference (the VFF laser expert) drove from
+            the same start in the same world and time, m; None until `score_success`.
+        success: collision-free and at least `PROGRESS_SHARE` of the reference's distance
+            (and `MIN_PROGRESS_M`): None until `score_success`. Standing still or
+            spinning on the spot never succeeds.
     """
 
     spec: TrialSpec
@@ -91,6 +96,13 @@ class TrialResult:
     modes: dict[str, float]
     area_m2: float
     path: np.ndarray
+    reference_distance_m: float | None = None
+    success: bool | None = None
+
+    def score(self, reference_distance_m: float) -> None:
+        """Set `success` against the reference's distance from the same start."""
+        self.reference_distance_m = float(reference_distance_m)
+        self.success = ground_success(self.collided, self.distance_m, reference_distance_m)
 
     def summary(self) -> dict:
         """JSON-able numbers (no path)."""
@@ -109,7 +121,34 @@ class TrialResult:
             "step_ms": round(self.step_ms, 3),
             "modes": self.modes,
             "area_m2": self.area_m2,
+            "reference_distance_m": None
+            if self.reference_distance_m is None
+            else round(self.reference_distance_m, 4),
+            "success": self.success,
         }
+
+
+#: a ground trial succeeds when collision-free and it drove at least this share of the
+#: distance the reference (the VFF expert) drives from the same start ...
+PROGRESS_SHARE = 0.5
+#: ... and at least this far, m (a reference that is itself stuck sets no bar of zero)
+MIN_PROGRESS_M = 0.5
+#: the reference policy of ground success: the laser VFF expert with its fail-safe
+REFERENCE_POLICY = "vff"
+
+
+def ground_success(collided: bool, distance_m: float, reference_distance_m: float) -> bool:
+    """Success of a ground trial: no collision, and at least `PROGRESS_SHARE` of the
+    reference's distance from the same start (and `MIN_PROGRESS_M`). "Collision-free" alone
+    is met by a robot that stands still; this is not.
+
+    >>> ground_success(False, 6.0, 10.0), ground_success(False, 4.0, 10.0)
+    (True, False)
+    >>> ground_success(False, 0.0, 0.0), ground_success(True, 9.0, 10.0)
+    (False, False)
+    """
+    need = max(PROGRESS_SHARE * reference_distance_m, MIN_PROGRESS_M)
+    return (not collided) and distance_m >= need
 
 
 def trial_result(

@@ -289,3 +289,109 @@ def sequence(rng: np.random.Generator, randomize: bool) -> World:
     world.starts.extend((SEQUENCE_START_X, y, 0.0) for y in (0.0, -2.0, 2.0))
     world.goal_m = (SEQUENCE_GOAL_X, 0.0)
     return world
+
+
+# ---------------------------------------------------------------------------- hover geometry
+def ray_interval(poly: np.ndarray, q, u) -> tuple[float, float] | None:
+    """Where the ray `q + t u` (t >= 0, `u` a unit vector) crosses convex polygon `poly`:
+    `(t_in, t_out)` in m (t_in 0 when `q` is inside), or None when it misses."""
+    poly = np.asarray(poly, dtype=np.float64)
+    q, u = np.asarray(q, dtype=np.float64), np.asarray(u, dtype=np.float64)
+    edges = np.roll(poly, -1, 0) - poly
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    if ((poly - poly.mean(axis=0)) * normals).sum() < 0:  # clockwise: flip outward
+        normals = -normals
+    den = normals @ u
+    num = ((poly - q) * normals).sum(axis=1)  # inside where n . (q + t u - a) <= 0
+    lo, hi = 0.0, math.inf
+    for d, n in zip(den, num, strict=True):
+        if abs(d) < 1e-12:
+            if n < 0:
+                return None
+        elif d > 0:
+            hi = min(hi, n / d)
+        else:
+            lo = max(lo, n / d)
+    return (float(lo), float(hi)) if lo <= hi else None
+
+
+def faced_solid(world: World, x: float, y: float, yaw: float) -> tuple[int, float, float]:
+    """The solid a hover at (x, y) looking along `yaw` faces: the first solid the line of
+    sight meets, or the solid standing on the ground at its centre (a tree's trunk under
+    its canopy, a pole's column under its lamp head), the one `_hover_starts` aims at.
+
+    Returns:
+        (index into `world.obstacles`, t_in, t_out): where the line of sight enters and
+        leaves that solid's footprint, m from (x, y).
+
+    Raises:
+        ValueError: the line of sight meets nothing.
+    """
+    u = (math.cos(yaw), math.sin(yaw))
+    hits = []
+    for i, ob in enumerate(world.obstacles):
+        span = ray_interval(ob.footprint(), (x, y), u)
+        if span is not None:
+            hits.append((span[0], i, span))
+    if not hits:
+        raise ValueError(f"The hover at ({x:.2f}, {y:.2f}) faces nothing along yaw {yaw:.3f}.")
+    _, first, span = min(hits)
+    centre = (round(world.obstacles[first].pos_m[0], 6), round(world.obstacles[first].pos_m[1], 6))
+    for _, i, s in sorted(hits):
+        ob = world.obstacles[i]
+        same = (round(ob.pos_m[0], 6), round(ob.pos_m[1], 6)) == centre
+        if same and ob.z_range_m[0] <= 1e-6:
+            return i, s[0], s[1]
+    return first, span[0], span[1]
+
+
+def jittered_hover(
+    world: World,
+    start: int,
+    rng: np.random.Generator,
+    *,
+    distance_m: tuple[float, float],
+    heading_rad: float,
+    clear_m: float = 1.0,
+    tries: int = 20,
+) -> dict:
+    """A hover before start `start`'s obstacle at a drawn distance and a drawn heading.
+
+    The hover moves along the start's line of sight to `distance_m` (uniform) from the
+    faced solid's surface; its heading turns by a uniform draw in +-`heading_rad`, so the
+    obstacle stands off the axis, up to a diagonal's path. A distance whose hover has less
+    than `clear_m` of clearance, or whose line of sight meets another solid first, is drawn
+    again (`tries` times); after that the start's own distance is kept (`fallback`).
+
+    Returns:
+        {"pose": (x, y, yaw), "sight": (x, y, ux, uy) origin and unit line of sight,
+        "far_m": where the line of sight leaves the faced solid, m from the hover,
+        "distance_m", "heading_deg", "fallback", "solid": index into `world.obstacles`}.
+    """
+    x0, y0, yaw0 = world.starts[start]
+    solid, t_in, t_out = faced_solid(world, x0, y0, yaw0)
+    u = np.array([math.cos(yaw0), math.sin(yaw0)])
+    half = 0.5 * (t_out - t_in)
+    centre = np.array([x0, y0]) + 0.5 * (t_in + t_out) * u
+    jitter = float(rng.uniform(-heading_rad, heading_rad))
+    pose, dist, fallback = None, t_in, True
+    for _ in range(tries):
+        d = float(rng.uniform(*distance_m))
+        p = centre - (half + d) * u
+        if world.clearance_m(p[0], p[1]) < clear_m:
+            continue
+        if faced_solid(world, p[0], p[1], yaw0)[0] != solid:
+            continue
+        pose, dist, fallback = p, d, False
+        break
+    if pose is None:
+        pose = np.array([x0, y0])
+    return {
+        "pose": (float(pose[0]), float(pose[1]), float(yaw0 + jitter)),
+        "sight": (float(pose[0]), float(pose[1]), float(u[0]), float(u[1])),
+        "far_m": float(dist + 2 * half),
+        "distance_m": float(dist),
+        "heading_deg": math.degrees(jitter),
+        "fallback": fallback,
+        "solid": int(solid),
+    }

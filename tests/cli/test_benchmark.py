@@ -1,0 +1,128 @@
+"""`visavoid benchmark`: the protocol runs end to end on reserved test seeds, every headline
+has its baselines from the same run, standing still never succeeds, and the report renders
+in a browser."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+from tests.cli.helpers import TINY
+
+from visavoid.cli import benchmark, main
+from visavoid.evaluation.protocol import TEST_SEEDS
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.slow
+def test_the_benchmark_stage_reproduces_the_demos_rows_from_the_same_seeds(tiny_demo, tmp_path):
+    """`visavoid demo` runs the benchmark's ground protocol on its own models; the
+    benchmark's stage, run again from the same seeds on those models, gives the same rows
+    (and every headline has its baselines, on the reserved test seeds)."""
+    from visavoid.cli import demo
+    from visavoid.evaluation.benchmark import TestRun, ground_test
+
+    _, s = tiny_demo
+    models = {name: m["model"] for name, m in s["models"].items() if "model" in m}
+    run = TestRun(TEST_SEEDS.start, seed=0, workers=2, progress=False)
+    again = ground_test(tmp_path, models, trials=TINY["trials"], seconds=TINY["trial_seconds"],
+                        run=run)  # fmt: skip
+    demo_rows = [r for world in demo.TRIAL_WORLDS for r in s["trials"][world]["rows"]]
+    assert json.loads(json.dumps(again["rows"])) == demo_rows
+    for r in demo_rows:
+        assert set(r["baselines"]) == {"standstill", "spin", "forward", "flow-balance",
+                                       "vff (expert)"}  # fmt: skip
+        assert r["baselines"]["standstill"]["k"] == 0 and r["baselines"]["spin"]["k"] == 0
+        assert r["value"]["low"] <= r["value"]["rate"] <= r["value"]["high"]
+    assert all(r.spec.world_seed in TEST_SEEDS for rs in again["results"].values() for r in rs)
+    assert (tmp_path / "success.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (./setup.sh)")
+def test_the_report_renders_its_tables_and_pictures_in_a_browser(tiny_demo):
+    from playwright.sync_api import sync_playwright
+
+    out, s = tiny_demo
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync", "--no-first-run"],
+        )  # fmt: skip
+        try:
+            page = browser.new_page()
+            page.goto((out / "report.html").as_uri())
+            rows = page.eval_on_selector_all("table.figures tbody tr", "rs => rs.length")
+            assert rows == len(s["rows"])
+            tables = page.eval_on_selector_all("table.figures", "ts => ts.length")
+            assert tables == 3  # flow, mrf, fumebot
+            cells = page.eval_on_selector_all(
+                "table.figures tbody tr td:nth-child(6)", "cs => cs.map(c => c.textContent)"
+            )
+            assert set(cells) <= {"met", "not met", "–"} and "not met" in cells
+            page.wait_for_function("[...document.images].every(i => i.complete)", timeout=10_000)
+            widths = page.eval_on_selector_all("img", "is => is.map(i => i.naturalWidth)")
+            n_pictures = sum(len(f) for f in s["figures"].values())
+            assert len(widths) == n_pictures >= 5 and all(w > 100 for w in widths)
+        finally:
+            browser.close()
+
+
+def test_every_stage_trains_on_development_seeds_and_tests_on_test_seeds(tmp_path, monkeypatch):
+    """The command's wiring (its test stages run for real in `visavoid demo`'s tests, above):
+    what is collected and trained where, and which test stage gets which model."""
+    from visavoid.cli import collect, collect_keys, train
+
+    calls = []
+    monkeypatch.setattr(collect, "run", lambda cfg: calls.append(("collect", cfg)))
+    monkeypatch.setattr(collect_keys, "run", lambda cfg: calls.append(("keys", cfg)) or {
+        "episodes": 5, "frames": 1, "keys": [0, 1, 0], "outcomes": {}})  # fmt: skip
+    reports = {"nnoa": {"test_within_5": 0.9, "test_samples": 10, "epochs": 3}, "mrf": {},
+               "cnn": {"test_accuracy": 0.9, "test_accuracy_repeat_previous_key": 0.95,
+                       "test_accuracy_always_w": 0.8, "test_frames": 100}}  # fmt: skip
+    monkeypatch.setattr(train, "run", lambda cfg: calls.append(("train", cfg)) or reports[
+        cfg.model])  # fmt: skip
+    seen = {}
+
+    def stage(name):
+        def fake(out, models, **kw):
+            seen[name] = (models, kw)
+            return {"rows": [], "figures": [], "results": {}}
+
+        return fake
+
+    monkeypatch.setattr(benchmark, "ground_test", stage("ground"))
+    monkeypatch.setattr(benchmark, "course_test", stage("course"))
+    monkeypatch.setattr(benchmark, "aerial_test", stage("aerial"))
+    monkeypatch.setattr(benchmark, "table_one_rows", lambda report: [])
+    cfg = benchmark.Config(systems="flow,mrf,fumebot", out=tmp_path / "b", test_seed=91_000,
+                           progress=False)  # fmt: skip
+    results = benchmark.run(cfg, scale=benchmark.SCALES["smoke"])
+    kinds = [k for k, _ in calls]
+    assert kinds == ["collect", "train", "train", "train", "keys", "train"]
+    assert calls[4][1].world_seed == 0  # the operator drives development seeds
+    assert calls[3][1].model == "mrf" and seen["aerial"][1]["run"].test_seed == 91_000
+    assert [c.recovery for k, c in calls if k == "train" and c.model == "nnoa"] == [False, True]
+    models, kw = seen["ground"]
+    assert set(models) == {"nnoa", "nnoa-recovery"} and kw["run"].test_seed == 91_000
+    models, kw = seen["course"]
+    assert set(models) == {"cnn"} and kw["tests"] == ["corridor-a", "corridor-b", "corridor-c"]
+    figures = [r["figure"] for r in results["rows"]]
+    assert figures == ["nnoa: test samples within ±5 °/s of the expert",
+                       "nnoa-recovery: test samples within ±5 °/s of the expert",
+                       "cnn: key accuracy on held-out drives"]  # fmt: skip
+
+
+def test_bad_options_fail_before_anything_runs(tmp_path, capsys):
+    assert main(["benchmark", "--test-seed", "500", "--out", str(tmp_path / "a")]) == 2
+    assert "development or validation seed" in capsys.readouterr().err
+    assert main(["benchmark", "--systems", "flow,nope", "--out", str(tmp_path / "b")]) == 2
+    assert "--systems takes some of flow, mrf, fumebot" in capsys.readouterr().err
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "results.json").write_text("{}")
+    assert main(["benchmark", "--out", str(tmp_path / "c")]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
