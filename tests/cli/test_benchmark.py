@@ -4,6 +4,7 @@ in a browser."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 
@@ -98,16 +99,29 @@ def test_every_stage_trains_on_development_seeds_and_tests_on_test_seeds(tmp_pat
     monkeypatch.setattr(benchmark, "course_test", stage("course"))
     monkeypatch.setattr(benchmark, "aerial_test", stage("aerial"))
     monkeypatch.setattr(benchmark, "table_one_rows", lambda report: [])
+    monkeypatch.setattr(benchmark, "save_table_one", lambda path, report: path)
     cfg = benchmark.Config(systems="flow,mrf,fumebot", out=tmp_path / "b", test_seed=91_000,
                            progress=False)  # fmt: skip
-    results = benchmark.run(cfg, scale=benchmark.SCALES["smoke"])
+    scale = dataclasses.replace(benchmark.SCALES["smoke"], flow_rounds=2, flow_round_samples=50)
+    results = benchmark.run(cfg, scale=scale)
     kinds = [k for k, _ in calls]
-    assert kinds == ["collect", "train", "train", "train", "keys", "train"]
-    assert calls[4][1].world_seed == 0  # the operator drives development seeds
-    assert calls[3][1].model == "mrf" and seen["aerial"][1]["run"].test_seed == 91_000
-    assert [c.recovery for k, c in calls if k == "train" and c.model == "nnoa"] == [False, True]
+    assert kinds == ["collect", "train", "train",  # the expert's samples, both networks
+                     "collect", "train", "train",  # round 1: faithful drives, both retrain
+                     "collect", "train",  # round 2: the recovery network drives, it retrains
+                     "train", "keys", "train"]  # fmt: skip
+    rounds = [c for k, c in calls if k == "collect"][1:]
+    assert [str(c.driver).rsplit("/", 1)[-1] for c in rounds] == ["nnoa", "nnoa-recovery-r1"]
+    assert rounds[1].driver_options == {"driver.recovery_votes": "3"}
+    assert all(c.test_samples == 0 and c.train_samples == 50 for c in rounds)
+    final = [c for k, c in calls if k == "train" and c.model == "nnoa"][-1]
+    assert final.recovery and final.extra.count(",") == 1 and final.extra_weight == 4.5
+    assert calls[9][1].world_seed == 0  # the operator drives development seeds
+    assert calls[8][1].model == "mrf" and seen["aerial"][1]["run"].test_seed == 91_000
+    assert [c.recovery for k, c in calls if k == "train" and c.model == "nnoa"] == [
+        False, True, False, True, True]  # fmt: skip
     models, kw = seen["ground"]
     assert set(models) == {"nnoa", "nnoa-recovery"} and kw["run"].test_seed == 91_000
+    assert models["nnoa-recovery"].endswith("nnoa-recovery-r2")  # the last round's network
     models, kw = seen["course"]
     assert set(models) == {"cnn"} and kw["tests"] == ["corridor-a", "corridor-b", "corridor-c"]
     figures = [r["figure"] for r in results["rows"]]

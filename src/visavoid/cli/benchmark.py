@@ -37,12 +37,14 @@ from pathlib import Path
 from visavoid.cli._args import check_workers, opt, progress_opt, seed_opt, workers_opt
 from visavoid.errors import ConfigError, OutputExistsError
 from visavoid.evaluation.benchmark import (
+    RECOVERY_OPTIONS,
     TestRun,
     aerial_test,
     cnn_rows,
     course_test,
     ground_test,
     nnoa_rows,
+    save_table_one,
     table_one_rows,
 )
 from visavoid.evaluation.protocol import TEST_SEEDS, VALIDATION_SEEDS
@@ -66,6 +68,8 @@ class Scale:
     cnn_seconds: float
     course_trials: int  # per course test
     course_tests: str
+    flow_rounds: int = 0  # aggregation rounds: the network drives, the expert labels
+    flow_round_samples: int = 0  # usable samples collected in each round
 
 
 SCALES = {
@@ -73,7 +77,8 @@ SCALES = {
                    "corridor-a,corridor-b,corridor-c"),
     "small": Scale(6000, 1500, 60.0, 500, 10, 60.0, 120, 10, 12, 8, 60.0, 4,
                    "corridor-a,corridor-b,corridor-c"),
-    "paper": Scale(90000, 17000, 60.0, 500, 50, 60.0, 600, 50, 60, 15, 60.0, 20, "all"),
+    "paper": Scale(90000, 17000, 60.0, 500, 50, 60.0, 600, 50, 60, 15, 60.0, 20, "all",
+                   flow_rounds=3, flow_round_samples=20000),
 }  # fmt: skip
 #: every system's stage, in the order they run
 SYSTEM_NAMES = ("flow", "mrf", "fumebot")
@@ -193,18 +198,39 @@ def _flow(cfg: Config, scale: Scale) -> dict:
                        progress=cfg.progress)
     )  # fmt: skip
     models, reports = {}, {}
-    for name, recovery in (("nnoa", False), ("nnoa-recovery", True)):
-        models[name] = root / "models" / name
-        reports[name] = train.run(
-            train.Config(model="nnoa", data=data, out=models[name], recovery=recovery,
-                         max_epochs=scale.max_epochs, seed=cfg.seed)
+
+    def fit(label: str, name: str, recovery: bool, extra: list[str], weight: float) -> None:
+        models[label] = root / "models" / name
+        more = {"extra": ",".join(extra), "extra_weight": weight} if extra else {}
+        reports[label] = train.run(
+            train.Config(model="nnoa", data=data, out=models[label], recovery=recovery,
+                         max_epochs=scale.max_epochs, seed=cfg.seed, **more)
         )  # fmt: skip
+
+    fit("nnoa", "nnoa", False, [], 1.0)
+    fit("nnoa-recovery", "nnoa-recovery", True, [], 1.0)
+    rounds: list[str] = []
+    for r in range(1, scale.flow_rounds + 1):
+        # the recipe's rounds (bench/nnoa_recipe.sh): the faithful network drives round 1,
+        # the recovery network (three votes) the later ones; the expert labels every state
+        driver = models["nnoa" if r == 1 else "nnoa-recovery"]
+        options = {} if r == 1 else {f"driver.{k}": str(v) for k, v in RECOVERY_OPTIONS.items()}
+        rounds.append(str(root / f"round-{r}"))
+        collect.run(
+            collect.Config(out=Path(rounds[-1]), train_samples=scale.flow_round_samples,
+                           test_samples=0, seconds=scale.collect_seconds, backend="dis",
+                           workers=cfg.workers, seed=cfg.seed + 10 + r, driver=driver,
+                           driver_options=options, progress=cfg.progress)
+        )  # fmt: skip
+        if r == 1:  # the faithful network learns round 1, weighted 3 to 1, as in the recipe
+            fit("nnoa", "nnoa-r1", False, rounds[:1], 3.0)
+        fit("nnoa-recovery", f"nnoa-recovery-r{r}", True, rounds, 4.5)
     done = ground_test(root, {k: str(v) for k, v in models.items()},
                        trials=scale.ground_trials, seconds=scale.ground_seconds,
                        run=_run(cfg))  # fmt: skip
     done["rows"] += nnoa_rows(reports)
     done["trials"] = [r.summary() for rs in done.pop("results").values() for r in rs]
-    return {**done, "models": {k: str(v) for k, v in models.items()}}
+    return {**done, "models": {k: str(v) for k, v in models.items()}, "rounds": rounds}
 
 
 def _mrf(cfg: Config, scale: Scale) -> dict:
@@ -218,6 +244,12 @@ def _mrf(cfg: Config, scale: Scale) -> dict:
                                     seed=cfg.seed))  # fmt: skip
     done = aerial_test(root, str(model), trials=scale.aerial_trials, run=_run(cfg))
     done["rows"] += table_one_rows(report)
+    done["figures"].append(
+        (
+            "Table I: precision and recall per class, over all test images",
+            str(save_table_one(root / "table_one.png", report)),
+        )
+    )
     done["figures"] += [("Figure 6: precision and recall over the 3x5 cells", f)
                         for f in report.get("figures", [])[:1]]  # fmt: skip
     return {**done, "model": str(model), "report": report}

@@ -500,7 +500,7 @@ def _mrf(cfg: Config) -> dict:
     choice."""
     from visavoid.cli import train
     from visavoid.evaluation.aerial_trials import comparison_markdown
-    from visavoid.evaluation.benchmark import aerial_test, table_one_rows
+    from visavoid.evaluation.benchmark import aerial_test, save_table_one, table_one_rows
 
     model = cfg.out / "models" / "mrf"
     report = train.run(train.Config(model="mrf", out=model, images=cfg.mrf_images, seed=cfg.seed))
@@ -514,8 +514,11 @@ def _mrf(cfg: Config) -> dict:
         (folder / f"{name}.md").write_text(comparison_markdown(comparison) + "\n")
         trials[name] = {"table": comparison["table"], "protocol": comparison["protocol"],
                         "results": str(path)}  # fmt: skip
+    bars = save_table_one(folder / "table_one.png", report)
+    figures = [*done["figures"], ("Table I: precision and recall per class, over all test "
+                                  "images", str(bars))]  # fmt: skip
     return {"model": str(model), "report": report, "trials": trials,
-            "rows": done["rows"] + table_one_rows(report), "figures": done["figures"]}  # fmt: skip
+            "rows": done["rows"] + table_one_rows(report), "figures": figures}  # fmt: skip
 
 
 def _cnn(cfg: Config) -> dict:

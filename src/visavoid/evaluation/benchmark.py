@@ -232,6 +232,19 @@ def _pr(cell: dict) -> str:
     return f"{100 * cell['precision']:.1f} / {100 * cell['recall']:.1f} %"
 
 
+def save_table_one(path: Path, report: dict) -> Path:
+    """Table I over all test images as bars: the full MRF beside local-only and chance."""
+    from visavoid.evaluation.plots import save_precision_recall
+
+    table = {k: report["table"][k] for k in ("full MRF (bp)", "local only", "chance")
+             if k in report["table"]}  # fmt: skip
+    return save_precision_recall(
+        path, table, [*report["classes"], "average", "any"],
+        title=f"Table I over all {report['test_images']} test images (instances never "
+              "trained or chosen on)",
+    )  # fmt: skip
+
+
 def table_one_rows(report: dict) -> list[dict]:
     """Table I (the region model's test images, from `visavoid train mrf`'s report):
     precision / recall over all test images, the headline, beside local-only and chance;
@@ -364,5 +377,6 @@ __all__ = [
     "ground_test",
     "nnoa_rows",
     "save_success",
+    "save_table_one",
     "table_one_rows",
 ]

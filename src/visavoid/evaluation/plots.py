@@ -199,6 +199,32 @@ def save_rates(
     return _save(fig, path)
 
 
+def save_precision_recall(path: str | Path, table: dict[str, dict], columns, *, title: str) -> Path:
+    """Write a PNG of Table I as bars: per column (a class, "average", "any") the precision
+    and the recall of each row of `table` (row -> column -> {"precision", "recall"})."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    columns = [c for c in columns if all(c in r for r in table.values())]
+    rows = list(table)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=110, sharey=True)
+    width = 0.8 / max(len(rows), 1)
+    for ax, key in zip(axes, ("precision", "recall"), strict=True):
+        for i, name in enumerate(rows):
+            values = [100 * table[name][c][key] for c in columns]
+            ax.bar(np.arange(len(columns)) + (i - (len(rows) - 1) / 2) * width, values,
+                   width, label=name)  # fmt: skip
+        ax.set_xticks(range(len(columns)), columns, fontsize=8)
+        ax.set_title(key, fontsize=10)
+        ax.set_ylim(0, 100)
+    axes[0].set_ylabel("%")
+    axes[1].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
 def _save(fig, path: str | Path) -> Path:
     """Lay out, write and close a figure; missing folders are made."""
     import matplotlib.pyplot as plt
