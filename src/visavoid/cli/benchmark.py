@@ -114,9 +114,7 @@ def _systems(cfg: Config) -> list[str]:
 def _check(cfg: Config) -> list[str]:
     check_workers(cfg.workers)
     systems = _systems(cfg)
-    if cfg.test_seed < 0:
-        raise ConfigError(f"--test-seed must be at least 0. Got {cfg.test_seed}.")
-    if cfg.test_seed in VALIDATION_SEEDS or cfg.test_seed < VALIDATION_SEEDS.start:
+    if cfg.test_seed < VALIDATION_SEEDS.stop:
         raise ConfigError(
             f"--test-seed {cfg.test_seed} is a development or validation seed (below "
             f"{VALIDATION_SEEDS.stop}): test figures need layouts no choice was made on; use "

@@ -200,7 +200,7 @@ def run(cfg: Config) -> dict:
     seconds["train"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    summary["trials"], lab_results = _trials(cfg, summary["models"])
+    summary["trials"], lab_results, ground_figures = _trials(cfg, summary["models"])
     seconds["trials"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -223,7 +223,7 @@ def run(cfg: Config) -> dict:
 
     summary["stage_seconds"] = {k: round(v, 1) for k, v in seconds.items()}
     summary["seconds"] = round(time.perf_counter() - t_start, 1)
-    summary["rows"], summary["figures"] = _benchmark_rows(cfg, summary)
+    summary["rows"], summary["figures"] = _benchmark_rows(summary, ground_figures)
     summary["command"], summary["test_seed"] = _command(cfg), cfg.world_seed
     summary["report"] = str(
         write_report(
@@ -257,20 +257,15 @@ def _command(cfg: Config) -> str:
     return " ".join(parts)
 
 
-def _benchmark_rows(cfg: Config, s: dict) -> tuple[list, dict]:
+def _benchmark_rows(s: dict, ground_figures: list) -> tuple[list, dict]:
     """The benchmark's rows and pictures of this run: the ground trials of both worlds and
     the networks' offline figures, then the MRF's and the CNN's stages when they ran."""
-    from visavoid.evaluation.benchmark import nnoa_rows, save_success
+    from visavoid.evaluation.benchmark import nnoa_rows
 
     networks = {name: m for name, m in s["models"].items() if "model" in m}
     rows = [r for world in TRIAL_WORLDS for r in s["trials"][world]["rows"]]
     rows += nnoa_rows(networks)
-    bars = save_success(cfg.out / "eval" / "success.png",
-                        {w: s["trials"][w]["summary"] for w in TRIAL_WORLDS}, networks)  # fmt: skip
-    figures = {"flow": [("ground trials: success per policy (the networks in colour)",
-                         str(bars)),
-                        ("lab: the first test start, every policy's path",
-                         s["trials"]["lab"]["maps"][0])]}  # fmt: skip
+    figures = {"flow": ground_figures}
     if "mrf" in s:
         rows += s["mrf"]["rows"]
         figures["mrf"] = s["mrf"]["figures"] + [
@@ -387,78 +382,35 @@ def _test_run(cfg: Config):
     return TestRun(cfg.world_seed, cfg.seed, cfg.workers, cfg.progress)
 
 
-def _trials(cfg: Config, models: dict) -> tuple[dict, list]:
-    """The benchmark's ground trials (`visavoid.evaluation.benchmark`): both networks and
-    the baselines from the same starts in both worlds (one pool), scored against the VFF
-    expert; results.json and maps per world. Returns the summary per world (with the
-    benchmark's rows) and the lab results."""
-    from visavoid.evaluation.benchmark import ground_entries, ground_rows, ground_specs
-    from visavoid.evaluation.plots import save_paths
-    from visavoid.evaluation.trials import run_trials, summarize
-    from visavoid.sim.worlds import make_world
+def _trials(cfg: Config, models: dict) -> tuple[dict, list, list]:
+    """The benchmark's ground stage (`visavoid.evaluation.benchmark.ground_test`): both
+    networks and the baselines from the same starts in both worlds, scored against the VFF
+    expert; results.json and up to three maps per world. Returns the summary per world
+    (with its benchmark rows), the lab results and the stage's pictures."""
+    from visavoid.evaluation.benchmark import ground_test
 
     networks = {name: m["model"] for name, m in models.items() if "model" in m}
-    entries = ground_entries(networks)
     run = _test_run(cfg)
-    specs = {w: ground_specs(entries, world=w, trials=cfg.trials, seconds=cfg.trial_seconds,
-                             run=run) for w in TRIAL_WORLDS}  # fmt: skip
-    flat = [s for w in TRIAL_WORLDS for s in specs[w]]
-    results = run_trials(flat, workers=cfg.workers, progress=cfg.progress, reference=True)
-    out, lab = {}, []
-    start = 0
+    done = ground_test(cfg.out / "eval", networks, trials=cfg.trials,
+                       seconds=cfg.trial_seconds, run=run, maps=3)  # fmt: skip
+    out = {}
     for world in TRIAL_WORLDS:
-        rs = results[start : start + len(specs[world])]
-        start += len(specs[world])
-        folder = cfg.out / "eval" / world
-        folder.mkdir(parents=True, exist_ok=True)
-        table = summarize(rs)
-        first_seed = run.world_seed(world)
-        (folder / "results.json").write_text(
-            json.dumps(
-                {
-                    "world": world,
-                    "world_seed": first_seed,
-                    "trials": cfg.trials,
-                    "seconds": cfg.trial_seconds,
-                    "summary": table,
-                    "results": [r.summary() for r in rs],
-                },
-                indent=1,
-            )
-            + "\n"
-        )
-        n_pol = len(table)
-        maps = []
-        for k in range(min(3, cfg.trials)):
-            group = rs[k * n_pol : (k + 1) * n_pol]
-            spec = group[0].spec
-            maps.append(
-                str(
-                    save_paths(
-                        folder / f"paths_{k:02d}.png",
-                        make_world(spec.world, spec.world_seed),
-                        {r.spec.name: r.path for r in group},
-                        collisions={r.spec.name: r.collided for r in group},
-                        title=f"{world} (test seed {spec.world_seed}), trial {k}: "
-                        + ", ".join(
-                            f"{r.spec.name} {'hit' if r.collided else 'clear'}" for r in group
-                        ),
-                    )
-                )
-            )
+        table, folder = done["tables"][world], cfg.out / "eval" / world
+        record = {"world": world, "world_seed": run.world_seed(world), "trials": cfg.trials,
+                  "seconds": cfg.trial_seconds, "summary": table,
+                  "results": [r.summary() for r in done["results"][world]]}  # fmt: skip
+        (folder / "results.json").write_text(json.dumps(record, indent=1) + "\n")
         out[world] = {
-            "world_seed": first_seed,
+            "world_seed": run.world_seed(world),
             "trials": cfg.trials,
             "seconds": cfg.trial_seconds,
             "summary": table,
             "modes": {n: row["modes"] for n, row in table.items()},
-            "rows": ground_rows(world, table, networks),
+            "rows": done["world_rows"][world],
             "results": str(folder / "results.json"),
-            "maps": maps,
+            "maps": done["maps"][world],
         }
-        if world == "lab":
-            lab = rs
-    return out, lab
+    return out, done["results"]["lab"], done["figures"]
 
 
 def _analyze(cfg: Config) -> dict:

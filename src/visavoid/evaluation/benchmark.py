@@ -122,11 +122,23 @@ def ground_rows(world: str, table: dict, networks) -> list[dict]:
 
 
 def ground_test(
-    out: Path, models: dict[str, str], *, trials: int, seconds: float, run: TestRun
+    out: Path,
+    models: dict[str, str],
+    *,
+    trials: int,
+    seconds: float,
+    run: TestRun,
+    maps: int = 1,
 ) -> dict:
     """The networks of `models` (label -> NNOA model path) and the ground baselines from the
-    same starts in `GROUND_WORLDS`, scored against the VFF expert; maps and a bar chart in
-    `out`. Returns rows, figures, the table per world and the results themselves."""
+    same starts in `GROUND_WORLDS`, scored against the VFF expert; a bar chart in `out` and,
+    in `out/WORLD`, a map of every policy's path from each of the first `maps` starts.
+
+    Returns:
+        {"rows": the rows of both worlds, "world_rows": world -> its rows, "figures",
+        "tables": world -> `summarize` table, "maps": world -> map files, "results":
+        world -> its `TrialResult`s, grouped by start}.
+    """
     from visavoid.evaluation.plots import save_paths
     from visavoid.evaluation.trials import run_trials, summarize
     from visavoid.sim.worlds import make_world
@@ -136,21 +148,32 @@ def ground_test(
              for w in GROUND_WORLDS}  # fmt: skip
     flat = [s for w in GROUND_WORLDS for s in specs[w]]
     results = run_trials(flat, workers=run.workers, progress=run.progress, reference=True)
-    tables, figures, rows, per_world = {}, [], [], {}
+    done = {"rows": [], "world_rows": {}, "figures": [], "tables": {}, "maps": {},
+            "results": {}}  # fmt: skip
     for world in GROUND_WORLDS:
-        per_world[world] = rs = [r for r in results if r.spec.world == world]
-        tables[world] = table = summarize(rs)
-        first = rs[: len(entries)]
-        w_seed = first[0].spec.world_seed
-        picture = save_paths(out / f"paths_{world}.png", make_world(world, w_seed),
-                             {r.spec.name: r.path for r in first},
-                             collisions={r.spec.name: r.collided for r in first},
-                             title=f"{world} (test seed {w_seed}): the first start")  # fmt: skip
-        figures.append((f"{world}: the first test start, every policy's path", str(picture)))
-        rows += ground_rows(world, table, models)
-    figures.insert(0, ("ground trials: success per policy (the networks in colour)",
-                       str(save_success(out / "success.png", tables, models))))  # fmt: skip
-    return {"rows": rows, "figures": figures, "tables": tables, "results": per_world}
+        done["results"][world] = rs = [r for r in results if r.spec.world == world]
+        done["tables"][world] = table = summarize(rs)
+        done["world_rows"][world] = ground_rows(world, table, models)
+        done["rows"] += done["world_rows"][world]
+        done["maps"][world] = []
+        for k in range(min(maps, trials)):
+            group = rs[k * len(entries) : (k + 1) * len(entries)]
+            w_seed = group[0].spec.world_seed
+            ends = ", ".join(f"{r.spec.name} {'hit' if r.collided else 'clear'}" for r in group)
+            picture = save_paths(
+                out / world / f"paths_{k:02d}.png",
+                make_world(world, w_seed),
+                {r.spec.name: r.path for r in group},
+                collisions={r.spec.name: r.collided for r in group},
+                title=f"{world} (test seed {w_seed}), trial {k}: {ends}",
+            )
+            done["maps"][world].append(str(picture))
+        done["figures"].append((f"{world}: the first test start, every policy's path",
+                                done["maps"][world][0]))  # fmt: skip
+    bars = save_success(out / "success.png", done["tables"], models)
+    done["figures"].insert(0, ("ground trials: success per policy (the networks in colour)",
+                               str(bars)))  # fmt: skip
+    return done
 
 
 def save_success(path: Path, tables: dict[str, dict], networks) -> Path:

@@ -25,9 +25,6 @@ TRAIN_SEEDS = range(0, 50_000)
 VALIDATION_SEEDS = range(50_000, 60_000)
 #: world seeds reserved for the benchmark's test figures
 TEST_SEEDS = range(90_000, 100_000)
-#: the first seed of each split
-FIRST_SEED = {"train": TRAIN_SEEDS.start, "validation": VALIDATION_SEEDS.start,
-              "test": TEST_SEEDS.start}  # fmt: skip
 
 
 def split_of(world_seed: int) -> str:
@@ -98,7 +95,6 @@ def format_rate(r: dict) -> str:
 
 
 __all__ = [
-    "FIRST_SEED",
     "TEST_SEEDS",
     "TRAIN_SEEDS",
     "VALIDATION_SEEDS",

@@ -414,9 +414,12 @@ class CNNPilot:
         progress=False,
         on_epoch=None,
         resume=None,
+        validation: bool = False,
     ):
         """Train on the samples `train_idx` of `train` (all by default), balanced per
-        `balance`; report accuracy on the samples `test_idx` of `test` per epoch. Past
+        `balance`; report accuracy on the samples `test_idx` of `test` per epoch. With
+        `validation`, `test` is a validation set: each record holds `val_accuracy`, and the
+        pilot ends with the weights of its best epoch (`cnn_train.fit_on_validation`). Past
         frames of the memory models come from the whole arrays, so a split by frames
         (the paper's) passes the same samples twice with disjoint indices. `on_epoch(self,
         record)` runs after every epoch (to save a long run as it goes, with `save` and
@@ -434,7 +437,8 @@ class CNNPilot:
         if resume is not None:
             run.resume(resume)
         self._training = run
-        run.run(test, test_idx=test_idx, progress=progress, on_epoch=on_epoch)
+        run.run(test, test_idx=test_idx, progress=progress, on_epoch=on_epoch,
+                validation=validation)  # fmt: skip
         return self
 
     def save_training_state(self, path) -> Path:

@@ -154,12 +154,9 @@ def fit_on_validation(
     Raises:
         CheckpointError: as `CNNPilot.fit`, and a `resume` run saved without validation.
     """
-    run = TrainingRun(pilot, train, train_idx=train_idx)
-    if resume is not None:
-        run.resume(resume)
-    pilot._training = run  # what `CNNPilot.save_training_state` saves
-    run.run(val, progress=progress, on_epoch=on_epoch, validation=True)
-    return run.best["epoch"]
+    pilot.fit(train, val, train_idx=train_idx, progress=progress, on_epoch=on_epoch,
+              resume=resume, validation=True)  # fmt: skip
+    return pilot._training.best["epoch"]
 
 
 def ray_loss(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
