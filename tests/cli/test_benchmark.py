@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 from tests.cli.helpers import TINY
@@ -98,10 +99,12 @@ def test_every_stage_trains_on_development_seeds_and_tests_on_test_seeds(tmp_pat
     monkeypatch.setattr(benchmark, "ground_test", stage("ground"))
     monkeypatch.setattr(benchmark, "course_test", stage("course"))
     monkeypatch.setattr(benchmark, "aerial_test", stage("aerial"))
+    monkeypatch.setattr(benchmark, "real_test", stage("real"))
     monkeypatch.setattr(benchmark, "table_one_rows", lambda report: [])
     monkeypatch.setattr(benchmark, "save_table_one", lambda path, report: path)
+    (tmp_path / "real").mkdir()
     cfg = benchmark.Config(systems="flow,mrf,fumebot", out=tmp_path / "b", test_seed=91_000,
-                           progress=False)  # fmt: skip
+                           real=str(tmp_path / "real"), progress=False)  # fmt: skip
     scale = dataclasses.replace(benchmark.SCALES["smoke"], flow_rounds=2, flow_round_samples=50)
     results = benchmark.run(cfg, scale=scale)
     kinds = [k for k, _ in calls]
@@ -124,6 +127,11 @@ def test_every_stage_trains_on_development_seeds_and_tests_on_test_seeds(tmp_pat
     assert models["nnoa-recovery"].endswith("nnoa-recovery-r2")  # the last round's network
     models, kw = seen["course"]
     assert set(models) == {"cnn"} and kw["tests"] == ["corridor-a", "corridor-b", "corridor-c"]
+    # the real photos are scored by the simulator-trained single-image models, once trained
+    models, kw = seen["real"]
+    assert models == {"cnn": str(tmp_path / "b/fumebot/models/cnn"),
+                      "mrf": str(tmp_path / "b/mrf/models/mrf")}  # fmt: skip
+    assert kw["root"] == tmp_path / "real" and "--real" in results["command"]
     figures = [r["figure"] for r in results["rows"]]
     assert figures == ["nnoa: test samples within ±5 °/s of the expert",
                        "nnoa-recovery: test samples within ±5 °/s of the expert",
@@ -135,8 +143,63 @@ def test_bad_options_fail_before_anything_runs(tmp_path, capsys):
     assert "development or validation seed" in capsys.readouterr().err
     assert main(["benchmark", "--systems", "flow,nope", "--out", str(tmp_path / "b")]) == 2
     assert "--systems takes some of flow, mrf, fumebot" in capsys.readouterr().err
+    assert main(["benchmark", "--real", str(tmp_path / "nope"), "--out", str(tmp_path / "d")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
     (tmp_path / "c").mkdir()
     (tmp_path / "c" / "results.json").write_text("{}")
     assert main(["benchmark", "--out", str(tmp_path / "c")]) == 2
     assert "already exists" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_the_real_images_stage_scores_the_simulator_models(tmp_path):
+    """The benchmark's real-images section on a CNN and a region model (tiny stand-ins for
+    the simulator-trained ones), on a few of the shared real photos (the JetBot and CamVid
+    layouts)."""
+    from tests.cli.test_mrf_fine_tune_cli import striped_pole_model
+    from tests.conftest import SHARED_DATA
+    from tests.fumebot.test_cnn import _learnable
+
+    from visavoid.evaluation.benchmark import CAMVID_VAL_DIR, JETBOT_DIR, real_test
+    from visavoid.fumebot.cnn import CNNPilot
+
+    jetbot, camvid = SHARED_DATA / JETBOT_DIR, SHARED_DATA / CAMVID_VAL_DIR
+    if not (jetbot.is_dir() and camvid.is_dir()):
+        pytest.skip(f"real photos not found at {SHARED_DATA} (see ../shared/data/README.md)")
+    root = tmp_path / "real"
+    for label in ("blocked", "free"):  # 4 photos of each: a fast, real check
+        (root / JETBOT_DIR / label).mkdir(parents=True)
+        for f in sorted(p for p in (jetbot / label).iterdir() if p.is_file())[:4]:
+            shutil.copy(f, root / JETBOT_DIR / label / f.name)
+    (root / JETBOT_DIR / "free" / "empty.jpg").write_bytes(b"")  # counted, not scored
+    images = root / CAMVID_VAL_DIR
+    images.mkdir(parents=True)
+    images.with_name("valannot").mkdir()
+    for f in sorted(p for p in camvid.iterdir() if p.is_file())[:3]:
+        shutil.copy(f, images / f.name)
+        shutil.copy(camvid.with_name("valannot") / f.name, images.with_name("valannot") / f.name)
+    CNNPilot("small", epochs=1).fit(_learnable(n_episodes=2, n=20)).save(tmp_path / "cnn")
+    models = {"cnn": str(tmp_path / "cnn"), "mrf": str(striped_pole_model(tmp_path / "mrf"))}
+    part = real_test(tmp_path / "out", models, root=root)
+    assert not part["skipped"] and set(part["scores"]) == {"cnn-jetbot", "mrf-jetbot",
+                                                             "mrf-camvid"}  # fmt: skip
+    figures = [r["figure"] for r in part["rows"]]
+    assert sum("ROC AUC" in f for f in figures) == 2 and sum("CamVid" in f for f in figures) == 1
+    for r in part["rows"]:
+        if "ROC AUC" in r["figure"]:
+            assert 0 <= r["value"] <= 1 and r["baselines"]["chance"] == 0.5
+            assert set(r["baselines"]) == {"chance", "no model: darker photo",
+                                           "no model: darker lower half"}  # fmt: skip
+            assert r["met"] == (r["value"] >= 0.9) and "1 broken" in r["note"]
+        if "accuracy" in r["figure"]:
+            assert r["value"]["n"] == 8 and r["baselines"]["always the larger class"]["k"] == 4
+    share = part["scores"]["mrf-camvid"]["obstacle_share"]
+    assert 0 < share < 1
+    for _, file in part["figures"]:
+        assert Path(file).stat().st_size > 1000
+    assert (tmp_path / "out" / "cnn-jetbot" / "report.html").exists()
+    # a missing set is skipped, and said so
+    shutil.rmtree(images)
+    part = real_test(tmp_path / "out2", {"mrf": models["mrf"]}, root=root)
+    assert len(part["skipped"]) == 1 and "not found" in part["skipped"][0]
+    assert not any("CamVid" in r["figure"] for r in part["rows"])

@@ -74,3 +74,18 @@ def test_the_page_escapes_text_links_pictures_relatively_and_marks_targets(tmp_p
     assert cell(None) == "–" and cell(0.12345) == "0.123"
     with pytest.raises(ValueError, match="Unknown system"):
         row("nope", "x", 1)
+
+
+def test_table_one_bars_draw_undefined_values_as_marks(tmp_path):
+    import matplotlib.image
+
+    from visavoid.evaluation.plots import save_precision_recall
+
+    table = {
+        "full MRF": {"pole": {"precision": None, "recall": 0.0},
+                     "tree": {"precision": 0.5, "recall": 0.9}},
+        "local only": {"pole": {"precision": 0.2, "recall": None},
+                       "tree": {"precision": 0.4, "recall": 0.8}},
+    }  # fmt: skip
+    path = save_precision_recall(tmp_path / "t.png", table, ["pole", "tree", "any"], title="t")
+    assert matplotlib.image.imread(path).shape[1] > 500  # "any" is in no row: left out

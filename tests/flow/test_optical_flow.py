@@ -1,9 +1,12 @@
-"""Optical flow of the rig: known shifts, grid order, Middlebury, rendered motion, mirroring."""
+"""Optical flow of the rig: known shifts, the checks, grid order, Middlebury, rendered motion,
+mirroring."""
 
 from __future__ import annotations
 
 import itertools
+import json
 import math
+from dataclasses import asdict
 
 import cv2
 import numpy as np
@@ -17,7 +20,9 @@ from visavoid.flow.optical_flow import (
     mirror_features,
     mirror_field,
     mirror_heading,
+    pyramid_reach_px,
 )
+from visavoid.flow.samples import sample_meta
 from visavoid.robot import Command
 from visavoid.robot.specs import CameraConfig, PioneerConfig
 from visavoid.sim.sim_robot import make_sim_robot
@@ -86,8 +91,10 @@ def test_lk_recovers_a_known_shift():
         # interior: windows inside the crop in both frames (the border ones see new content)
         interior = field.raw[cam.name][5:-5, 5:-5]
         np.testing.assert_allclose(interior, np.broadcast_to(SHIFT, interior.shape), atol=0.05)
+        assert field.status[cam.name][5:-5, 5:-5].all()
     np.testing.assert_allclose(np.median(field.vectors.reshape(-1, 2), 0), SHIFT, atol=0.02)
-    assert field.unmatched == 0
+    # only border points, whose windows see content that moved in, may fail the fb check
+    assert field.unmatched < 20
 
 
 def test_dis_recovers_a_known_shift():
@@ -103,10 +110,10 @@ def test_dis_recovers_a_known_shift():
 @pytest.mark.parametrize(
     ("config", "at_least"),
     [
-        (FlowConfig(), 150),  # LK status alone: the paper's rejection threshold
-        (FlowConfig(lk_max_error=20.0), 1500),
-        (FlowConfig(fb_max_px=1.0), 1500),
-        (FlowConfig(backend="dis"), 1500),  # DIS checks forward-backward by default
+        (FlowConfig(fb_max_px=math.inf), 150),  # LK status alone: the paper's threshold
+        (FlowConfig(fb_max_px=math.inf, lk_max_error=20.0), 1500),
+        (FlowConfig(), 1500),  # forward-backward checked by default
+        (FlowConfig(backend="dis"), 1500),
     ],
     ids=["lk-status", "lk-error", "lk-fb", "dis-fb"],
 )
@@ -116,6 +123,45 @@ def test_unrelated_frames_leave_points_unmatched(config, at_least):
     field = flow(FlowPipeline(CAMERAS, config), before, unrelated)
     assert at_least < field.unmatched <= 2 * 1536
     assert field.unmatched == sum(int((~s).sum()) for s in field.status.values())
+
+
+def test_tracks_farther_than_the_pyramid_follows_are_dropped():
+    # half a window per layer, doubled down the layers: 7 * (1 + 2 + 4) px for three
+    assert FlowConfig().max_motion_px == pyramid_reach_px(15, 3) == 49.0
+    # OpenCV builds two layers on the 128x48 crops, three on a 584x388 image
+    assert FlowPipeline(CAMERAS).max_motion_px == {"left": 21.0, "right": 21.0}
+    big = CameraConfig("big", width_px=584, height_px=388)
+    assert FlowPipeline([big], FlowConfig(crop_top_fraction=0.0)).max_motion_px["big"] == 49.0
+    assert FlowPipeline(CAMERAS, FlowConfig(fb_max_px=math.inf)).max_motion_px["left"] == math.inf
+    for fb_max_px in (1.0, math.inf):  # the bound holds with the fb check on or off
+        tight = FlowConfig(fb_max_px=fb_max_px, max_motion_px=1.0)
+        field = flow(FlowPipeline(CAMERAS, tight), *rig_pair())  # a 1.66 px shift
+        assert field.unmatched == 2 * 1536 and not field.vectors.any()
+        # the sample filter's count is the paper's: what LK lost, not what the checks drop
+        assert field.lost == flow(FlowPipeline(CAMERAS, FlowConfig(fb_max_px=math.inf)),
+                                  *rig_pair()).unmatched < field.unmatched  # fmt: skip
+    loose = FlowConfig(fb_max_px=math.inf, max_motion_px=2.0)
+    field = flow(FlowPipeline(CAMERAS, loose), *rig_pair())
+    assert all(field.status[cam.name][5:-5, 5:-5].all() for cam in CAMERAS)
+    # DIS has no status of its own: its forward-backward check is its count
+    field = flow(FlowPipeline(CAMERAS, FlowConfig(backend="dis", max_motion_px=1.0)), *rig_pair())
+    assert field.lost == field.unmatched
+
+
+def test_saved_flow_settings_come_back_with_their_checks():
+    def reload(saved):  # JSON, then null as inf, as `NNOAPolicy` reads a model's settings
+        return FlowConfig(
+            **{k: math.inf if v is None else v for k, v in json.loads(json.dumps(saved)).items()}
+        )
+
+    for config in (FlowConfig(), FlowConfig(fb_max_px=math.inf), FlowConfig(backend="dis")):
+        saved = sample_meta(PioneerConfig(), config, 3.0).label_semantics["flow_config"]
+        assert reload(saved) == config
+    # saved before the checks were on for LK: fb_max_px inf (null), no max_motion_px
+    old = asdict(FlowConfig(fb_max_px=math.inf)) | {"fb_max_px": None}
+    del old["max_motion_px"]
+    assert reload(old) == FlowConfig(fb_max_px=math.inf)
+    assert reload(old).max_motion_px == math.inf
 
 
 def test_shapes_and_stitch_order():
@@ -198,7 +244,7 @@ def read_flo(path) -> np.ndarray:
 
 
 @pytest.mark.parametrize("sequence", sorted(REFERENCE_EPE_PX))
-def test_middlebury_matches_bare_lk_and_reference_epe(sequence, record_property):
+def test_middlebury_default_lk_is_no_worse_than_bare_lk(sequence, record_property):
     folder = MIDDLEBURY / sequence
     if not folder.is_dir():
         pytest.skip(f"Middlebury data not found at {folder} (see ../shared/data/README.md)")
@@ -206,33 +252,46 @@ def test_middlebury_matches_bare_lk_and_reference_epe(sequence, record_property)
     truth = read_flo(folder / "flow10.flo")
     height, width = frames[0].shape
     cam = CameraConfig("cam", width_px=width, height_px=height)
-    epe = {}
-    for backend in ("lk", "dis"):
-        config = FlowConfig(backend=backend, crop_top_fraction=0.0, grid_margin_px=8.0)
+    # the grid, independently: centres of 64x24 equal cells inside an 8 px margin
+    xs = 8 + (np.arange(64) + 0.5) * (width - 16) / 64 - 0.5
+    ys = 8 + (np.arange(24) + 0.5) * (height - 16) / 24 - 0.5
+    grid = np.stack(np.meshgrid(xs, ys), -1).astype(np.float32)
+    pts = grid.reshape(-1, 1, 2)
+    nxt, status, _ = cv2.calcOpticalFlowPyrLK(
+        frames[0], frames[1], pts, None, winSize=(15, 15), maxLevel=2,
+        criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01),
+    )  # fmt: skip
+    measured = {"bare LK": ((nxt - pts).reshape(24, 64, 2), status.reshape(24, 64) == 1)}
+    grid_only = {"crop_top_fraction": 0.0, "grid_margin_px": 8.0}
+    for name, config in {
+        "LK, checks off": FlowConfig(fb_max_px=math.inf, **grid_only),
+        "LK": FlowConfig(**grid_only),
+        "DIS": FlowConfig(backend="dis", **grid_only),
+    }.items():
         field = flow(FlowPipeline([cam], config), {"cam": frames[0]}, {"cam": frames[1]})
-        # the grid, independently: centres of 64x24 equal cells inside an 8 px margin
-        xs = 8 + (np.arange(64) + 0.5) * (width - 16) / 64 - 0.5
-        ys = 8 + (np.arange(24) + 0.5) * (height - 16) / 24 - 0.5
-        grid = np.stack(np.meshgrid(xs, ys), -1).astype(np.float32)
-        if backend == "lk":
-            pts = grid.reshape(-1, 1, 2)
-            nxt, status, _ = cv2.calcOpticalFlowPyrLK(
-                frames[0], frames[1], pts, None, winSize=(15, 15), maxLevel=2,
-                criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01),
-            )  # fmt: skip
-            deviation = np.abs(field.raw["cam"] - (nxt - pts).reshape(24, 64, 2)).max()
-            record_property("max_deviation_from_bare_lk_px", float(deviation))
-            assert deviation <= 0.01
-            np.testing.assert_array_equal(field.status["cam"], status.reshape(24, 64) == 1)
-        gt = truth[np.rint(grid[..., 1]).astype(int), np.rint(grid[..., 0]).astype(int)]
-        keep = field.status["cam"] & np.isfinite(gt).all(-1)
-        assert keep.mean() > 0.9
-        errors = np.linalg.norm(field.raw["cam"] - gt, axis=-1)[keep]
-        epe[backend] = float(errors.mean())
-        record_property(f"epe_{backend}_px", epe[backend])
-    print(f"{sequence}: EPE LK {epe['lk']:.3f} px, DIS fast {epe['dis']:.3f} px")
-    assert abs(epe["lk"] - REFERENCE_EPE_PX[sequence]) < 0.05
-    assert epe["dis"] < 0.6 * {"RubberWhale": 1.26, "Dimetrodon": 2.06}[sequence]  # zero flow
+        measured[name] = field.raw["cam"], field.status["cam"]
+    # the pipeline's grid flow is bare LK's; the checks, on by default, only drop points
+    for name in ("LK, checks off", "LK"):
+        deviation = np.abs(measured[name][0] - measured["bare LK"][0]).max()
+        record_property(f"max_deviation_from_bare_lk_px ({name})", float(deviation))
+        assert deviation <= 0.01
+    np.testing.assert_array_equal(measured["LK, checks off"][1], measured["bare LK"][1])
+    assert not (measured["LK"][1] & ~measured["bare LK"][1]).any()
+    gt = truth[np.rint(grid[..., 1]).astype(int), np.rint(grid[..., 0]).astype(int)]
+    valid = np.isfinite(gt).all(-1)
+    epe, lines = {}, []
+    for name, (raw, matched) in measured.items():
+        errors, kept = np.linalg.norm(raw - gt, axis=-1)[valid], matched[valid]
+        epe[name] = float(errors.mean()), float(errors[kept].mean()), float(kept.mean())
+        for what, value in zip(("all", "kept", "share_kept"), epe[name], strict=True):
+            record_property(f"{name} {what}", round(value, 4))
+        lines.append(f"{name}: EPE all {epe[name][0]:.3f} px, kept {epe[name][1]:.3f} px, "
+                     f"{epe[name][2]:.2%} kept")  # fmt: skip
+    print(f"{sequence}, {valid.sum()} grid points with ground truth: " + "; ".join(lines))
+    assert abs(epe["bare LK"][1] - REFERENCE_EPE_PX[sequence]) < 0.05
+    assert epe["LK"][1] <= epe["bare LK"][1] and epe["LK"][2] > 0.95
+    assert epe["DIS"][2] > 0.9
+    assert epe["DIS"][0] < 0.6 * {"RubberWhale": 1.26, "Dimetrodon": 2.06}[sequence]  # zero flow
 
 
 # ----------------------------------------------------------------- rendered motion
@@ -348,6 +407,7 @@ def test_mirrored_left_spin_looks_like_a_right_spin(drives):
         ({"dis_preset": "slow"}, "must be one of 'fast', 'medium', 'ultrafast'. Got 'slow'"),
         ({"subsample": 5}, "subsample must divide both grid_cols and grid_rows"),
         ({"fb_max_px": 0.0}, r"'fb_max_px' parameter .* \(0.0, inf\). Got 0.0"),
+        ({"max_motion_px": -1.0}, r"'max_motion_px' parameter .* \(0.0, inf\). Got -1.0"),
         ({"smooth_sigma_cells": -1.0}, "'smooth_sigma_cells' parameter"),
     ],
 )

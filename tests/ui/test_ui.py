@@ -291,6 +291,21 @@ def test_a_killed_ui_keeps_every_finished_episode(agent, tmp_path):
     ds = Dataset(out / "keys")
     assert len(ds) == 2 and all(e.n_frames >= 8 for e in ds.episodes)
     assert len(ds.dropped) == 1 and "interrupted" in ds.dropped[0][1]
+    # the recordings are a training set as they are: a pilot trained elsewhere (here on
+    # synthetic frames, as a simulator-trained one would be) is fine-tuned on them
+    from tests.fumebot.test_cnn import _learnable
+
+    from visavoid.cli import main
+    from visavoid.fumebot.cnn import CNNPilot
+
+    CNNPilot("small", epochs=1).fit(_learnable(n_episodes=2, n=20)).save(tmp_path / "sim")
+    tuned = tmp_path / "tuned"
+    assert main(["train", "cnn", "--data", str(out / "keys"), "--init", str(tmp_path / "sim"),
+                 "--epochs", "1", "--val-fraction", "0", "--test-fraction", "0.5",
+                 "--balance", "none", "--out", str(tuned)]) == 0  # fmt: skip
+    report = json.loads(tuned.with_name("tuned.report.json").read_text())
+    assert report["init"]["path"] == str(tmp_path / "sim")
+    assert report["train_frames"] >= 8 and report["test_frames"] >= 8
 
 
 def test_bad_requests_and_settings_are_refused(tmp_path):

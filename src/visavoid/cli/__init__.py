@@ -30,6 +30,10 @@ COMMANDS = {
     "collect-keys": ("visavoid.cli.collect_keys", "record key-driving data on FumeBot courses"),
     "train": ("visavoid.cli.train", "train a model (nnoa, mrf, cnn)"),
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
+    "score": (
+        "visavoid.cli.score",
+        "score a single-image model on real photos: ROC AUC (blocked/free) or Table I (labelled)",
+    ),
     "benchmark": (
         "visavoid.cli.benchmark",
         "the whole protocol on reserved test seeds, with baselines: results.json, report.html",

@@ -44,6 +44,7 @@ from visavoid.evaluation.benchmark import (
     course_test,
     ground_test,
     nnoa_rows,
+    real_test,
     save_table_one,
     table_one_rows,
 )
@@ -82,6 +83,8 @@ SCALES = {
 }  # fmt: skip
 #: every system's stage, in the order they run
 SYSTEM_NAMES = ("flow", "mrf", "fumebot")
+#: where `--real auto` looks for the real data sets (the project's shared data)
+DEFAULT_REAL = Path("../shared/data")
 
 
 @dataclass
@@ -97,6 +100,12 @@ class Config:
     seed: int = seed_opt("the collection, the training, the starts and the sensor noise")
     workers: int = workers_opt()
     out: Path = opt(Path("visavoid-benchmark"), "folder for results.json, report.html, data")
+    real: str = opt(
+        "auto",
+        "folder holding real data sets (jetbot-blocked-free/, camvid-160x120/val/) for the "
+        "real-images section, where the simulator-trained CNN and region model score real "
+        f"photos; auto: {DEFAULT_REAL} when it exists; an empty string skips the section",
+    )
     progress: bool = progress_opt()
 
 
@@ -120,6 +129,11 @@ def _check(cfg: Config) -> list[str]:
             f"{VALIDATION_SEEDS.stop}): test figures need layouts no choice was made on; use "
             f"the reserved {TEST_SEEDS.start} or any seed from {VALIDATION_SEEDS.stop} up."
         )
+    if cfg.real not in ("auto", "") and not Path(cfg.real).is_dir():
+        raise ConfigError(
+            f"--real {cfg.real} is not a folder: give the folder holding jetbot-blocked-free/ "
+            f"and camvid-160x120/, 'auto' ({DEFAULT_REAL} when it exists) or '' to skip."
+        )
     for part in ("results.json", "report.html", *systems):
         if (cfg.out / part).exists():
             raise OutputExistsError(
@@ -133,6 +147,7 @@ def command_line(cfg: Config) -> str:
     return (
         f"visavoid benchmark --scale {cfg.scale} --systems {cfg.systems} --test-seed "
         f"{cfg.test_seed} --seed {cfg.seed} --out {cfg.out}"
+        + ("" if cfg.real == "auto" else f" --real '{cfg.real}'")
     )
 
 
@@ -164,12 +179,31 @@ def run(cfg: Config, scale: Scale | None = None) -> dict:
         results["systems"][name] = {**part, "seconds": round(time.perf_counter() - t, 1)}
         results["seconds"] = round(time.perf_counter() - t0, 1)
         _write(cfg, results)
+    real = _real_root(cfg)
+    models = {k: results["systems"][s]["model"] for k, s in (("cnn", "fumebot"), ("mrf", "mrf"))
+              if s in results["systems"]}  # fmt: skip
+    if real is not None and models:
+        t = time.perf_counter()
+        part = real_test(cfg.out / "real", models, root=real)
+        results["rows"] += part.pop("rows")
+        results["figures"]["real"] = part.pop("figures")
+        results["systems"]["real"] = {**part, "root": str(real),
+                                      "seconds": round(time.perf_counter() - t, 1)}  # fmt: skip
+        results["seconds"] = round(time.perf_counter() - t0, 1)
+        _write(cfg, results)
     markdown = rows_markdown(results["rows"])
     (cfg.out / "results.md").write_text(markdown + "\n")
     print(markdown)
     print(f"wrote {cfg.out / 'results.json'}, {cfg.out / 'results.md'} and "
           f"{cfg.out / 'report.html'} in {results['seconds']} s")  # fmt: skip
     return results
+
+
+def _real_root(cfg: Config) -> Path | None:
+    """The folder of real data sets, or None to skip the real-images section."""
+    if cfg.real == "auto":
+        return DEFAULT_REAL if DEFAULT_REAL.is_dir() else None
+    return Path(cfg.real) if cfg.real else None
 
 
 def _write(cfg: Config, results: dict) -> None:

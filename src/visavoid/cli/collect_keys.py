@@ -10,6 +10,7 @@ Example:
     visavoid collect-keys --out data/keys-lab --courses cylinder-course:plain --frames 63000
     visavoid collect-keys --out /tmp/keys --episodes 4
     visavoid collect-keys --out data/keys-dagger --driver models/cnn --frames 20000
+    visavoid collect-keys --out data/keys-real --randomize --frames 63000
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import chain, count
 from pathlib import Path
 
@@ -62,6 +63,12 @@ class Config:
         "the operator's aim moves continuously with the robot (blended over the four plan "
         "cells around it) instead of jumping at plan-cell edges",
     )
+    randomize: bool = opt(
+        False,
+        "domain randomisation of every episode's course (textures, lights, decor, camera "
+        "lens, exposure, colour cast, noise, blur, JPEG; drawn from its world seed), for "
+        "a model meant for the real robot",
+    )
     world_seed: int = world_seed_opt("the first; evaluation uses 1000 and up")
     seed: int = seed_opt("the starts and the operator's slips")
     driver: Path | None = opt(
@@ -100,6 +107,8 @@ def _plan_options(cfg: Config) -> dict[str, str]:
     """The options a resumed run must share with the stopped one (the workers too when
     --frames plans rounds of --workers episodes)."""
     skip = {"progress", "resume"} | ({"workers"} if not cfg.frames else set())
+    if not cfg.randomize:  # as a run file written before the option was
+        skip.add("randomize")
     return {
         k: json.dumps(v, sort_keys=True) if isinstance(v, dict) else str(v)
         for k, v in vars(cfg).items()
@@ -175,12 +184,12 @@ def _rounds(cfg: Config, courses: list[str], fields: dict) -> Iterator[list]:
     """The episode specs of each round: --episodes per course in one round, or with
     --frames rounds of --workers per course, without end (the caller stops at --frames).
     The variants cycle over the whole collection (`first_episode`), the world seeds run
-    on from round to round."""
+    on from round to round; with --randomize every course is randomised."""
     from visavoid.fumebot.driving import plan_key_episodes
 
     per = max(1, cfg.workers) if cfg.frames else cfg.episodes
     for round_no in count() if cfg.frames else (0,):
-        yield plan_key_episodes(
+        specs = plan_key_episodes(
             courses,
             per,
             world_seed=cfg.world_seed + round_no * per,
@@ -188,6 +197,10 @@ def _rounds(cfg: Config, courses: list[str], fields: dict) -> Iterator[list]:
             first_episode=round_no * per,
             **fields,
         )
+        if cfg.randomize:
+            looks = {"randomize": True}
+            specs = [replace(s, world_options={**s.world_options, **looks}) for s in specs]
+        yield specs
 
 
 def _episode_key(attrs) -> tuple:

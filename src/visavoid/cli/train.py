@@ -169,6 +169,44 @@ class Config:
     )
     test_frames: int = opt(500, "cnn: with --split frames, test frames (the paper: 500)")
     threads: int = opt(0, "cnn: torch threads (0: torch's default)")
+    randomize: bool = opt(
+        False,
+        "mrf: render the images in domain-randomised worlds (textures, lights, clutter and a "
+        "real camera's model), for a model meant for real cameras; off for the paper's figures",
+    )
+    init: Path | None = opt(
+        None,
+        "cnn, mrf: fine-tune: start from the weights of this saved model, with its network "
+        "settings (arch, memory and its frames, --prev-key, heads); the training settings "
+        "(epochs, lr, balance, ...) are this command's. E.g. a simulator-trained pilot on a "
+        "real robot's recordings (`visavoid ui` records them under OUT/keys)",
+    )
+    photos: Path | None = opt(
+        None,
+        "cnn, mrf, with --init: fine-tune on real photos instead of training: a folder of "
+        "blocked/ and free/ photos (the JetBot layout; cnn: the loss is on P(W), free: W, "
+        "blocked: not W; mrf: the forward mask's cells, see `visavoid.mrf.fine_tune`), or "
+        "for mrf a folder of images with per-pixel labels beside it (CamVid's train/ with "
+        "trainannot/). The photos used are saved with the model; the report scores the "
+        "folder's other photos before and after, and `visavoid score` leaves them out",
+    )
+    photo_count: int = opt(
+        20,
+        "--photos: photos to fine-tune on, drawn by --seed (blocked/free: half of each)",
+    )
+    photo_steps: str = opt(
+        "60,200,500",
+        "cnn, --photos: Adam steps on the photos, comma-separated candidates chosen with "
+        "--photo-lr by 3-fold cross-validation over the photos fine-tuned on",
+    )
+    photo_lr: str = opt(
+        "0.0003,0.001", "cnn, --photos: learning rates, candidates as for --photo-steps"
+    )
+    strength: float = opt(
+        0.1,
+        "mrf, --photos: pull toward the initial model's weights (a Gaussian prior, per unit "
+        "of mean loss; 0: a plain refit of the weights it uses)",
+    )
     resume: bool = opt(
         False,
         "cnn: go on with the run saved at --out (OUT.train.pt, written after every epoch) "

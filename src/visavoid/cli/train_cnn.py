@@ -76,6 +76,8 @@ def run(cfg) -> dict:
         undersample,
     )
 
+    if cfg.photos is not None:
+        return _run_photos(cfg)
     data = cfg.data if cfg.data is not None else Path("visavoid-keys")
     try:
         offsets = tuple(int(v) for v in cfg.stack_offsets.split(",") if v.strip())
@@ -84,21 +86,23 @@ def run(cfg) -> dict:
             f"--stack-offsets takes frame counts, comma-separated (e.g. 0,5,10). "
             f"Got {cfg.stack_offsets!r}."
         ) from None
+    init, network = _initial_model(cfg, offsets)
     model = CNNPilot(
-        cfg.arch,
-        cfg.memory,
+        network["arch"],
+        network["memory"],
         epochs=cfg.epochs,
         lr=cfg.lr or None,
         batch_size=cfg.batch_size,
         balance=cfg.balance,
-        seq_len=cfg.seq_len,
-        seq_stride=cfg.seq_stride,
-        stack_offsets=offsets,
-        prev_key=cfg.prev_key,
+        past_frames=network["past_frames"],
+        seq_len=network["seq_len"],
+        seq_stride=network["seq_stride"],
+        stack_offsets=network["stack_offsets"],
+        prev_key=network["prev_key"],
         key_noise=cfg.key_noise,
-        side_weight=cfg.side_weight,
-        ray_weight=cfg.ray_weight,
-        ray_columns=cfg.ray_columns,
+        side_weight=network["side_weight"],
+        ray_weight=network["ray_weight"],
+        ray_columns=network["ray_columns"],
         mirror=cfg.mirror,
         average=cfg.average,
         average_warmup=cfg.average_warmup,
@@ -106,7 +110,7 @@ def run(cfg) -> dict:
         threads=cfg.threads or None,
     )
     ds = Dataset(data)  # the parameters are checked first: no data is read for bad ones
-    heads = {"side": cfg.side_weight > 0, "rays": cfg.ray_weight > 0}
+    heads = {"side": model.side_weight > 0, "rays": model.ray_weight > 0}
     val = test = None
     val_eps: list[int] = []
     if cfg.split == "episodes":
@@ -123,7 +127,7 @@ def run(cfg) -> dict:
         if cfg.extra.strip():
             raise ConfigError("--extra works with --split episodes only.")
         # the paper's protocol: balance the whole set, shuffle, hold out `test_frames`
-        train = test = load_key_samples(data, side=cfg.side_weight > 0, rays=cfg.ray_weight > 0)
+        train = test = load_key_samples(data, **heads)
         order = (
             undersample(train.key, cfg.seed)
             if cfg.balance == "undersample"
@@ -138,6 +142,7 @@ def run(cfg) -> dict:
         train_eps = test_eps = sorted(e.index for e in ds.episodes)
     model.meta_ = {
         "dataset": str(data),
+        "init": None if init is None else _init_record(cfg.init),
         "extra": cfg.extra,
         "split": cfg.split,
         "test_frames": cfg.test_frames if cfg.split == "frames" else None,
@@ -172,7 +177,7 @@ def run(cfg) -> dict:
     if val is not None:  # the weights kept are those of the best validation epoch
         chosen_by = "val"
         chosen = fit_on_validation(
-            model, train, val, progress=True, on_epoch=checkpoint, resume=resume
+            model, train, val, progress=True, on_epoch=checkpoint, resume=resume, init=init
         )
     else:  # --split frames scores its test frames every epoch, as before; keeps the last
         chosen_by = "frames" if cfg.split == "frames" else "none"
@@ -184,6 +189,7 @@ def run(cfg) -> dict:
             progress=True,
             on_epoch=checkpoint,
             resume=resume,
+            init=init,
         )
         chosen = len(model.history_)
     seconds = time.perf_counter() - t0
@@ -201,9 +207,10 @@ def run(cfg) -> dict:
     chosen_record = model.history_[chosen - 1]
     report = {
         "dataset": str(data),
-        "arch": cfg.arch,
-        "memory": cfg.memory,
-        "prev_key": cfg.prev_key,
+        "init": model.meta_["init"],
+        "arch": model.arch,
+        "memory": model.memory,
+        "prev_key": model.prev_key,
         "parameters": int(sum(p.numel() for p in model.net_.parameters())),
         "split": cfg.split,
         "val_fraction": cfg.val_fraction if cfg.split == "episodes" else None,
@@ -240,19 +247,19 @@ def run(cfg) -> dict:
         scores = switch_scores(frames_from_switch(test), test_keys, predicted)
         report.update({f"test_{k}": _round4(v) for k, v in scores.items()})
     for name, weight, target in (
-        ("side", cfg.side_weight, test.side),
-        ("rays", cfg.ray_weight, test.rays),
+        ("side", model.side_weight, test.side),
+        ("rays", model.ray_weight, test.rays),
     ):
         if weight > 0:  # the head's held-out error, and that of its best constant
             estimate = model.side(test, idx) if name == "side" else model.rays(test, idx)
             mae, constant = head_errors(estimate, target[idx])
             report[f"test_{name}_mae"] = round(mae, 4)
             report[f"test_{name}_mae_constant"] = round(constant, 4)
-    if cfg.memory != "recurrent":
+    if model.memory != "recurrent":
         for runtime, value in quantized_accuracies(model, test, test_idx).items():
             report[f"test_accuracy_{runtime}"] = round(value, 4)
     figure = json_path.with_name(json_path.stem + ".accuracy.png")
-    title = f"{cfg.arch} / memory {cfg.memory}" + (" + previous key" if cfg.prev_key else "")
+    title = f"{model.arch} / memory {model.memory}" + (" + previous key" if model.prev_key else "")
     plot_accuracy_history(figure, model.history_, title, chosen_epoch=chosen)
     report["figures"] = [str(figure)]
     json_path.with_name(json_path.stem + ".report.json").write_text(
@@ -271,6 +278,151 @@ def run(cfg) -> dict:
     return report
 
 
+#: the settings that make the network (its layers and their shapes): with --init they are
+#: the initial model's, not the command line's
+NETWORK_FIELDS = (
+    "arch",
+    "memory",
+    "past_frames",
+    "seq_len",
+    "seq_stride",
+    "stack_offsets",
+    "prev_key",
+    "side_weight",
+    "ray_weight",
+    "ray_columns",
+)
+
+
+def _initial_model(cfg, offsets: tuple[int, ...]):
+    """(the pilot to start from or None, the network settings to build): with `--init`,
+    the saved model and its settings; else the command line's."""
+    if cfg.init is None:
+        network = {k: getattr(cfg, k, None) for k in NETWORK_FIELDS}
+        network["stack_offsets"] = offsets
+        network["past_frames"] = 10  # the paper's; not a command-line setting
+        return None, network
+    from visavoid.fumebot.cnn import CNNPilot
+
+    init = CNNPilot.load(cfg.init)
+    network = {k: getattr(init, k) for k in NETWORK_FIELDS}
+    print(
+        f"cnn: fine-tuning {cfg.init}: its network ({init.arch}, memory {init.memory}"
+        + (", previous key" if init.prev_key else "")
+        + "); this command's training settings"
+    )
+    return init, network
+
+
+def _run_photos(cfg) -> dict:
+    """`--init MODEL --photos DIR`: fine-tune on `--photo-count` blocked/free photos, score
+    the photos not used before and after, save the model with the photos' names."""
+    from sklearn.metrics import roc_auc_score
+
+    from visavoid.data.photos import choose_photos, read_photos
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.cnn_photos import (
+        PhotoTuning,
+        choose_tuning,
+        fine_tune_on_photos,
+        free_probability,
+    )
+
+    if cfg.init is None:
+        raise ConfigError(
+            "--photos fine-tunes a trained pilot: give the model to start from with --init "
+            "(e.g. one `visavoid train cnn` trained in the simulator)."
+        )
+    if cfg.data is not None or cfg.extra.strip() or cfg.resume:
+        raise ConfigError("--photos trains on photos alone: leave out --data, --extra, --resume.")
+    photos = read_photos(cfg.photos)
+    if photos.layout != "blocked-free":
+        raise ConfigError(
+            f"--photos needs the blocked/free layout ({cfg.photos}/blocked/, "
+            f"{cfg.photos}/free/); {cfg.photos} holds per-pixel labels."
+        )
+    pilot = CNNPilot.load(cfg.init)
+    used = choose_photos(photos.labels, cfg.photo_count, cfg.seed)
+    rest = np.setdiff1d(np.arange(len(photos)), used)
+    held = [photos.images[i] for i in rest]
+
+    def auc() -> float | None:
+        y = photos.labels[rest]
+        if len(set(y.tolist())) < 2:
+            return None
+        return round(float(roc_auc_score(y, 1 - free_probability(pilot, held))), 4)
+
+    before = auc()
+    steps = _numbers("--photo-steps", cfg.photo_steps, int)
+    lrs = _numbers("--photo-lr", cfg.photo_lr, float)
+    images, labels = [photos.images[i] for i in used], photos.labels[used]
+    t0 = time.perf_counter()
+    choice, candidates = {"lr": lrs[0], "steps": steps[0]}, []
+    if len(steps) * len(lrs) > 1:  # chosen on the photos fine-tuned on, by 3 folds
+        choice, candidates = choose_tuning(
+            lambda: CNNPilot.load(cfg.init), images, labels, lrs, steps, seed=cfg.seed
+        )
+        print(f"cnn: chosen by cross-validation on the {len(used)} photos: {choice}")
+    tuning = PhotoTuning(steps=choice["steps"], lr=choice["lr"], seed=cfg.seed)
+    history = fine_tune_on_photos(pilot, images, labels, tuning)
+    seconds = round(time.perf_counter() - t0, 1)
+    after = auc()
+    names = [photos.names[i] for i in used]
+    pilot.meta_ = {
+        **pilot.meta_,
+        "init": _init_record(cfg.init),
+        "photos": {"folder": str(cfg.photos), "used": names, "seed": cfg.seed},
+    }
+    json_path, _ = pilot.save(cfg.out)
+    report = {
+        "init": pilot.meta_["init"],
+        "photos": str(cfg.photos),
+        "photos_used": names,
+        "photo_count": len(used),
+        "photos_not_used": len(rest),
+        "broken": photos.broken,
+        "tuning": {"steps": tuning.steps, "lr": tuning.lr, "seed": tuning.seed},
+        "tuning_candidates": candidates,
+        "seconds": seconds,
+        "history": history,
+        "not_used_auc_before": before,
+        "not_used_auc_after": after,
+        "notes": [
+            "AUC: ROC AUC of blocked against free, score 1 - P(W), over the photos not used "
+            "for fine-tuning, before and after"
+        ],
+    }
+    json_path.with_name(json_path.stem + ".report.json").write_text(
+        json.dumps(report, indent=1) + "\n"
+    )
+    print(
+        f"cnn: fine-tuned on {len(used)} photos of {cfg.photos} in {seconds} s; on the "
+        f"{len(rest)} not used, ROC AUC {before} -> {after} -> {json_path}"
+    )
+    return report
+
+
+def _numbers(flag: str, text: str, kind) -> list:
+    """The comma-separated numbers of an option, each > 0."""
+    try:
+        values = [kind(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        values = []
+    if not values or any(not v > 0 for v in values):
+        raise ConfigError(f"{flag} takes numbers > 0, comma-separated. Got {text!r}.")
+    return values
+
+
+def _init_record(path) -> dict:
+    """Which model a fine-tuned one started from: its path and the SHA-256 of its weights."""
+    import hashlib
+
+    from visavoid.core.checkpoint import checkpoint_paths
+
+    _, npz = checkpoint_paths(path)
+    return {"path": str(path), "weights_sha256": hashlib.sha256(npz.read_bytes()).hexdigest()}
+
+
 def _check_same_data(out, meta: dict) -> None:
     """A resumed run must train on what the saved run trained on."""
     from visavoid.core.checkpoint import checkpoint_paths, read_json
@@ -283,6 +435,7 @@ def _check_same_data(out, meta: dict) -> None:
     saved = read_json(json_path, "CNNPilot").get("meta") or {}
     keys = (
         "dataset",
+        "init",
         "extra",
         "split",
         "test_frames",

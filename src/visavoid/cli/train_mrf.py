@@ -217,8 +217,9 @@ def _data(cfg):
     per_world = cfg.images // len(WORLDS)
     per_instance = max(1, min(RENDERS_PER_INSTANCE, per_world // 3))
     sim = render_labelled_images(
-        cfg.images, WORLDS, seed=cfg.seed, size=size, per_world=per_instance
-    )
+        cfg.images, WORLDS, seed=cfg.seed, size=size, per_world=per_instance,
+        randomize=cfg.randomize,
+    )  # fmt: skip
     instances = [world_instance(n) for n in sim.names]
     train, val, test, record = split_images(
         sim, instances=instances, val_fraction=cfg.val_fraction,
@@ -227,7 +228,8 @@ def _data(cfg):
     record |= {"val_fraction": cfg.val_fraction, "test_fraction": cfg.test_fraction,
                "renders_per_instance": per_instance}  # fmt: skip
     source = (
-        f"{cfg.images} rendered images of {size[1]}x{size[0]} (seed {cfg.seed}, up to "
+        f"{cfg.images} rendered{' domain-randomised' if cfg.randomize else ''} images of "
+        f"{size[1]}x{size[0]} (seed {cfg.seed}, up to "
         f"{per_instance} per world instance), split by world instance per world "
         f"({len(record['train']['instances'])}/{len(record['validation']['instances'])}/"
         f"{len(record['test']['instances'])} instances)"
@@ -247,6 +249,8 @@ def run(cfg) -> dict:
     )
     from visavoid.mrf.region_mrf import RegionMRF
 
+    if cfg.init is not None or cfg.photos is not None:
+        return fine_tune(cfg)
     classes = tuple(c.strip() for c in cfg.classes.split(",") if c.strip())
     if not classes:
         raise ConfigError("--classes is empty; name obstacle classes, e.g. tree,fence,pole.")
@@ -387,6 +391,115 @@ def run(cfg) -> dict:
         f"mrf: fitted in {report['fit_s']} s; {mrf_name} average precision "
         f"{100 * (avg['precision'] or 0):.1f} %, recall {100 * (avg['recall'] or 0):.1f} % "
         f"over all {len(test)} test images -> {json_path}"
+    )
+    return report
+
+
+def fine_tune(cfg) -> dict:
+    """`--init MODEL --photos DIR`: fine-tune the region model on `--photo-count` real
+    photos (blocked/free, or with per-pixel labels), score the folder's other photos before
+    and after, save the model (with the photos' names) and its policy config."""
+    import shutil
+
+    from visavoid.core.config import policy_config_path
+    from visavoid.data.photos import PhotoSet, choose_photos, read_photos
+    from visavoid.errors import ConvergenceWarning
+    from visavoid.evaluation.real_images import score_model
+    from visavoid.mrf.fine_tune import fine_tuned, labelled_cells, photo_cell_labels
+    from visavoid.mrf.policy import DEFAULT_MASKS
+    from visavoid.mrf.region_mrf import RegionMRF
+
+    if cfg.init is None or cfg.photos is None:
+        raise ConfigError(
+            "Fine-tuning the region model needs both --init (the model to start from, e.g. "
+            "one trained on rendered images) and --photos (the real photos)."
+        )
+    if cfg.labelled is not None:
+        raise ConfigError("--photos fine-tunes on photos alone: leave out --labelled.")
+    photos = read_photos(cfg.photos)
+    model = RegionMRF.load(cfg.init)
+    n = len(photos)
+    if photos.layout == "blocked-free":
+        used = choose_photos(photos.labels, cfg.photo_count, cfg.seed)
+    else:
+        if not 1 <= cfg.photo_count < n:
+            raise ConfigError(f"--photo-count must be in 1..{n - 1} for {cfg.photos}.")
+        used = np.sort(np.random.default_rng(cfg.seed).permutation(n)[: cfg.photo_count])
+    rest = np.setdiff1d(np.arange(n), used)
+
+    def subset(idx) -> PhotoSet:
+        pick = [int(i) for i in idx]
+        return PhotoSet(
+            [photos.images[i] for i in pick],
+            photos.labels[pick],
+            [photos.names[i] for i in pick],
+            [],
+            photos.layout,
+            None if photos.pixel_labels is None else [photos.pixel_labels[i] for i in pick],
+        )
+
+    def figure(path) -> dict:
+        res = score_model(path, subset(rest), source=cfg.photos)
+        if photos.layout == "labelled":
+            return res["table_one"]["rows"]
+        return {k: res["summary"][k] for k in ("auc", "accuracy")}
+
+    before = figure(cfg.init)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        if photos.layout == "labelled":
+            feats, labs = labelled_cells(
+                model, [photos.images[i] for i in used], [photos.pixel_labels[i] for i in used]
+            )
+            known = None
+        else:
+            forward = next(m for m in DEFAULT_MASKS if m.manoeuvre == "forward")
+            cells = [photo_cell_labels(model, photos.images[i], bool(photos.labels[i]), forward)
+                     for i in used]  # fmt: skip
+            feats, labs, known = (list(v) for v in zip(*cells, strict=True))
+        tuned = fine_tuned(model, feats, labs, known, strength=cfg.strength)
+    seconds = round(time.perf_counter() - t0, 1)
+    names = [photos.names[i] for i in used]
+    tuned.meta_ = {
+        **getattr(model, "meta_", {}),
+        "init": str(cfg.init),
+        "photos": {"folder": str(cfg.photos), "used": names, "seed": cfg.seed},
+        "strength": cfg.strength,
+    }
+    json_path, _ = tuned.save(cfg.out)
+    saved_policy = policy_config_path(cfg.init)
+    if saved_policy.exists():  # the policy the initial model ran with drives this one
+        shutil.copyfile(saved_policy, policy_config_path(cfg.out))
+    after = figure(cfg.out)
+    report = {
+        "init": str(cfg.init),
+        "photos": str(cfg.photos),
+        "layout": photos.layout,
+        "photos_used": names,
+        "photo_count": len(used),
+        "photos_not_used": len(rest),
+        "broken": photos.broken,
+        "strength": cfg.strength,
+        "seconds": seconds,
+        "not_used_before": before,
+        "not_used_after": after,
+        "notes": [
+            "not_used_*: the folder's photos not used for fine-tuning, scored by the initial "
+            "and the fine-tuned model (blocked/free: ROC AUC and accuracy of the forward "
+            "mask's test; labelled: Table I over all of them)"
+        ],
+    }
+    json_path.with_name(json_path.stem + ".report.json").write_text(
+        json.dumps(report, indent=1, default=float) + "\n"
+    )
+    if photos.layout == "blocked-free":
+        change = f"ROC AUC {before['auc']} -> {after['auc']}"
+    else:
+        change = "Table I in the report"
+    print(
+        f"mrf: fine-tuned on {len(used)} photos of {cfg.photos} in {seconds} s; on the "
+        f"{len(rest)} not used, {change} -> {json_path}"
     )
     return report
 

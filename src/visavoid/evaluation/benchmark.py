@@ -13,6 +13,9 @@ calls them on its own models, so that its summary is a benchmark run too.
   flanking obstacle), beside blind, random and the true labels' choice.
 - `course_test`: the CNN pilots on FumeBot's course tests beside the operator and always W.
 - `nnoa_rows`, `table_one_rows`, `cnn_rows`: the offline figures of the training reports.
+- `real_test`: the single-image models, trained in the simulator only, on real photos: ROC
+  AUC of blocked against free on the JetBot photos (the CNN and the region model), and the
+  region model's any-obstacle pixels on CamVid's val images.
 """
 
 from __future__ import annotations
@@ -403,3 +406,89 @@ __all__ = [
     "save_table_one",
     "table_one_rows",
 ]
+
+
+# ---------------------------------------------------------------- real images
+#: the real data sets the real-images stage reads under its folder (`../shared/data` here)
+JETBOT_DIR, CAMVID_VAL_DIR = "jetbot-blocked-free", "camvid-160x120/val"
+#: what each model is called on the page
+REAL_NAMES = {"cnn": "FumeBot CNN", "mrf": "region model"}
+
+
+def real_test(out: Path, models: dict[str, str], root: Path) -> dict:
+    """Score the simulator-trained single-image `models` ({"cnn": path, "mrf": path}, either
+    or both) on the real data sets under `root` (`JETBOT_DIR`, `CAMVID_VAL_DIR`; a set that
+    is missing is skipped and said so), writing each scoring's `visavoid score` outputs
+    under `out`.
+
+    Returns:
+        {"rows", "figures", "scores": {"cnn-jetbot": summary, ...}, "skipped": [why]}.
+    """
+    from visavoid.data.photos import read_photos
+    from visavoid.evaluation.real_images import score_model, write_outputs
+
+    root = Path(root)
+    rows, figures, scores = [], [], {}
+    sets = {"jetbot": root / JETBOT_DIR, "camvid": root / CAMVID_VAL_DIR}
+    skipped = [f"{f} not found: its rows are left out" for f in sets.values() if not f.is_dir()]
+    for name, model in models.items():
+        label = REAL_NAMES[name]
+        if sets["jetbot"].is_dir():
+            photos = read_photos(sets["jetbot"])
+            res = score_model(model, photos, source=sets["jetbot"])
+            folder = out / f"{name}-jetbot"
+            write_outputs(res, photos, folder, command=f"visavoid score --model {model} "
+                          f"--photos {sets['jetbot']} --out {folder}")  # fmt: skip
+            s = res["summary"]
+            scores[f"{name}-jetbot"] = {k: s[k] for k in ("auc", "auc_interval", "accuracy")}
+            c = res["counts"]
+            lo, hi = s["auc_interval"]
+            rows += [
+                row("real", f"{label}: ROC AUC, blocked against free, {c['photos']} real "
+                    "JetBot photos (trained in the simulator only)", round(s["auc"], 3),
+                    baselines={"chance": 0.5, **{f"no model: {k}": v for k, v in
+                                                 res["baselines"].items()}},
+                    target="≥ 0.90", met=s["auc"] >= 0.90,
+                    note=f"≈95 % interval {lo:.2f}-{hi:.2f}; {c['blocked']} blocked, "
+                         f"{c['free']} free, {c['broken']} broken files; "
+                         f"{res['rule']}"),
+                row("real", f"{label}: accuracy of its own decision on those photos",
+                    s["accuracy"], baselines={"always the larger class": s["majority_accuracy"]}),
+            ]  # fmt: skip
+            figures.append((f"{label}: ROC on the real JetBot photos", str(folder / "roc.png")))
+        if name == "mrf" and sets["camvid"].is_dir():
+            photos = read_photos(sets["camvid"])
+            res = score_model(model, photos, source=sets["camvid"])
+            folder = out / f"{name}-camvid"
+            write_outputs(res, photos, folder, command=f"visavoid score --model {model} "
+                          f"--photos {sets['camvid']} --out {folder}")  # fmt: skip
+            t = res["table_one"]
+            best = t["rows"][list(t["rows"])[-1]]["any"]
+            share = obstacle_share(photos, t["classes"])
+            p, r = best["precision"], best["recall"]
+            scores[f"{name}-camvid"] = {"precision": p, "recall": r, "obstacle_share": share}
+            rows.append(
+                row("real", f"{label}: any-obstacle pixels on {t['images']} CamVid val images "
+                    "(trained in the simulator only), precision / recall",
+                    _pr({"precision": p or 0.0, "recall": r or 0.0}),
+                    baselines={"every pixel obstacle": _pr({"precision": share, "recall": 1.0})},
+                    paper="a CamVid-trained model: 73.8 / 98.3 %",
+                    target="precision ≥ 60 % at recall ≥ 90 %",
+                    met=bool(p is not None and r is not None and p >= 0.6 and r >= 0.9),
+                    note=f"classes {', '.join(t['classes'])}")
+            )  # fmt: skip
+            figures.append((f"{label}: Table I on CamVid val", str(folder / "table-one.png")))
+    return {"rows": rows, "figures": figures, "scores": scores, "skipped": skipped}
+
+
+def obstacle_share(photos, classes) -> float:
+    """Share of the labelled images' pixels that hold one of `classes` (the precision of
+    calling every pixel an obstacle)."""
+    import numpy as np
+
+    from visavoid.mrf.region_mrf import class_value
+
+    values = [int(class_value(c)) for c in classes]
+    hits = sum(int(np.isin(y, values).sum()) for y in photos.pixel_labels)
+    total = sum(y.size for y in photos.pixel_labels)
+    return hits / total if total else 0.0

@@ -201,7 +201,9 @@ def save_rates(
 
 def save_precision_recall(path: str | Path, table: dict[str, dict], columns, *, title: str) -> Path:
     """Write a PNG of Table I as bars: per column (a class, "average", "any") the precision
-    and the recall of each row of `table` (row -> column -> {"precision", "recall"})."""
+    and the recall of each row of `table` (row -> column -> {"precision", "recall"}). An
+    undefined value (None: nothing predicted, or nothing of the class) gets no bar and an
+    "n/a" mark at the foot of its place."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -213,9 +215,13 @@ def save_precision_recall(path: str | Path, table: dict[str, dict], columns, *, 
     width = 0.8 / max(len(rows), 1)
     for ax, key in zip(axes, ("precision", "recall"), strict=True):
         for i, name in enumerate(rows):
-            values = [100 * table[name][c][key] for c in columns]
-            ax.bar(np.arange(len(columns)) + (i - (len(rows) - 1) / 2) * width, values,
-                   width, label=name)  # fmt: skip
+            raw = [table[name][c][key] for c in columns]
+            values = [0.0 if v is None else 100 * v for v in raw]
+            x = np.arange(len(columns)) + (i - (len(rows) - 1) / 2) * width
+            ax.bar(x, values, width, label=name)
+            for xi, v in zip(x, raw, strict=True):
+                if v is None:
+                    ax.text(xi, 1, "n/a", ha="center", va="bottom", fontsize=6, rotation=90)
         ax.set_xticks(range(len(columns)), columns, fontsize=8)
         ax.set_title(key, fontsize=10)
         ax.set_ylim(0, 100)

@@ -27,6 +27,7 @@ SYSTEMS = {
     "flow": "Optical flow → heading rate (NNOA), ground trials",
     "mrf": "Single image → obstacle map → manoeuvre (region MRF), aerial trials and Table I",
     "fumebot": "FumeBot: camera frame → WASD key (CNN), course tests",
+    "real": "Real camera images: the simulator-trained single-image models on real photos",
 }
 
 

@@ -2,12 +2,13 @@
 
 Per camera and step: grayscale, bottom half (128x48 of a 128x96 frame), optional
 undistortion, flow at a 64x24 point grid (pyramidal Lucas-Kanade, 15x15 window, or DIS dense
-flow sampled at the same points), removal of the rotational flow predicted from the gyro's
-yaw rate (eq. 4, integrated over the frame interval), a 5x5 Gaussian (sigma 1.25 grid cells)
-over the grid, subsampling by two to 32x12, and the cameras side by side: a 12x64 field of
-vectors for the 1536-input network. The rotational flow is removed before the filter rather
-than after it as in the paper: the filter is linear, and the unmatched points it skips then
-carry no rotation either.
+flow sampled at the same points; points that fail a forward-backward check or move farther
+than the LK pyramid can follow are dropped), removal of the rotational flow predicted from
+the gyro's yaw rate (eq. 4, integrated over the frame interval), a 5x5 Gaussian (sigma 1.25
+grid cells) over the matched grid points, subsampling by two to 32x12, and the cameras side
+by side: a 12x64 field of vectors for the 1536-input network. The rotational flow is removed
+before the filter rather than after it as in the paper: the filter is linear, and the
+unmatched points it skips then carry no rotation either.
 
 Image coordinates follow OpenCV: x right, y down, pixel centres at integers, so the principal
 point of a WxH camera is ((W - 1) / 2, (H - 1) / 2). Flow is in pixels per frame.
@@ -48,9 +49,21 @@ def _check_choice(name: str, value: object, choices: Sequence[str]) -> None:
         )
 
 
+def pyramid_reach_px(window_px: int, layers: int) -> float:
+    """The farthest displacement pyramidal LK can follow, px: `(window_px // 2) * (2**layers - 1)`.
+
+    Each layer recovers up to half a window at its own scale on top of the doubled estimate
+    of the layer above (Bouguet 2000, `d_max_final = (2**(L + 1) - 1) d_max`).
+
+    >>> pyramid_reach_px(15, 3), pyramid_reach_px(15, 2), pyramid_reach_px(15, 1)
+    (49.0, 21.0, 7.0)
+    """
+    return float(window_px // 2 * (2**layers - 1))
+
+
 @dataclass(frozen=True)
 class FlowConfig:
-    """Parameters of `FlowPipeline`; the defaults are the paper's.
+    """Parameters of `FlowPipeline`; the defaults are the paper's, with the flow filtered.
 
     `pyramid_levels` counts pyramid layers including the full-resolution image (the paper's
     "three-layer pyramidal" LK), so OpenCV's `maxLevel` is `pyramid_levels - 1`. OpenCV stops
@@ -60,17 +73,41 @@ class FlowConfig:
     A point is *unmatched* when LK loses it (OpenCV status 0: its window left the image or has
     too little texture), when LK's error, the mean absolute grey-level difference between the
     point's window and the matched one, exceeds `lk_max_error`, when a DIS target's window
-    lies wholly outside the image (LK's rule), or when the forward-backward check fails:
-    tracking the match back to the previous frame lands more than `fb_max_px` from the
-    point. The check costs a second flow call per camera; by default it runs for DIS only
-    (which has no status: without it an unrelated frame pair leaves almost every point
-    matched) and not for LK (its status alone flags some 500 of the 3072 points of unrelated
-    rendered frames, against some 50 of consecutive ones, and the check would double its
-    time). A finite `lk_max_error` is a cheap extra test, but grey-level differences scale
-    with contrast: 20 flags 0.04 % of the points of consecutive rendered frames, and border
-    points, whose windows reach past the image, of a high-contrast pair. Unmatched points
-    are left out of the Gaussian filter (normalised convolution) and counted in
-    `FlowField.unmatched`.
+    lies wholly outside the image (LK's rule), when the forward-backward check fails
+    (tracking the match back to the previous frame lands more than `fb_max_px` from the
+    point), or when it moves farther than `max_motion_px`. Unmatched points are left out of
+    the Gaussian filter (normalised convolution) and counted in `FlowField.unmatched`.
+
+    The forward-backward check is on by default (both backends), the motion bound for LK:
+    the paper counts only the points LK loses, but LK's status passes tracks that run away.
+    On 1500 pairs of consecutive rendered frames (`python bench/bench_flow.py --accuracy`:
+    office and lab, validation seeds, the VFF expert driving, ray-cast true flow of 2 px
+    median) the status-1 LK tracks are off by 0.26 px on average, 0.58 % of them by more
+    than 5 px (up to 130 px). A 1 px check drops 65 % of the tracks off by more than 1 px
+    and 0.5 % of those within 0.5 px; it keeps 95.3 % of the points (97.9 % with status
+    alone) at 0.17 px, 0.03 % of them off by more than 5 px (at most 18 px). 0.5 px drops
+    76 % of the wrong tracks but three times as many good ones; 2 px only 41 % of the wrong
+    ones. DIS has no status: without the check an unrelated frame pair leaves almost every
+    point matched. The check costs a second flow call per camera (LK: some 1.7-2x the step
+    of `bench/bench_flow.py`), and raises the unmatched points of a rendered pair from a
+    median of 49 (of 3072) to 127: 40 % of the pairs instead of 7.6 % would have more than
+    the paper's 150 that `SampleFilter.max_unmatched` removes, so that filter counts what
+    the paper's LK counted, the points LK lost (`FlowField.lost`).
+
+    `max_motion_px` (LK) is the pyramid's reach: each layer recovers up to half a window,
+    `window_px // 2` px at its scale, on top of the doubled estimate of the layer above, so
+    `n` layers follow at most `(window_px // 2) * (2**n - 1)` px (Bouguet's
+    `(2**(L + 1) - 1) d_max`): 49 px for the default 3 layers. The pipeline lowers it to the
+    reach of the layers OpenCV builds on a crop (`FlowPipeline.max_motion_px`: 21 px on the
+    128x48 crop, against true motions of at most 12 px on the pairs above); a track
+    beyond it cannot be right, and some pass the forward-backward check.
+
+    `fb_max_px=math.inf` turns off both (`max_motion_px` then defaults to inf): the
+    unfiltered LK of the paper and of models saved before the checks became the default
+    (their flow settings record `fb_max_px` as inf and no `max_motion_px`). A finite
+    `lk_max_error` is a cheap extra test, but grey-level differences scale with contrast: 20
+    flags 0.04 % of the points of consecutive rendered frames, and border points, whose
+    windows reach past the image, of a high-contrast pair.
 
     Attributes:
         grid_cols: flow points across each camera crop.
@@ -86,8 +123,12 @@ class FlowConfig:
         lk_max_error: largest LK error (mean absolute grey-level difference, 0-255, over the
             window) of a matched point; `math.inf` keeps every point with status 1.
         fb_max_px: largest forward-backward distance of a matched point, px; `math.inf`
-            turns the check off. None (the default) is replaced by the backend's default:
-            `math.inf` for "lk", 1.0 for "dis" (so `asdict` shows the value in force).
+            turns the check off. None (the default) is replaced by 1.0 (so `asdict` shows
+            the value in force).
+        max_motion_px: largest displacement of a matched point, px; `math.inf` turns the
+            bound off. None (the default) is replaced by the LK pyramid's reach,
+            `(window_px // 2) * (2**pyramid_levels - 1)`, for "lk" with the
+            forward-backward check on, and by `math.inf` otherwise.
         smooth_kernel_cells: Gaussian kernel side over the flow grid, grid cells (odd).
         smooth_sigma_cells: Gaussian standard deviation over the flow grid, grid cells.
         subsample: the filtered grid is reduced by this factor (mean of each block).
@@ -97,8 +138,11 @@ class FlowConfig:
         derotate: subtract the image motion of the robot's yaw over the frame interval
             (`FlowPipeline.rotational_flow`).
 
-    >>> FlowConfig().max_level, FlowConfig().fb_max_px, FlowConfig(backend="dis").fb_max_px
-    (2, inf, 1.0)
+    >>> config = FlowConfig()
+    >>> config.max_level, config.fb_max_px, config.max_motion_px
+    (2, 1.0, 49.0)
+    >>> FlowConfig(fb_max_px=math.inf).max_motion_px, FlowConfig(backend="dis").max_motion_px
+    (inf, inf)
     """
 
     grid_cols: int = 64  # 1536 points per camera with grid_rows
@@ -110,7 +154,8 @@ class FlowConfig:
     lk_max_iterations: int = 30  # OpenCV's default criteria
     lk_epsilon_px: float = 0.01
     lk_max_error: float = math.inf  # the paper counts only the points LK loses
-    fb_max_px: float | None = None  # set in __post_init__: inf for "lk", 1.0 for "dis"
+    fb_max_px: float | None = None  # set in __post_init__: 1.0
+    max_motion_px: float | None = None  # set in __post_init__: the pyramid's reach or inf
     smooth_kernel_cells: int = 5
     smooth_sigma_cells: float = 1.25
     subsample: int = 2  # 64x24 -> 32x12 per camera
@@ -132,8 +177,13 @@ class FlowConfig:
         check_range(owner, "lk_epsilon_px", self.lk_epsilon_px, 0.0, low_open=True)
         check_range(owner, "lk_max_error", self.lk_max_error, 0.0, low_open=True)
         if self.fb_max_px is None:
-            object.__setattr__(self, "fb_max_px", 1.0 if self.backend == "dis" else math.inf)
+            object.__setattr__(self, "fb_max_px", 1.0)
         check_range(owner, "fb_max_px", self.fb_max_px, 0.0, low_open=True)
+        if self.max_motion_px is None:
+            checked = self.backend == "lk" and self.fb_max_px < math.inf
+            reach = pyramid_reach_px(self.window_px, self.pyramid_levels)
+            object.__setattr__(self, "max_motion_px", reach if checked else math.inf)
+        check_range(owner, "max_motion_px", self.max_motion_px, 0.0, low_open=True)
         check_range(owner, "smooth_kernel_cells", self.smooth_kernel_cells, 1, kind=int)
         check_range(owner, "smooth_sigma_cells", self.smooth_sigma_cells, 0.0, low_open=True)
         check_range(owner, "subsample", self.subsample, 1, kind=int)
@@ -172,12 +222,18 @@ class FlowField:
             derotated, filtered, subsampled field, cameras side by side in the pipeline's
             camera order (the rig: left camera in columns 0-31), px per frame.
         unmatched: number of unmatched grid points over all cameras.
+        lost: the points the backend itself lost, the paper's count that
+            `SampleFilter.max_unmatched` bounds: for LK those of status 0 (and over
+            `lk_max_error`), before the forward-backward check and the motion bound, which
+            the paper's LK did not have; for DIS, whose only status is its forward-backward
+            check, the unmatched ones.
     """
 
     raw: dict[str, np.ndarray]
     status: dict[str, np.ndarray]
     vectors: np.ndarray
     unmatched: int
+    lost: int
 
     def features(self) -> np.ndarray:
         """The network input: `flow_features(self.vectors)`, (1536,) float32 for the rig."""
@@ -273,6 +329,12 @@ class FlowPipeline:
             its undistorted version of the same shape (maps built for the crop: the
             principal point moves up by the crop offset). Identity when absent.
 
+    Attributes:
+        max_motion_px: camera name -> the largest displacement of a matched point, px:
+            `config.max_motion_px`, for LK lowered to the reach (`pyramid_reach_px`) of the
+            layers OpenCV builds on the camera's crop (two on a 128x48 crop: 21 px); inf
+            when `config.max_motion_px` is.
+
     Raises:
         ValueError: no cameras, `undistort` names an unknown camera, or the grid margin
             leaves nothing of a crop.
@@ -304,8 +366,10 @@ class FlowPipeline:
         if unknown:
             raise ValueError(f"`undistort` names unknown cameras {sorted(unknown)}.")
         self._top, self._points, self._homography = {}, {}, {}
+        self.max_motion_px: dict[str, float] = {}
         for cam in self.cameras:
             top = round(cam.height_px * config.crop_top_fraction)
+            self.max_motion_px[cam.name] = self._motion_bound(cam.height_px - top, cam.width_px)
             gx, gy = np.meshgrid(
                 _cell_centres(cam.width_px, config.grid_cols, config.grid_margin_px),
                 _cell_centres(cam.height_px - top, config.grid_rows, config.grid_margin_px),
@@ -349,15 +413,21 @@ class FlowPipeline:
         if prev is None:
             return None
         cfg = self.config
-        raw, status, halves = {}, {}, []
+        raw, status, halves, lost = {}, {}, [], 0
         for cam in self.cameras:
-            flow, ok = self._measure(prev[cam.name], crops[cam.name], self._points[cam.name])
+            pts = self._points[cam.name]
+            flow, ok, tracked = self._measure(prev[cam.name], crops[cam.name], pts, cam.name)
+            lost += (
+                int(tracked.size - tracked.sum())
+                if cfg.backend == "lk"
+                else int(ok.size - ok.sum())
+            )
             raw[cam.name], status[cam.name] = flow, ok
             if cfg.derotate:
                 flow = flow - self.rotational_flow(cam.name, yaw_rate_rad_s * dt_s)
             halves.append(self._smooth(flow, ok))
         unmatched = sum(int(ok.size - ok.sum()) for ok in status.values())
-        return FlowField(raw, status, np.concatenate(halves, axis=1), unmatched)
+        return FlowField(raw, status, np.concatenate(halves, axis=1), unmatched, lost)
 
     def rotational_flow(self, camera: str, yaw_rad: float) -> np.ndarray:
         """The image motion of `camera`'s grid when the robot turns on the spot by `yaw_rad`.
@@ -445,15 +515,30 @@ class FlowPipeline:
         inside = (tx >= -half) & (ty >= -half) & (tx <= w - 1 + half) & (ty <= h - 1 + half)
         return flow, inside
 
-    def _measure(self, prev: np.ndarray, cur: np.ndarray, points: np.ndarray):
-        """`_track`, with the forward-backward check where configured."""
+    def _motion_bound(self, height_px: int, width_px: int) -> float:
+        """`max_motion_px` of a height_px x width_px crop (see the class docstring)."""
+        cfg = self.config
+        if cfg.backend != "lk" or cfg.max_motion_px == math.inf:
+            return cfg.max_motion_px
+        window = (cfg.window_px, cfg.window_px)
+        blank = np.zeros((height_px, width_px), np.uint8)
+        top, _ = cv2.buildOpticalFlowPyramid(blank, window, cfg.max_level, withDerivatives=False)
+        return min(cfg.max_motion_px, pyramid_reach_px(cfg.window_px, top + 1))
+
+    def _measure(self, prev: np.ndarray, cur: np.ndarray, points: np.ndarray, camera: str):
+        """`_track`, with the motion bound and the forward-backward check where configured:
+        (flow, matched, tracked: what `_track` alone kept)."""
         flow, ok = self._track(prev, cur, points)
+        tracked = ok.copy()
+        bound = self.max_motion_px[camera]
+        if bound < math.inf:
+            ok &= np.hypot(flow[..., 0], flow[..., 1]) <= bound
         limit = self.config.fb_max_px
         if limit < math.inf:
             back, ok_back = self._track(cur, prev, points + flow)
             loop = flow + back
             ok &= ok_back & (np.hypot(loop[..., 0], loop[..., 1]) <= limit)
-        return flow, ok
+        return flow, ok, tracked
 
     def _smooth(self, flow: np.ndarray, ok: np.ndarray) -> np.ndarray:
         """Gaussian over the matched points only (normalised convolution), then block means."""

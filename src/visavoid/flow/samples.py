@@ -44,7 +44,10 @@ class SampleFilter:
     Attributes:
         min_speed_m_s: samples driven slower than this are removed (paper: 150 mm/s).
         max_rotation_deg_s: samples turning faster than this are removed (paper: 30 °/s).
-        max_unmatched: samples with more unmatched flow points are removed (paper: 150).
+        max_unmatched: samples with more unmatched flow points are removed (paper: 150),
+            counted as the paper counts them: the points the backend lost
+            (`FlowField.lost`; LK's forward-backward check and motion bound, which the
+            paper's LK did not have, leave them out of the field but not of this count).
     """
 
     min_speed_m_s: float = 0.15
@@ -202,7 +205,7 @@ class _FlowSampler:
         rows["turn_side"].append(_SIDES[side])
         rows["speed_m_s"].append(self.executed.v_m_s)
         rows["rotation_deg_s"].append(math.degrees(yaw_rate))
-        rows["unmatched"].append(flow.unmatched)
+        rows["unmatched"].append(flow.lost)  # the paper's count (`FlowField.lost`)
         rows["t_s"].append(obs.t_s)
         rows["pose"].append(obs.truth.pose)
 

@@ -415,6 +415,7 @@ class CNNPilot:
         on_epoch=None,
         resume=None,
         validation: bool = False,
+        init: CNNPilot | None = None,
     ):
         """Train on the samples `train_idx` of `train` (all by default), balanced per
         `balance`; report accuracy on the samples `test_idx` of `test` per epoch. With
@@ -429,11 +430,16 @@ class CNNPilot:
         same weights, Adam moments and random streams, so the result is the one an
         unbroken run of `epochs` would give on the same samples.
 
+        `init`: a trained pilot of the same network whose weights training starts from
+        (fine-tuning, e.g. a simulator-trained pilot on a real robot's recordings); a fresh
+        network by default. `resume` takes precedence: its saved weights replace them.
+
         Raises:
             CheckpointError: `resume` is missing, corrupt, of another model, or of a run
                 trained with a retired option.
+            ConfigError: `init` is of another network (`cnn_train.load_initial_weights`).
             ValueError: `resume` already holds `epochs` epochs or more."""
-        run = TrainingRun(self, train, train_idx=train_idx)
+        run = TrainingRun(self, train, train_idx=train_idx, init=init)
         if resume is not None:
             run.resume(resume)
         self._training = run

@@ -140,6 +140,7 @@ def fit_on_validation(
     progress: bool = False,
     on_epoch=None,
     resume=None,
+    init: CNNPilot | None = None,
 ) -> int:
     """`CNNPilot.fit`, scoring `val` (validation samples, all of them) after every epoch
     in place of test samples: each epoch's record holds `val_accuracy` (and, with
@@ -155,8 +156,45 @@ def fit_on_validation(
         CheckpointError: as `CNNPilot.fit`, and a `resume` run saved without validation.
     """
     pilot.fit(train, val, train_idx=train_idx, progress=progress, on_epoch=on_epoch,
-              resume=resume, validation=True)  # fmt: skip
+              resume=resume, validation=True, init=init)  # fmt: skip
     return pilot._training.best["epoch"]
+
+
+def load_initial_weights(net: nn.Module, init: CNNPilot) -> None:
+    """Start `net` from the weights of the trained pilot `init` (fine-tuning: `visavoid
+    train cnn --init`), which must have the same network: the same layers, of the same
+    shapes.
+
+    Raises:
+        ConfigError: `init` is untrained, runs another runtime than torch's float32 one
+            (a `quantized()` or `onnx()` copy), or its network differs (names the first
+            layer that differs).
+    """
+    source = getattr(init, "net_", None)
+    if source is None:
+        raise ConfigError("--init: the model to start from is not trained.")
+    theirs, ours = source.state_dict(), net.state_dict()
+    for name, value in ours.items():
+        other = theirs.get(name)
+        if other is None or not hasattr(other, "shape") or other.dtype != value.dtype:
+            raise ConfigError(
+                f"--init: the model to start from has no float layer {name!r} of this "
+                f"network (an int8 copy, or another network); start from the float32 model "
+                f"`visavoid train cnn` saved."
+            )
+        if tuple(other.shape) != tuple(value.shape):
+            raise ConfigError(
+                f"--init: the model to start from has layer {name!r} of shape "
+                f"{tuple(other.shape)}, this network {tuple(value.shape)}: fine-tuning needs "
+                f"the same network settings (arch, memory, its frames, prev_key, heads)."
+            )
+    extra = sorted(set(theirs) - set(ours))
+    if extra:
+        raise ConfigError(
+            f"--init: the model to start from has layers this network lacks ({extra[0]!r}, "
+            f"...): fine-tuning needs the same network settings (arch, memory, heads)."
+        )
+    net.load_state_dict({k: v.detach().clone() for k, v in theirs.items()})
 
 
 def ray_loss(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -220,7 +258,7 @@ class TrainingRun:
     (`run(validation=True)`) also the best epoch so far (`best`: its "epoch", "accuracy"
     and "weights"), whose weights the network gets when the run ends."""
 
-    def __init__(self, pilot: CNNPilot, train: KeySamples, *, train_idx=None):
+    def __init__(self, pilot: CNNPilot, train: KeySamples, *, train_idx=None, init=None):
         if len(train) == 0:
             raise ValueError("No training samples.")
         self.pilot, p = pilot, pilot
@@ -243,6 +281,8 @@ class TrainingRun:
         p.net_ = build_network(
             p.arch, p.in_channels, p.memory, p.side_outputs, p.ray_outputs, p.ray_columns
         )
+        if init is not None:
+            load_initial_weights(p.net_, init)
         idx = np.arange(len(train)) if train_idx is None else np.asarray(train_idx)
         before = np.bincount(train.key[idx], minlength=len(KEYS))
         weight = None

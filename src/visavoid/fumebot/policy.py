@@ -14,6 +14,15 @@ memory holds, including what has left the camera's view.
 
 The settings are one typed config, `CNNPolicyConfig`, saved beside a model
 (`MODEL.policy.json`, `visavoid configure`) and loaded with it by `make_policy`.
+
+"Obstacle ahead" in one photo (`CNNPolicy.obstacle_ahead`, what `visavoid score` ranks real
+photos by): the score is 1 - P(W), the network's probability of a key other than straight
+on; the photo is blocked when the policy would not press W. A photo of another size or
+aspect is brought to the network's input by `photo_frame`: centre-cropped to the input's
+4:3, then grayscale and resized (INTER_AREA) to 80x60, as a camera frame is.
+
+>>> photo_frame(np.zeros((224, 224, 3), np.uint8)).shape  # rows 28-195 of a square photo
+(60, 80)
 """
 
 from __future__ import annotations
@@ -32,13 +41,33 @@ from visavoid.errors import ConfigError
 from visavoid.fumebot.guards import GuardConfig, GuardPipeline, GuardView
 from visavoid.fumebot.ray_memory import RayMemory
 from visavoid.fumebot.samples import SIDE_CLEAR_M, SIDE_POINTS_M
-from visavoid.robot.fumebot_keys import KEYS, gray_input, motion_command
+from visavoid.robot.fumebot_keys import GRAY_SIZE, KEYS, gray_input, motion_command
 from visavoid.robot.interfaces import Command, Observation
 from visavoid.robot.specs import FumeBotConfig
 
 _POINTS = np.asarray(SIDE_POINTS_M)
 _LEFT = _POINTS[:, 1] > 0  # the robot's left (+y): W+A turns towards it
 _AHEAD = _POINTS[:, 0] > 0
+#: the key that drives straight on: the network's "the way ahead is free"
+FREE_KEY = "W"
+
+
+def photo_frame(image: np.ndarray, size: tuple[int, int] = GRAY_SIZE) -> np.ndarray:
+    """The (height, width) gray network frame of an RGB photo of any size: the largest
+    centred crop of the aspect of `size` = (width, height) (a taller photo loses rows above
+    and below, a wider one columns at the sides: nothing is stretched), then `gray_input`.
+    A frame of the camera's own 4:3 aspect is only resized, as while driving.
+
+    Raises:
+        ValueError: `image` is not (H, W, 3) uint8.
+    """
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"A photo must be (H, W, 3) uint8 RGB. Got {image.shape} {image.dtype}.")
+    h, w = image.shape[:2]
+    cw, ch = min(w, round(h * size[0] / size[1])), min(h, round(w * size[1] / size[0]))
+    top, left = (h - ch) // 2, (w - cw) // 2
+    return gray_input(image[top : top + ch, left : left + cw], size)
 
 
 @config("the cnn policy's memory")
@@ -178,6 +207,40 @@ class CNNPolicy:
             key, self._reasons = self.guards(key, self._view)
         self._prev_key = None if key is None else KEYS.index(key)
         return key, scores
+
+    @property
+    def obstacle_ahead_rule(self) -> str:
+        """How `obstacle_ahead` scores and decides, in words (for a report)."""
+        return (
+            "score 1 - P(W) of the photo centre-cropped to 4:3 and made an 80x60 gray frame; "
+            f"blocked when the policy would not press W (W not the highest score, or the "
+            f"highest under the rejection threshold {self.threshold:g})"
+        )
+
+    def obstacle_ahead(self, image: np.ndarray) -> dict:
+        """Whether the way straight on is blocked in one RGB photo of any size, seen alone.
+
+        The photo (`photo_frame`) is the first frame of an episode: a memory model reads it
+        as every past frame, an action-memory model W before it. The ray memory and its
+        guards, which build up over a drive, are not read; the policy's episode is left as
+        it was.
+
+        Returns:
+            {"score": 1 - P(W) in [0, 1], higher for an obstacle ahead; "blocked": the
+            policy would not press W: W is not the highest score, or the highest is under
+            `threshold` (rejected: the robot stops); "key": the key pressed, None when
+            rejected; "scores": {key: score}}.
+        """
+        x = self.pilot.input_from_history([photo_frame(image)])
+        scores = self.pilot.scores_of_inputs(x)[0]
+        best = int(scores.argmax())
+        key = KEYS[best] if scores[best] >= self.threshold else None
+        return {
+            "score": 1.0 - float(scores[KEYS.index(FREE_KEY)]),
+            "blocked": key != FREE_KEY,
+            "key": key,
+            "scores": {k: round(float(s), 4) for k, s in zip(KEYS, scores, strict=True)},
+        }
 
     def act(self, obs: Observation) -> Command:
         """The command of `decide(obs)`."""

@@ -17,6 +17,12 @@ np.int64(30)
 >>> obstacle = np.zeros((96, 128), bool); obstacle[30:, 50:80] = True  # a trunk ahead
 >>> choose(mask_scores(obstacle, DEFAULT_MASKS), preference_order(["pole"]), 0.1)
 ('diagonal-left', True)
+
+"Obstacle ahead" in one photo (`MRFPolicy.obstacle_ahead`, what `visavoid score` ranks real
+photos by) is the forward manoeuvre's own test: the share of obstacle in its mask of the
+model's labels, the worst over the classes, and the photo is blocked when forward is not
+safe (the share at least `threshold`). A soft share, from the MRF's marginals, is given
+beside it.
 """
 
 from __future__ import annotations
@@ -268,6 +274,59 @@ class MRFPolicy(ReportingPolicy):
         t2 = time.perf_counter()
         ms = {"features": 1e3 * (t1 - t0), "inference": 1e3 * (t2 - t1)}
         return labels, prediction, ms
+
+    @property
+    def obstacle_ahead_rule(self) -> str:
+        """How `obstacle_ahead` scores and decides, in words (for a report)."""
+        return (
+            f"score: the share of obstacle ({', '.join(self.classes)}: the worst class) in "
+            f"the forward manoeuvre's mask of the model's labels, the photo at its own size; "
+            f"blocked when forward is not safe (share at least {self.threshold:g})"
+        )
+
+    def obstacle_ahead(self, image: np.ndarray) -> dict:
+        """Whether the way straight on is blocked in one RGB image of any size: the forward
+        manoeuvre's test of `decide` (its mask of the model's labels, the worst over the
+        classes, against `threshold`).
+
+        The score is the hard share, the quantity the policy thresholds, so that a ranking
+        by it and the blocked decision describe the same test; "soft" is the mean of the
+        MRF's marginals (the local probabilities with `inference="local"`) over the mask,
+        which ties less often.
+
+        Returns:
+            {"score": obstacle share in [0, 1]; "soft": the soft share in [0, 1];
+            "blocked": score >= threshold; "per_class": {class: share}}.
+
+        Raises:
+            ConfigError: the mask library has no forward mask.
+        """
+        from visavoid.mrf.metrics import cells_to_pixels
+
+        mask = next((m for m in self.masks if m.manoeuvre == "forward"), None)
+        if mask is None:
+            raise ConfigError(
+                f"MRFPolicy: obstacle_ahead reads the forward mask; the library has "
+                f"{[m.manoeuvre for m in self.masks]}."
+            )
+        labels, prediction, _ = self.obstacle_maps(image)
+        if prediction is not None:
+            soft = prediction.marginals
+        else:  # inference "local": the local probabilities
+            idx = [self.model.classes_.index(c) for c in self.classes]
+            soft = self.model.predict_proba(image)[idx]
+        shape = np.shape(image)[:2]
+        px = mask.pixels(*shape)
+        n = max(int(px.sum()), 1)
+        hard = cells_to_pixels(labels, self.cell_px, shape)[:, px].sum(axis=1) / n
+        soft = cells_to_pixels(soft, self.cell_px, shape)[:, px].sum(axis=1) / n
+        score = float(hard.max())
+        return {
+            "score": score,
+            "soft": float(soft.max()),
+            "blocked": score >= self.threshold,
+            "per_class": {c: float(v) for c, v in zip(self.classes, hard, strict=True)},
+        }
 
     def _act(self, obs: Observation) -> Manoeuvre:
         """The manoeuvre for the image (`decide`: with its scores, manoeuvre -> obstacle share,

@@ -1007,6 +1007,8 @@ class RegionMRF(CheckedEstimator):
             "n_features_in": self.n_features_in_,
             "C": [[None if math.isnan(c) else c for c in row] for row in local.C_.tolist()],
         }
+        if getattr(self, "meta_", None):  # what the caller recorded (a fine-tuning's photos)
+            meta["meta"] = self.meta_
         write_checkpoint(json_path, npz_path, meta, arrays)
         return json_path, npz_path
 
@@ -1093,6 +1095,13 @@ class RegionMRF(CheckedEstimator):
                 f"files come from different models: {resave}."
             )
         model.local_, model.classes_, model.n_features_in_ = local, names, n_f
+        extra = meta.get("meta", {})
+        if not isinstance(extra, dict):
+            raise CheckpointError(
+                f"{json_path}: 'meta' must be a JSON object, got {extra!r}; fix the file or "
+                f"{resave}."
+            )
+        model.meta_ = extra
         return model
 
     # -- internals --------------------------------------------------------------------

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from visavoid.robot.specs import AerialConfig
 from visavoid.sim.render import import_mujoco
 from visavoid.sim.robots.mjcf import aerial_robot_mjcf
 from visavoid.sim.scene import Sim
-from visavoid.sim.sim_robot import _start_pose
+from visavoid.sim.sim_robot import _start_pose, camera_rng
 from visavoid.sim.worlds.base import World
 
 
@@ -45,10 +46,15 @@ class AerialSimRobot:
         mujoco = import_mujoco()
         self.world, self.config = world, config
         cam = config.camera
-        self.sim = Sim(world, aerial_robot_mjcf(config), offscreen=(cam.width_px, cam.height_px))
+        self._lens = world.camera_model  # a randomised world's camera (see `SimRobot`)
+        built = config
+        if self._lens is not None:
+            built = replace(config, camera=self._lens.render_camera(cam))
+        self._render_camera = built.camera
+        self.sim = Sim(world, aerial_robot_mjcf(built), offscreen=(cam.width_px, cam.height_px))
         m = self.sim.model
         self._hull = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "hull")
-        solid = ~self.sim.robot_geom
+        solid = ~self.sim.robot_geom & ~self.sim.decor_geom
         solid[self.sim.floor_geom] = False
         self._solids = np.flatnonzero(solid[: m.ngeom])
         self._fromto = np.zeros(6)
@@ -58,6 +64,7 @@ class AerialSimRobot:
         """Hover at a start pose at `start_altitude_m`; return the first observation."""
         if seed is not None:
             self._rng = np.random.default_rng(seed)
+            self._camera_rng = camera_rng(seed)
         x, y, yaw = _start_pose(self.world, start, self._rng)
         self.start_pose = (x, y, yaw)
         self._pos = np.array([x, y, self.config.start_altitude_m])
@@ -72,8 +79,12 @@ class AerialSimRobot:
     def observe(self) -> Observation:
         """Capture one image with its per-pixel class labels (cached until the next apply)."""
         if self._obs is None:
-            cam = self.config.camera
-            rgb, labels = self.sim.render(cam.name, cam.height_px, cam.width_px, labels=True)
+            cam, r = self.config.camera, self._render_camera
+            rgb, labels = self.sim.render(cam.name, r.height_px, r.width_px, labels=True)
+            if self._lens is not None:  # a hover: no turn during the exposure
+                rgb, labels = self._lens.apply(
+                    rgb, labels, self._camera_rng, frame_hw=(cam.height_px, cam.width_px)
+                )
             self._obs = Observation(
                 t_s=round(self.t_s, 9),
                 images={cam.name: rgb},

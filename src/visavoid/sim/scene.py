@@ -15,6 +15,7 @@ from visavoid.sim.render import CameraRenderer, import_mujoco
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass, World
 
 ROBOT_GROUP = 3  #: geom group of robot parts: invisible to cameras and lasers
+DECOR_GROUP = 2  #: geom group of a world's decor: seen by cameras, not by lasers
 TIMESTEP_S = 0.002  #: physics step; at 5 ms the chassis pitched enough to add false flow
 
 
@@ -39,8 +40,9 @@ def _fmt(values) -> str:
     return " ".join(f"{v:.6g}" for v in values)
 
 
-def _box_mesh(name: str, half: tuple[float, float, float], per_m: float = 1.0) -> str:
-    """A box mesh whose texture coordinates are in metres, so textures never streak."""
+def _box_faces(half, per_m: float = 1.0) -> tuple[list, list, list]:
+    """(vertices, texture coordinates in metres times `per_m`, triangle indices) of a box
+    of half sizes `half` centred at the origin."""
     verts, uvs, faces = [], [], []
     # (normal axis, sign, tangent axes t1, t2) with t1 x t2 = outward normal
     for axis, sign, t1, t2 in (
@@ -59,10 +61,43 @@ def _box_mesh(name: str, half: tuple[float, float, float], per_m: float = 1.0) -
             verts.append(v)
             uvs.append(((a + 1) * half[t1] * per_m, (b + 1) * half[t2] * per_m))
         faces += [base, base + 1, base + 2, base, base + 2, base + 3]
+    return verts, uvs, faces
+
+
+def _mesh(name: str, verts, uvs, faces) -> str:
     return (
         f'<mesh name="{name}" vertex="{_fmt(np.ravel(verts))}" '
         f'texcoord="{_fmt(np.ravel(uvs))}" face="{" ".join(map(str, faces))}"/>'
     )
+
+
+def _box_mesh(name: str, half: tuple[float, float, float], per_m: float = 1.0) -> str:
+    """A box mesh whose texture coordinates are in metres, so textures never streak."""
+    return _mesh(name, *_box_faces(half, per_m))
+
+
+def decor_groups(decor: list[Obstacle]) -> list[tuple[str, ObstacleClass, list[Obstacle]]]:
+    """A world's decor by (material, class), in order of first appearance: each group is one
+    mesh geom, `decor{k}` (a geom costs the renderer as much as a few thousand pixels)."""
+    groups: dict[tuple, list[Obstacle]] = {}
+    for ob in decor:
+        if ob.shape != "box" or any(ob.euler_rad[:2]):
+            raise ValueError(f"Decor must be boxes turned about z only. Got {ob!r}.")
+        groups.setdefault((ob.material, ob.klass), []).append(ob)
+    return [(material, klass, obs) for (material, klass), obs in groups.items()]
+
+
+def _decor_mesh(name: str, boxes: list[Obstacle]) -> str:
+    """One mesh of `boxes` in world coordinates (its geom has no pose of its own)."""
+    verts, uvs, faces = [], [], []
+    for ob in boxes:
+        v, uv, f = _box_faces(ob.size_m)
+        c, s = math.cos(ob.euler_rad[2]), math.sin(ob.euler_rad[2])
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        faces += [i + len(verts) for i in f]
+        verts += list(np.asarray(v) @ rot.T + np.asarray(ob.pos_m))
+        uvs += uv
+    return _mesh(name, verts, uvs, faces)
 
 
 def _obstacle_geom(i: int, ob: Obstacle) -> tuple[str, str]:
@@ -78,6 +113,32 @@ def _obstacle_geom(i: int, ob: Obstacle) -> tuple[str, str]:
         f'<geom name="{name}" type="{ob.shape}" size="{_fmt(ob.size_m)}" {pose} '
         f'material="{ob.material}"/>'
     )
+
+
+def _rgb(values) -> str:
+    return " ".join(f"{v:.4g}" for v in values)
+
+
+def _lights_mjcf(world: World) -> tuple[str, str, int]:
+    """(the `<light>` elements, the headlight's attributes, the shadow map size)."""
+    lit = world.lighting
+    if lit is None:  # the plain world: one white sun without shadows, a grey headlight
+        lx, ly, lz = world.light_dir
+        dif = world.light_diffuse
+        sun = (
+            f'<light name="sun" directional="true" castshadow="false" dir="{lx:.6g} {ly:.6g} '
+            f'{lz:.6g}"\n           diffuse="{dif:.6g} {dif:.6g} {dif:.6g}" specular="0 0 0"/>'
+        )
+        return sun, 'ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25"', 0
+    lights = [
+        f'<light name="{"sun" if k == 0 else f"light{k}"}" directional="true" '
+        f'castshadow="{str(light.castshadow).lower()}" dir="{_fmt(light.dir)}"\n'
+        f'           diffuse="{_rgb(light.diffuse_rgb)}" specular="{_rgb([light.specular] * 3)}"/>'
+        for k, light in enumerate(lit.lights)
+    ]
+    d = lit.headlight_diffuse
+    head = f'ambient="{_rgb(lit.ambient_rgb)}" diffuse="{d:.4g} {d:.4g} {d:.4g}"'
+    return "\n    ".join(lights), head, lit.shadow_size_px
 
 
 def world_mjcf(world: World, robot: RobotMJCF, *, offscreen: tuple[int, int] = (640, 480)) -> str:
@@ -105,13 +166,24 @@ def world_mjcf(world: World, robot: RobotMJCF, *, offscreen: tuple[int, int] = (
         if asset:
             assets.append(asset)
         geoms.append(geom)
-    if world.outdoor:
-        assets.append(
-            '<texture name="sky" type="skybox" builtin="gradient" '
-            'rgb1="0.55 0.72 0.95" rgb2="0.95 0.97 1" width="64" height="64"/>'
+    for k, (material, _, boxes) in enumerate(decor_groups(world.decor)):
+        assets.append(_decor_mesh(f"decor{k}", boxes))
+        geoms.append(
+            f'<geom name="decor{k}" type="mesh" mesh="decor{k}" material="{material}" '
+            f'contype="0" conaffinity="0" group="{DECOR_GROUP}"/>'
         )
-    lx, ly, lz = world.light_dir
-    dif = world.light_diffuse
+    if world.outdoor:
+        sky = "0.55 0.72 0.95", "0.95 0.97 1"
+        if world.lighting is not None:
+            sky = tuple(_rgb(c) for c in world.lighting.sky_rgb)
+        assets.append(
+            f'<texture name="sky" type="skybox" builtin="gradient" '
+            f'rgb1="{sky[0]}" rgb2="{sky[1]}" width="64" height="64"/>'
+        )
+    lights, headlight, shadow_px = _lights_mjcf(world)
+    shadow_map = ""
+    if shadow_px:  # the shadow map spans the world (statistic extent 10 m), not 2 x 10 m
+        shadow_map = f' shadowclip="{min(1.0, math.hypot(x1 - x0, y1 - y0) / 2 / 10):.4g}"'
     w, h = offscreen
     return f"""<mujoco model="{world.name}-{world.seed}">
   <compiler angle="radian"/>
@@ -119,17 +191,16 @@ def world_mjcf(world: World, robot: RobotMJCF, *, offscreen: tuple[int, int] = (
           noslip_iterations="3"/>
   <statistic extent="10" center="{cx:.6g} {cy:.6g} 0"/>
   <visual>
-    <quality offsamples="0" shadowsize="0" numslices="10" numstacks="3" numquads="1"/>
+    <quality offsamples="0" shadowsize="{shadow_px}" numslices="10" numstacks="3" numquads="1"/>
     <global offwidth="{w}" offheight="{h}"/>
-    <headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0 0 0"/>
-    <map znear="0.002" zfar="20"/>
+    <headlight {headlight} specular="0 0 0"/>
+    <map znear="0.002" zfar="20"{shadow_map}/>
   </visual>
   <asset>
 {chr(10).join(assets)}
   </asset>
   <worldbody>
-    <light name="sun" directional="true" castshadow="false" dir="{lx:.6g} {ly:.6g} {lz:.6g}"
-           diffuse="{dif:.6g} {dif:.6g} {dif:.6g}" specular="0 0 0"/>
+    {lights}
 {chr(10).join(geoms)}
 {robot.body}
   </worldbody>
@@ -144,8 +215,11 @@ class Sim:
     Attributes:
         world: what was built.
         model, data: the MuJoCo model and data.
-        geom_class: (ngeom,) uint8 `ObstacleClass` of every geom (robot and floor: NONE).
+        geom_class: (ngeom,) uint8 `ObstacleClass` of every geom (robot and floor: NONE;
+            decor: its own `klass`, NONE on floors and WALL on walls).
         robot_geom: (ngeom,) bool, True for geoms of the robot.
+        decor_geom: (ngeom,) bool, True for the world's decor (neither solid nor seen by
+            lasers).
         floor_geom: id of the floor plane.
     """
 
@@ -161,16 +235,21 @@ class Sim:
         self.robot_geom = (root_of == self.root_body) & (self.root_body > 0)
         self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self.geom_class = np.zeros(m.ngeom + 1, np.uint8)  # last entry: "no geom" (-1)
+        self.decor_geom = np.zeros(m.ngeom, bool)
+        decor_class = [klass for _, klass, _ in decor_groups(world.decor)]
         for gid in range(m.ngeom):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid) or ""
             if name.startswith("ob"):
                 self.geom_class[gid] = world.obstacles[int(name[2:])].klass
             elif name.startswith("wall"):
                 self.geom_class[gid] = ObstacleClass.WALL
+            elif name.startswith("decor"):
+                self.geom_class[gid] = decor_class[int(name[5:])]
+                self.decor_geom[gid] = True
         self._renderers: dict[tuple[int, int], CameraRenderer] = {}
         self._camera_ids: dict[str, int] = {}
         self._ray_group = np.ones(6, np.uint8)
-        self._ray_group[ROBOT_GROUP] = 0
+        self._ray_group[[ROBOT_GROUP, DECOR_GROUP]] = 0
         mujoco.mj_forward(m, self.data)
 
     # ------------------------------------------------------------------ rendering

@@ -16,6 +16,7 @@ world and a robot name.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -44,8 +45,21 @@ def _start_pose(world: World, start, rng: np.random.Generator) -> tuple[float, f
     return x, y, yaw
 
 
+#: the stream of a robot's seed that draws its camera model's noise and shake
+CAMERA_STREAM = 1
+
+
+def camera_rng(seed: int) -> np.random.Generator:
+    """The per-episode generator of a camera model's frame noise, from the robot's seed."""
+    return np.random.default_rng([int(seed), CAMERA_STREAM])
+
+
 class SimRobot:
     """A simulated differential-drive robot.
+
+    In a randomised world (`World.camera_model` set), the RGB cameras render at the lens's
+    field of view and size (`CameraModel.render_camera`) and every frame goes through the
+    camera model (labels through its lens map); the images keep the cameras' sizes.
 
     Args:
         world: the world to drive in.
@@ -60,7 +74,12 @@ class SimRobot:
         # The offscreen buffer is as large as the largest camera: a larger one costs time.
         max_w = max([c.width_px for c in config.cameras] + [64])
         max_h = max([c.height_px for c in config.cameras] + [48])
-        self.sim = Sim(world, ground_robot_mjcf(config), offscreen=(max_w, max_h))
+        self._lens = world.camera_model
+        built = config
+        if self._lens is not None:
+            built = replace(config, cameras=tuple(map(self._lens.render_camera, config.cameras)))
+        self._render_cameras = {c.name: c for c in built.cameras}
+        self.sim = Sim(world, ground_robot_mjcf(built), offscreen=(max_w, max_h))
         m = self.sim.model
         self._n_substeps = max(1, round(config.control_period_s / m.opt.timestep))
         self._wheel_dofs = [m.jnt_dofadr[m.joint(f"wheel_{s}").id] for s in ("left", "right")]
@@ -83,6 +102,7 @@ class SimRobot:
 
         if seed is not None:
             self._rng = np.random.default_rng(seed)
+            self._camera_rng = camera_rng(seed)
         m, d = self.sim.model, self.sim.data
         mujoco.mj_resetData(m, d)
         self.start_pose = _start_pose(self.world, start, self._rng)
@@ -137,9 +157,19 @@ class SimRobot:
         if self._obs is not None and (self._obs.images or not render or not self.config.cameras):
             return self._obs
         cfg, sim = self.config, self.sim
+        d = sim.data
         images, labels = {}, {}
         for cam in cfg.cameras if render else ():
-            rgb, lab = sim.render(cam.name, cam.height_px, cam.width_px, labels=cfg.render_labels)
+            r = self._render_cameras[cam.name]
+            rgb, lab = sim.render(cam.name, r.height_px, r.width_px, labels=cfg.render_labels)
+            if self._lens is not None:
+                rgb, lab = self._lens.apply(
+                    rgb,
+                    lab,
+                    self._camera_rng,
+                    frame_hw=(cam.height_px, cam.width_px),
+                    yaw_rate_rad_s=float(d.sensordata[self._gyro_adr + 2]),
+                )
             images[cam.name] = rgb
             if lab is not None:
                 labels[cam.name] = lab
@@ -150,7 +180,6 @@ class SimRobot:
             if cfg.laser.noise_std_m > 0:
                 noise = self._rng.normal(0.0, cfg.laser.noise_std_m, scan.shape)
                 laser = np.clip(scan + noise, 0.0, cfg.laser.max_range_m).astype(np.float32)
-        d = sim.data
         wl, wr = d.qvel[self._wheel_dofs]
         r = cfg.wheel_radius_m
         odom = Odometry(float(r * (wl + wr) / 2), float(r * (wr - wl) / (2 * cfg.half_axle_m)))
@@ -264,4 +293,4 @@ def make_sim_robot(
     return SimRobot(world, config, seed=seed, start=start)
 
 
-__all__ = ["SimRobot", "make_sim_robot"]
+__all__ = ["CAMERA_STREAM", "SimRobot", "camera_rng", "make_sim_robot"]

@@ -21,6 +21,7 @@ import numpy as np
 from visavoid._validation import did_you_mean
 from visavoid.errors import ConfigError
 from visavoid.sim.worlds.base import Obstacle, ObstacleClass, Wall, World
+from visavoid.sim.worlds.parts import Randomizer
 
 __all__ = [
     "Obstacle",
@@ -41,7 +42,8 @@ class WorldEntry:
     Attributes:
         name: registry name, as on the command line.
         entry_point: "module:function"; the function takes `(rng, randomize, **options)`
-            and returns a `World`.
+            (`randomize`: None, or the `Randomizer` that draws every material's looks) and
+            returns a `World`.
         description: one line for `visavoid worlds`.
         kind: "indoor", "course" or "outdoor" (outdoor worlds suit the aerial robot).
         options: option name -> allowed values; the first value is the default.
@@ -74,13 +76,26 @@ def world_names(kind: str | None = None) -> list[str]:
     return [n for n, e in _REGISTRY.items() if kind is None or e.kind == kind]
 
 
-def make_world(name: str, seed: int = 0, *, randomize: bool = False, **options) -> World:
+def make_world(
+    name: str,
+    seed: int = 0,
+    *,
+    randomize: bool = False,
+    randomize_seed: int | None = None,
+    **options,
+) -> World:
     """Generate world `name` for `seed`; the same arguments give the same world, bit for bit.
 
     Args:
         name: a registered name (see `world_names()`).
         seed: any non-negative int.
-        randomize: domain randomisation of textures, colours and light.
+        randomize: domain randomisation (`visavoid.sim.worlds.parts.Randomizer`): texture
+            families, colours, scales and shine of every surface, 1-3 coloured lights
+            (shadows in some draws), decor (rugs, tape, posters) and the camera model
+            (`World.camera_model`: lens, exposure, colour cast, noise, blur, JPEG). The
+            layout stays that of the plain world of `seed`.
+        randomize_seed: seed of the randomised looks (default: `seed`), to draw other looks
+            of one layout.
         **options: world-specific options (see `registry()[name].options`).
 
     Raises:
@@ -89,8 +104,11 @@ def make_world(name: str, seed: int = 0, *, randomize: bool = False, **options) 
     """
     if name not in _REGISTRY:
         raise did_you_mean("World", name, _REGISTRY)
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ConfigError(f"The seed of a world must be a non-negative int. Got {seed!r}.")
+    _check_seed("seed", seed)
+    if randomize_seed is not None:
+        _check_seed("randomize_seed", randomize_seed)
+        if not randomize:
+            raise ConfigError("randomize_seed draws randomised looks; give randomize=True too.")
     entry = _REGISTRY[name]
     resolved = {}
     for opt, allowed in entry.options.items():
@@ -107,11 +125,25 @@ def make_world(name: str, seed: int = 0, *, randomize: bool = False, **options) 
         )
     module, func = entry.entry_point.split(":")
     generate = getattr(importlib.import_module(module), func)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(name.encode())]))
-    world = generate(rng, randomize, **resolved)
+    key = zlib.crc32(name.encode())
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), key]))
+    randomizer = None
+    if randomize:  # its own stream: the layout's draws stay those of the plain world
+        look = int(seed if randomize_seed is None else randomize_seed)
+        randomizer = Randomizer(np.random.default_rng(np.random.SeedSequence([look, key, 1])))
+    world = generate(rng, randomizer, **resolved)
+    if randomizer is not None:
+        randomizer.finish(world)
     world.name, world.seed, world.options = name, int(seed), {**resolved, "randomize": randomize}
+    if randomize_seed is not None:
+        world.options["randomize_seed"] = int(randomize_seed)
     world.description = entry.description
     return world
+
+
+def _check_seed(what: str, value) -> None:
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
+        raise ConfigError(f"The {what} of a world must be a non-negative int. Got {value!r}.")
 
 
 _IN = "visavoid.sim.worlds.indoor"

@@ -3,7 +3,9 @@
 A `World` is plain data made from `(name, seed, options)`; `visavoid.sim.scene` turns it
 and a robot into a MuJoCo model. Boxes become meshes with texture coordinates in metres, so
 textures keep their scale on every face instead of streaking along long thin boxes; room
-walls are inward-facing planes.
+walls are inward-facing planes. A randomised world also carries its `Lighting`, its
+`decor` (rugs, tape, posters: seen, but neither solid nor obstacles) and the
+`CameraModel` its robot's cameras see through.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from enum import IntEnum
 import numpy as np
 
 from visavoid.errors import ConfigError
+from visavoid.sim.camera_model import CameraModel
 from visavoid.sim.textures import TextureBank
 
 
@@ -125,6 +128,46 @@ class Wall:
         return math.dist(self.start_m, self.end_m)
 
 
+@dataclass(frozen=True)
+class Light:
+    """A directional light.
+
+    Attributes:
+        dir: (x, y, z) direction it shines in (z < 0: downwards).
+        diffuse_rgb: colour and brightness per channel, 0-1.
+        specular: strength of its highlights, 0-1.
+        castshadow: whether it casts shadows (`Lighting.shadow_size_px` sets their map).
+    """
+
+    dir: tuple[float, float, float]
+    diffuse_rgb: tuple[float, float, float]
+    specular: float = 0.0
+    castshadow: bool = False
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """The light of a randomised world; a plain world has none (one white sun, from
+    `World.light_dir` and `World.light_diffuse`, and a grey headlight).
+
+    Attributes:
+        lights: 1-3 directional lights, the main one first.
+        ambient_rgb: ambient light per channel, 0-1.
+        headlight_diffuse: brightness of the light from the camera, 0-1.
+        shadow_size_px: side of the shadow map; 0 when no light casts shadows.
+        sky_rgb: (horizon, zenith) colours of an outdoor sky, 0-1.
+    """
+
+    lights: tuple[Light, ...]
+    ambient_rgb: tuple[float, float, float] = (0.35, 0.35, 0.35)
+    headlight_diffuse: float = 0.25
+    shadow_size_px: int = 0
+    sky_rgb: tuple[tuple[float, float, float], tuple[float, float, float]] = (
+        (0.55, 0.72, 0.95),
+        (0.95, 0.97, 1.0),
+    )
+
+
 @dataclass
 class World:
     """A generated world: everything needed to build the MuJoCo scene and draw its map.
@@ -142,6 +185,12 @@ class World:
         light_dir: direction of the main directional light.
         light_diffuse: its brightness, 0-1.
         goal_m: optional target point a trial drives towards (courses), or None.
+        lighting: the lights of a randomised world (`light_dir` and `light_diffuse` are
+            then those of its first light), or None for the plain light.
+        decor: what cameras see but nothing touches and no map holds: rugs, tape and
+            posters (boxes turned about z only; `klass` is their pixels' label: NONE on
+            floors and ceilings, WALL on walls).
+        camera_model: the camera a randomised world's robot sees through, or None.
     """
 
     name: str
@@ -158,6 +207,9 @@ class World:
     light_dir: tuple[float, float, float] = (0.3, 0.2, -1.0)
     light_diffuse: float = 0.7
     goal_m: tuple[float, float] | None = None
+    lighting: Lighting | None = None
+    decor: list[Obstacle] = field(default_factory=list)
+    camera_model: CameraModel | None = None
 
     # ----------------------------------------------------------------- geometry queries
     def clearance_m(self, x: float, y: float, *, max_height_m: float = math.inf) -> float:

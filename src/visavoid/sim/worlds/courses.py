@@ -14,6 +14,7 @@ from visavoid.sim.textures import TextureStyle
 from visavoid.sim.worlds import parts
 from visavoid.sim.worlds.base import World, place_obstacles
 from visavoid.sim.worlds.parts import ObstacleClass as C
+from visavoid.sim.worlds.parts import Randomizer
 
 _ROBOT_CLEAR_M = 0.45  # start poses keep this far from anything (FumeBot is 0.4 m long)
 _CYL_R = 0.065  # the paper cylinders: ~130 mm diameter
@@ -65,7 +66,9 @@ def _corridor(rng, randomize, length_m, wall_style, wall_name="wall"):
     return world, width, card
 
 
-def corridor_obstacles(rng: np.random.Generator, randomize: bool, variant: str) -> World:
+def corridor_obstacles(
+    rng: np.random.Generator, randomize: Randomizer | None, variant: str
+) -> World:
     """Figure 4 of the FumeBot paper: a 10-12 m corridor with cardboard boxes in the path.
 
     Args:
@@ -92,7 +95,7 @@ def corridor_obstacles(rng: np.random.Generator, randomize: bool, variant: str) 
     return world
 
 
-def cylinder_course(rng: np.random.Generator, randomize: bool, variant: str) -> World:
+def cylinder_course(rng: np.random.Generator, randomize: Randomizer | None, variant: str) -> World:
     """Figures 5-6: a ~6 x 5 m lab with a course marked by two rows of paper cylinders.
 
     Scattered obstacles inside the course keep 0.7 m gaps.
@@ -137,7 +140,7 @@ def cylinder_course(rng: np.random.Generator, randomize: bool, variant: str) -> 
     return world
 
 
-def gate(rng: np.random.Generator, randomize: bool, variant: str) -> World:
+def gate(rng: np.random.Generator, randomize: Randomizer | None, variant: str) -> World:
     """Figure 7: a line of obstacles across a 5-6 x 4-5 m room with one gap to drive through.
 
     The gaps between the other obstacles of the line (and the walls) are 0.2 m at most.
@@ -182,7 +185,7 @@ def gate(rng: np.random.Generator, randomize: bool, variant: str) -> World:
     return world
 
 
-def hallway(rng: np.random.Generator, randomize: bool, variant: str) -> World:
+def hallway(rng: np.random.Generator, randomize: Randomizer | None, variant: str) -> World:
     """Figure 8: a 2-2.5 m wide, ~5 m long lane lined with cylinders of random colours.
 
     Args:
@@ -211,7 +214,7 @@ def hallway(rng: np.random.Generator, randomize: bool, variant: str) -> World:
     return world
 
 
-def blue_wall(rng: np.random.Generator, randomize: bool) -> World:
+def blue_wall(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """The unfamiliar-environment test: an 8-10 m corridor with blue walls and 2-3 boxes.
 
     The boxes stand off centre on alternate sides, 2-3 m apart.

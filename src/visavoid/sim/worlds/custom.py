@@ -16,9 +16,14 @@ import numpy as np
 from visavoid.errors import ConfigError
 from visavoid.sim.textures import TextureBank, TextureStyle
 from visavoid.sim.worlds.base import Obstacle, World, rect_room
+from visavoid.sim.worlds.parts import Randomizer, add_texture
 
 #: materials every custom world provides: `solid` for boxes, `round` for round solids
 MATERIALS = ("floor", "wall", "solid", "round")
+_FLOOR = TextureStyle((90, 100, 110), n_marks=600, mark_px=(2, 6))
+_WALL = TextureStyle((180, 170, 150))
+_SOLID = TextureStyle((150, 110, 70))
+_ROUND = TextureStyle((120, 120, 120))
 
 
 def custom_world(
@@ -28,6 +33,7 @@ def custom_world(
     walls: bool = True,
     outdoor: bool = False,
     starts: list[tuple[float, float, float]] | None = None,
+    randomize_seed: int | None = None,
 ) -> World:
     """A `size_m` rectangle from (0, 0), walled unless `walls=False`, holding `obstacles`.
 
@@ -37,6 +43,8 @@ def custom_world(
         walls: surround the area with walls 2.5 m high.
         outdoor: add a sky (for the aerial robot).
         starts: start poses `(x_m, y_m, yaw_rad)`; the centre, facing +x, by default.
+        randomize_seed: draw randomised looks from this seed (`Randomizer`: materials,
+            lights, decor, camera model); None for the plain looks.
 
     Raises:
         ValueError: an obstacle names a material the world does not have.
@@ -45,19 +53,19 @@ def custom_world(
         if ob.material not in MATERIALS:
             raise ConfigError(f"Obstacle material must be one of {MATERIALS}. Got {ob.material!r}.")
     rng = np.random.default_rng(0)
+    looks = None
+    if randomize_seed is not None:
+        looks = Randomizer(np.random.default_rng([int(randomize_seed), 1]))
     bank = TextureBank()
-    bank.add(
-        "floor",
-        TextureStyle((90, 100, 110), n_marks=600, mark_px=(2, 6)),
-        rng,
-        repeat=(2, 2),
-        uniform=True,
-    )
-    bank.add("wall", TextureStyle((180, 170, 150)), rng, repeat=(1, 1), uniform=True)
-    bank.add("solid", TextureStyle((150, 110, 70)), rng)
-    bank.add("round", TextureStyle((120, 120, 120)), rng, kind="cube")
+    for name, style, kind, per_m, surface in (
+        ("floor", _FLOOR, "2d", 2.0, "ground" if outdoor and not walls else "floor"),
+        ("wall", _WALL, "2d", 1.0, "wall"),
+        ("solid", _SOLID, "2d", None, "solid"),
+        ("round", _ROUND, "cube", None, "solid"),
+    ):
+        add_texture(bank, name, style, rng, looks, kind=kind, per_m=per_m, surface=surface)
     sx, sy = size_m
-    return World(
+    world = World(
         name="custom",
         seed=0,
         options={},
@@ -70,3 +78,7 @@ def custom_world(
         starts=starts or [(sx / 2, sy / 2, 0.0)],
         outdoor=outdoor,
     )
+    if looks is not None:
+        looks.finish(world)
+        world.options = {"randomize": True, "randomize_seed": int(randomize_seed)}
+    return world

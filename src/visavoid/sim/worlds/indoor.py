@@ -9,12 +9,13 @@ import numpy as np
 from visavoid.sim.worlds import parts
 from visavoid.sim.worlds.base import World, pick_starts, place_obstacles
 from visavoid.sim.worlds.parts import ObstacleClass as C
+from visavoid.sim.worlds.parts import Randomizer
 
 _ROBOT_CLEAR_M = 0.45  # start poses keep this far from anything (a Pioneer is ~0.45 m long)
 _GAP_M = 0.9  # free space kept between furniture so a robot can pass
 
 
-def office(rng: np.random.Generator, randomize: bool) -> World:
+def office(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """A 9-12 x 7-9 m office: desks, cabinets and cardboard boxes on carpet."""
     sx, sy = rng.uniform(9, 12), rng.uniform(7, 9)
     world = parts.room(rng, randomize, sx, sy, parts.CARPET, parts.PAINT)
@@ -57,7 +58,7 @@ def office(rng: np.random.Generator, randomize: bool) -> World:
     return world
 
 
-def lab(rng: np.random.Generator, randomize: bool) -> World:
+def lab(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """A 9-12 x 7-9 m laboratory: benches, shelves, round bins and carts on vinyl."""
     sx, sy = rng.uniform(9, 12), rng.uniform(7, 9)
     world = parts.room(rng, randomize, sx, sy, parts.VINYL, parts.LAB_PAINT)
@@ -99,7 +100,7 @@ def lab(rng: np.random.Generator, randomize: bool) -> World:
     return world
 
 
-def corridor(rng: np.random.Generator, randomize: bool) -> World:
+def corridor(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """A 2.2-2.8 m wide, 18-24 m long corridor with a few boxes against the walls."""
     width, length = rng.uniform(2.2, 2.8), rng.uniform(18, 24)
     world = parts.room(rng, randomize, length, width, parts.CARPET, parts.PAINT)

@@ -22,6 +22,7 @@ from visavoid.sim.worlds.base import (
     polygon_distance,
 )
 from visavoid.sim.worlds.parts import ObstacleClass as C
+from visavoid.sim.worlds.parts import Randomizer
 
 _HALF_M = 20.0  # the field spans -20..20 m in x and y
 _REGION = (-17.0, -17.0, 17.0, 17.0)  # where obstacle centres go
@@ -33,8 +34,10 @@ _MIN_STARTS = 4
 def _field(rng, randomize, ground_style) -> World:
     """An empty field with a textured ground."""
     bank = TextureBank()
-    ground = parts.add_texture(bank, "ground", ground_style, rng, randomize, per_m=1.0)
-    light_dir, diffuse = parts.light(rng, randomize)
+    ground = parts.add_texture(
+        bank, "ground", ground_style, rng, randomize, per_m=1.0, surface="ground"
+    )
+    light_dir, diffuse = parts.light()
     return World(
         name="",
         seed=0,
@@ -214,35 +217,35 @@ def _hover_starts(world, rng, groups, n=8, tries=400) -> None:
 
 
 # ---------------------------------------------------------------------------- worlds
-def trees(rng: np.random.Generator, randomize: bool) -> World:
+def trees(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """14 trees on grass."""
     world = _field(rng, randomize, parts.GRASS)
     _hover_starts(world, rng, [_trees(world, rng, randomize, 14)])
     return world
 
 
-def poles(rng: np.random.Generator, randomize: bool) -> World:
+def poles(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """12 light poles on grass or concrete."""
     world = _field(rng, randomize, _ground_style(rng))
     _hover_starts(world, rng, [_poles(world, rng, randomize, 12)])
     return world
 
 
-def fences(rng: np.random.Generator, randomize: bool) -> World:
+def fences(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """6 fence lines at random angles on grass or concrete."""
     world = _field(rng, randomize, _ground_style(rng))
     _hover_starts(world, rng, [_fences(world, rng, randomize, 6)])
     return world
 
 
-def buildings(rng: np.random.Generator, randomize: bool) -> World:
+def buildings(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """3-5 buildings on concrete or grass."""
     world = _field(rng, randomize, _ground_style(rng))
     _hover_starts(world, rng, [_buildings(world, rng, randomize, int(rng.integers(3, 6)))])
     return world
 
 
-def mixed(rng: np.random.Generator, randomize: bool) -> World:
+def mixed(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """2 buildings (up to 14 m across), 3 fence lines, 7 trees and 6 poles on grass.
 
     Starts face each class in turn.
@@ -262,7 +265,7 @@ def mixed(rng: np.random.Generator, randomize: bool) -> World:
 SEQUENCE_START_X, SEQUENCE_FENCE_X, SEQUENCE_POLE_X, SEQUENCE_GOAL_X = -13.0, -8.0, 2.0, 12.0
 
 
-def sequence(rng: np.random.Generator, randomize: bool) -> World:
+def sequence(rng: np.random.Generator, randomize: Randomizer | None) -> World:
     """The paper's Figure 8 course along +x: a fence line across the whole field 5 m ahead
     of the start (2 m high, above the robot's 1.5 m start altitude: over it, not round it),
     a light pole on the path 10 m past it, the goal line 25 m from the start. The seed moves
