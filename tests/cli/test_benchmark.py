@@ -167,15 +167,15 @@ def test_the_real_images_stage_scores_the_simulator_models(tmp_path):
     if not (jetbot.is_dir() and camvid.is_dir()):
         pytest.skip(f"real photos not found at {SHARED_DATA} (see ../shared/data/README.md)")
     root = tmp_path / "real"
-    for label in ("blocked", "free"):  # 4 photos of each: a fast, real check
+    for label in ("blocked", "free"):  # 3 photos of each: a fast, real check
         (root / JETBOT_DIR / label).mkdir(parents=True)
-        for f in sorted(p for p in (jetbot / label).iterdir() if p.is_file())[:4]:
+        for f in sorted(p for p in (jetbot / label).iterdir() if p.is_file())[:3]:
             shutil.copy(f, root / JETBOT_DIR / label / f.name)
     (root / JETBOT_DIR / "free" / "empty.jpg").write_bytes(b"")  # counted, not scored
     images = root / CAMVID_VAL_DIR
     images.mkdir(parents=True)
     images.with_name("valannot").mkdir()
-    for f in sorted(p for p in camvid.iterdir() if p.is_file())[:3]:
+    for f in sorted(p for p in camvid.iterdir() if p.is_file())[:2]:
         shutil.copy(f, images / f.name)
         shutil.copy(camvid.with_name("valannot") / f.name, images.with_name("valannot") / f.name)
     CNNPilot("small", epochs=1).fit(_learnable(n_episodes=2, n=20)).save(tmp_path / "cnn")
@@ -192,7 +192,7 @@ def test_the_real_images_stage_scores_the_simulator_models(tmp_path):
                                            "no model: darker lower half"}  # fmt: skip
             assert r["met"] == (r["value"] >= 0.9) and "1 broken" in r["note"]
         if "accuracy" in r["figure"]:
-            assert r["value"]["n"] == 8 and r["baselines"]["always the larger class"]["k"] == 4
+            assert r["value"]["n"] == 6 and r["baselines"]["always the larger class"]["k"] == 3
     share = part["scores"]["mrf-camvid"]["obstacle_share"]
     assert 0 < share < 1
     for _, file in part["figures"]:

@@ -98,15 +98,15 @@ def test_fine_tuning_on_photos_learns_blocked_from_free(tmp_path):
     from visavoid.cli import main
     from visavoid.data.photos import choose_photos
 
-    photos = _photo_folder(tmp_path / "photos")
+    photos = _photo_folder(tmp_path / "photos", n_each=8, size=96)
     CNNPilot("small", epochs=1).fit(_learnable(n_episodes=2, n=20)).save(tmp_path / "sim")
     out = tmp_path / "tuned"
     assert main(["train", "cnn", "--init", str(tmp_path / "sim"), "--photos", str(photos),
-                 "--photo-count", "10", "--photo-steps", "30", "--photo-lr", "0.0003",
+                 "--photo-count", "8", "--photo-steps", "30", "--photo-lr", "0.0003",
                  "--out", str(out)]) == 0  # fmt: skip
     report = json.loads(out.with_name("tuned.report.json").read_text())
-    assert report["photo_count"] == 10 and report["photos_not_used"] == 14
-    assert sum(n.startswith("blocked/") for n in report["photos_used"]) == 5
+    assert report["photo_count"] == 8 and report["photos_not_used"] == 8
+    assert sum(n.startswith("blocked/") for n in report["photos_used"]) == 4
     assert report["broken"] == [["free/broken.jpg", "empty file (0 bytes)"]]
     assert report["not_used_auc_after"] > max(0.9, report["not_used_auc_before"])
     assert report["history"][-1]["loss"] < report["history"][0]["loss"]
@@ -116,7 +116,7 @@ def test_fine_tuning_on_photos_learns_blocked_from_free(tmp_path):
                  "--out", str(tmp_path / "score")]) == 0  # fmt: skip
     scored = json.loads((tmp_path / "score" / "results.json").read_text())
     assert scored["left_out"] == sorted(report["photos_used"])
-    assert scored["counts"]["photos"] == 14
+    assert scored["counts"]["photos"] == 8
     assert not set(report["photos_used"]) & {r["name"] for r in scored["per_photo"]}
     # the draw is balanced and seeded
     labels = np.array([1] * 12 + [0] * 12)

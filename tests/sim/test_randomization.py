@@ -277,6 +277,8 @@ def test_view_randomize_writes_a_grid_of_draws(tmp_path):
 def test_collect_keys_randomize_puts_randomize_in_every_episode(tmp_path, monkeypatch):
     import json
 
+    from tests.cli.test_collect_keys_plan import _stub_frames
+
     import visavoid.fumebot.driving as key_driving
     from visavoid.cli import collect_keys
 
@@ -285,23 +287,7 @@ def test_collect_keys_randomize_puts_randomize_in_every_episode(tmp_path, monkey
     def stub(todo, workers=2):
         for spec in todo:
             driven.append(spec)
-            n, (w, h) = 2, spec.raw_size
-            yield (
-                spec,
-                {
-                    "raw": np.zeros((n, h, w, 3), np.uint8),
-                    "gray": np.zeros((n, 60, 80), np.uint8),
-                    "key": np.ones(n, np.int8),
-                    "planned": np.ones(n, np.int8),
-                    "driven": np.ones(n, np.int8),
-                    "v": np.zeros(n, np.float32),
-                    "w": np.zeros(n, np.float32),
-                    "pose": np.zeros((n, 3)),
-                    "collision": np.zeros(n, bool),
-                    "t_s": np.arange(n) / spec.fps,
-                    "outcome": "timeout",
-                },
-            )
+            yield spec, _stub_frames(spec)
 
     monkeypatch.setattr(key_driving, "collect_key_episodes", stub)
     kw = dict(courses="gate", episodes=2, raw_size="32x24", progress=False)

@@ -431,14 +431,20 @@ def real_test(out: Path, models: dict[str, str], root: Path) -> dict:
     rows, figures, scores = [], [], {}
     sets = {"jetbot": root / JETBOT_DIR, "camvid": root / CAMVID_VAL_DIR}
     skipped = [f"{f} not found: its rows are left out" for f in sets.values() if not f.is_dir()]
+    photos = {key: read_photos(folder) for key, folder in sets.items() if folder.is_dir()}
+
+    def scored(name: str, model: str, key: str) -> tuple[dict, Path]:
+        """`visavoid score` of `model` on set `key`: its results, and its folder."""
+        res = score_model(model, photos[key], source=sets[key])
+        folder = out / f"{name}-{key}"
+        write_outputs(res, photos[key], folder, command=f"visavoid score --model {model} "
+                      f"--photos {sets[key]} --out {folder}")  # fmt: skip
+        return res, folder
+
     for name, model in models.items():
         label = REAL_NAMES[name]
-        if sets["jetbot"].is_dir():
-            photos = read_photos(sets["jetbot"])
-            res = score_model(model, photos, source=sets["jetbot"])
-            folder = out / f"{name}-jetbot"
-            write_outputs(res, photos, folder, command=f"visavoid score --model {model} "
-                          f"--photos {sets['jetbot']} --out {folder}")  # fmt: skip
+        if "jetbot" in photos:
+            res, folder = scored(name, model, "jetbot")
             s = res["summary"]
             scores[f"{name}-jetbot"] = {k: s[k] for k in ("auc", "auc_interval", "accuracy")}
             c = res["counts"]
@@ -456,15 +462,11 @@ def real_test(out: Path, models: dict[str, str], root: Path) -> dict:
                     s["accuracy"], baselines={"always the larger class": s["majority_accuracy"]}),
             ]  # fmt: skip
             figures.append((f"{label}: ROC on the real JetBot photos", str(folder / "roc.png")))
-        if name == "mrf" and sets["camvid"].is_dir():
-            photos = read_photos(sets["camvid"])
-            res = score_model(model, photos, source=sets["camvid"])
-            folder = out / f"{name}-camvid"
-            write_outputs(res, photos, folder, command=f"visavoid score --model {model} "
-                          f"--photos {sets['camvid']} --out {folder}")  # fmt: skip
+        if name == "mrf" and "camvid" in photos:
+            res, folder = scored(name, model, "camvid")
             t = res["table_one"]
             best = t["rows"][list(t["rows"])[-1]]["any"]
-            share = obstacle_share(photos, t["classes"])
+            share = obstacle_share(photos["camvid"], t["classes"])
             p, r = best["precision"], best["recall"]
             scores[f"{name}-camvid"] = {"precision": p, "recall": r, "obstacle_share": share}
             rows.append(
