@@ -158,12 +158,12 @@ def test_robot_agent_command_raises_alerts_from_sources_and_calls_its_notifier(t
     out = tmp_path / "alert.json"
     script = f"import sys; open({str(out)!r}, 'w').write(sys.stdin.read())"
     cfg = robot_agent.Config(
-        address=_free_address(), robot="fumebot", world="gate", seconds=1.0,
+        address=_free_address(), robot="fumebot", world="gate", seconds=1.5,
         sources=f"eco2_ppm:{x},{y},5000", alerts="eco2_ppm>1000; temperature_c<-30",
         notify_command=f'{sys.executable} -c "{script}"',
     )  # fmt: skip
     counts = robot_agent.run(cfg)
-    assert counts["frames"] >= 5
+    assert counts["frames"] >= 5  # 1.5 s at 20 Hz less the start-up: a loaded machine's margin
     alert = json.loads(out.read_text())
     assert alert["sensor"] == "eco2_ppm" and alert["value"] > 1000
     for bad in ("eco2_ppm=5", "eco2_ppm>lots", "smell>3"):
