@@ -402,7 +402,7 @@ def fine_tune(cfg) -> dict:
     import shutil
 
     from visavoid.core.config import policy_config_path
-    from visavoid.data.photos import PhotoSet, choose_photos, read_photos
+    from visavoid.data.photos import choose_photos, read_photos
     from visavoid.errors import ConvergenceWarning
     from visavoid.evaluation.real_images import score_model
     from visavoid.mrf.fine_tune import fine_tuned, labelled_cells, photo_cell_labels
@@ -427,19 +427,8 @@ def fine_tune(cfg) -> dict:
         used = np.sort(np.random.default_rng(cfg.seed).permutation(n)[: cfg.photo_count])
     rest = np.setdiff1d(np.arange(n), used)
 
-    def subset(idx) -> PhotoSet:
-        pick = [int(i) for i in idx]
-        return PhotoSet(
-            [photos.images[i] for i in pick],
-            photos.labels[pick],
-            [photos.names[i] for i in pick],
-            [],
-            photos.layout,
-            None if photos.pixel_labels is None else [photos.pixel_labels[i] for i in pick],
-        )
-
     def figure(path) -> dict:
-        res = score_model(path, subset(rest), source=cfg.photos)
+        res = score_model(path, photos.subset(rest), source=cfg.photos)
         if photos.layout == "labelled":
             return res["table_one"]["rows"]
         return {k: res["summary"][k] for k in ("auc", "accuracy")}

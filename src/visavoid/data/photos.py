@@ -93,6 +93,16 @@ class PhotoSet:
     def __len__(self) -> int:
         return len(self.images)
 
+    def subset(self, indices) -> PhotoSet:
+        """The photos at `indices`, in that order (the broken files listed as before)."""
+        pick = [int(i) for i in indices]
+
+        def take(values):
+            return None if values is None else [values[i] for i in pick]
+
+        return PhotoSet(take(self.images), np.asarray(self.labels)[pick], take(self.names),
+                        list(self.broken), self.layout, take(self.pixel_labels))  # fmt: skip
+
     def counts(self) -> dict[str, int]:
         """{"photos": read, "blocked", "free" (0 for the labelled layout), "broken"}."""
         labels = np.asarray(self.labels)

@@ -466,7 +466,8 @@ def real_test(out: Path, models: dict[str, str], root: Path) -> dict:
             res, folder = scored(name, model, "camvid")
             t = res["table_one"]
             best = t["rows"][list(t["rows"])[-1]]["any"]
-            share = obstacle_share(photos["camvid"], t["classes"])
+            # calling every pixel an obstacle: its precision is the obstacle pixels' share
+            share = (best["tp"] + best["fn"]) / (best["tp"] + best["fp"] + best["fn"] + best["tn"])
             p, r = best["precision"], best["recall"]
             scores[f"{name}-camvid"] = {"precision": p, "recall": r, "obstacle_share": share}
             rows.append(
@@ -481,16 +482,3 @@ def real_test(out: Path, models: dict[str, str], root: Path) -> dict:
             )  # fmt: skip
             figures.append((f"{label}: Table I on CamVid val", str(folder / "table-one.png")))
     return {"rows": rows, "figures": figures, "scores": scores, "skipped": skipped}
-
-
-def obstacle_share(photos, classes) -> float:
-    """Share of the labelled images' pixels that hold one of `classes` (the precision of
-    calling every pixel an obstacle)."""
-    import numpy as np
-
-    from visavoid.mrf.region_mrf import class_value
-
-    values = [int(class_value(c)) for c in classes]
-    hits = sum(int(np.isin(y, values).sum()) for y in photos.pixel_labels)
-    total = sum(y.size for y in photos.pixel_labels)
-    return hits / total if total else 0.0

@@ -311,7 +311,6 @@ def without_tuned_photos(model, photos, source) -> tuple:
     names in the model's "meta"): (the photos to score, the names left out). A figure on a
     fine-tuned model is then over photos it never trained on."""
     from visavoid.core.checkpoint import checkpoint_paths, read_json
-    from visavoid.data.photos import PhotoSet
 
     json_path, _ = checkpoint_paths(model)
     tuned = ((read_json(json_path, "model").get("meta") or {}).get("photos")) or {}
@@ -323,12 +322,7 @@ def without_tuned_photos(model, photos, source) -> tuple:
     keep = [i for i, n in enumerate(photos.names) if n not in used]
     if len(keep) == len(photos):
         return photos, []
-
-    def pick(values):
-        return None if values is None else [values[i] for i in keep]
-
-    kept = PhotoSet(pick(photos.images), np.asarray(photos.labels)[keep], pick(photos.names),
-                    list(photos.broken), photos.layout, pick(photos.pixel_labels))  # fmt: skip
+    kept = photos.subset(keep)
     return kept, sorted(used & set(photos.names))
 
 
