@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Everything visavoid needs on a fresh Debian/Ubuntu machine: the GL libraries for headless
 # MuJoCo rendering and Chromium (apt-get), then a Python virtual environment with CPU
-# PyTorch and the project (editable, with the test tools). Safe to run again: it reuses what
-# it made.
+# PyTorch and the project (editable, with the test tools and Ray for clusters). Safe to run
+# again: it reuses what it made.
 #
 # Where it installs (the distribution's own Python refuses `pip install`, PEP 668):
 #   1. `.venv` in the project, when an earlier run made it;
@@ -67,7 +67,7 @@ PY="$VENV/bin/python"
 
 # CPU PyTorch first: left to itself, pip would resolve `torch` to a multi-GB CUDA build.
 "$PY" -m pip install -q torch==2.13.0
-"$PY" -m pip install -q -e ".[test]"
+"$PY" -m pip install -q -e ".[test,cluster]"
 "$VENV/bin/visavoid" --help >/dev/null || fail "visavoid was installed but does not start."
 
 cat <<EOF

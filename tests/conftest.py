@@ -32,6 +32,20 @@ def pytest_collection_modifyitems(config, items):
         item.add_marker(pytest.mark.xdist_group(group))
 
 
+@pytest.fixture(scope="module")
+def ray_session():
+    """One local Ray of 2 CPUs (about 8 s to start) for a module's tests, which therefore
+    share a worker; shut down after them, so that the worker's other tests fork their
+    pools without Ray's threads in the process. Skipped where Ray is not installed."""
+    pytest.importorskip("ray", reason="Ray is not installed: pip install 'visavoid[cluster]'")
+    from visavoid.runtime.executor import RayExecutor
+
+    ex = RayExecutor("auto", local_cpus=2)
+    ex.open()
+    yield ex
+    ex.close()
+
+
 @pytest.fixture(autouse=True)
 def _own_config_home(tmp_path_factory, monkeypatch):
     """Every test gets its own config folder: the robot agent's default token file

@@ -38,6 +38,10 @@ COMMANDS = {
         "visavoid.cli.benchmark",
         "the whole protocol on reserved test seeds, with baselines: results.json, report.html",
     ),
+    "sweep": (
+        "visavoid.cli.sweep",
+        "sweep a policy's (or trainer's) options with Ray Tune, scored on validation seeds",
+    ),
     "configure": ("visavoid.cli.configure", "show or set the policy config a model runs with"),
     "analyze": ("visavoid.cli.analyze", "weights analysis of a trained model (nnoa)"),
     "keys": ("visavoid.cli.keys", "make CurveZMQ key pairs for the robot link"),

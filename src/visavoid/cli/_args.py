@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import types
 import typing
@@ -41,7 +42,12 @@ def opt(
 #: what the shared options mean, the same in every command that has them
 SEED_HELP = "seed of the random draws other than the world layouts"
 WORLD_SEED_HELP = "seed of the world layout"
-WORKERS_HELP = "worker processes, 1..64"
+WORKERS_HELP = "worker processes, 1..64 (with --ray: Ray tasks at once, up to 4096)"
+RAY_HELP = (
+    "run the parallel work on Ray: `auto` starts a local Ray of --workers CPUs, HOST:PORT "
+    "(or ray://HOST:10001) joins a running cluster; needs pip install 'visavoid[cluster]'. "
+    "Results are the same as on this machine's processes (the default)"
+)
 PROGRESS_HELP = "show a progress bar"
 
 
@@ -59,6 +65,24 @@ def world_seed_opt(note: str = "", default: int = 0):
 def workers_opt(default: int = 2):
     """`--workers`: worker processes (checked by `check_workers`)."""
     return opt(default, WORKERS_HELP)
+
+
+def ray_opt():
+    """`--ray`: the executor of the command's parallel work (`parallel`)."""
+    return opt(None, RAY_HELP)
+
+
+@contextlib.contextmanager
+def parallel(cfg):
+    """Run the command's parallel work on the executor its `--ray` names (none: this
+    machine's processes); Ray is started or joined here and let go on exit. `--workers` is
+    checked first, before Ray starts."""
+    from visavoid.runtime.executor import executor_for, using
+
+    ray = getattr(cfg, "ray", None)
+    check_workers(cfg.workers, ray=ray)
+    with using(executor_for(ray, cfg.workers) if ray else None) as executor:
+        yield executor
 
 
 def progress_opt():
@@ -163,6 +187,7 @@ def _int(text: str) -> int:
 MAX_SECONDS = 3600.0
 #: the most worker processes a command starts
 MAX_WORKERS = 64
+MAX_RAY_WORKERS = 4096  #: Ray tasks at once (a cluster's CPUs)
 
 
 def check_seconds(flag: str, value: float, what: str, high: float = MAX_SECONDS) -> None:
@@ -196,9 +221,13 @@ def check_count(flag: str, value: int, low: int = 1, high: int | None = None, wh
         raise ConfigError(f"{flag} must be a whole number in {low}..{high}{note}. Got {value}.")
 
 
-def check_workers(value: int, flag: str = "--workers") -> None:
-    """Raise ConfigError (a ValueError) unless `1 <= value <= MAX_WORKERS`."""
-    check_count(flag, value, 1, MAX_WORKERS, "worker processes")
+def check_workers(value: int, flag: str = "--workers", *, ray: str | None = None) -> None:
+    """Raise ConfigError (a ValueError) unless `1 <= value <= MAX_WORKERS` (with `ray`, a
+    cluster's tasks at once: `MAX_RAY_WORKERS`)."""
+    if ray:
+        check_count(flag, value, 1, MAX_RAY_WORKERS, "Ray tasks at once")
+    else:
+        check_count(flag, value, 1, MAX_WORKERS, "worker processes")
 
 
 def check_out_folder(path: Path, flag: str = "--out") -> None:

@@ -34,7 +34,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from visavoid.cli._args import check_workers, opt, progress_opt, seed_opt, workers_opt
+from visavoid.cli._args import (
+    check_workers,
+    opt,
+    parallel,
+    progress_opt,
+    ray_opt,
+    seed_opt,
+    workers_opt,
+)
 from visavoid.errors import ConfigError, OutputExistsError
 from visavoid.evaluation.benchmark import (
     RECOVERY_OPTIONS,
@@ -99,6 +107,7 @@ class Config:
     )
     seed: int = seed_opt("the collection, the training, the starts and the sensor noise")
     workers: int = workers_opt()
+    ray: str | None = ray_opt()
     out: Path = opt(Path("visavoid-benchmark"), "folder for results.json, report.html, data")
     real: str = opt(
         "auto",
@@ -121,7 +130,7 @@ def _systems(cfg: Config) -> list[str]:
 
 
 def _check(cfg: Config) -> list[str]:
-    check_workers(cfg.workers)
+    check_workers(cfg.workers, ray=cfg.ray)
     systems = _systems(cfg)
     if cfg.test_seed < VALIDATION_SEEDS.stop:
         raise ConfigError(
@@ -152,11 +161,19 @@ def command_line(cfg: Config) -> str:
 
 
 def run(cfg: Config, scale: Scale | None = None) -> dict:
+    """`_run_protocol` on the executor `--ray` names (this machine's processes by default)."""
+    with parallel(cfg):
+        return _run_protocol(cfg, scale)
+
+
+def _run_protocol(cfg: Config, scale: Scale | None = None) -> dict:
     """Run the protocol of every system asked for; write `results.json` (after each system,
     so that a later failure keeps what finished) and `report.html`; return the results.
     `scale` replaces `cfg.scale`'s sizes (tests run a tinier one)."""
     systems = _check(cfg)
     scale = scale or SCALES[cfg.scale]
+    from visavoid.runtime import executor
+
     t0 = time.perf_counter()
     results = {
         "scale": cfg.scale,
@@ -164,6 +181,7 @@ def run(cfg: Config, scale: Scale | None = None) -> dict:
         "test_seed": cfg.test_seed,
         "seed": cfg.seed,
         "command": command_line(cfg),
+        "executor": {**executor.describe(), "workers": cfg.workers},
         "rows": [],
         "figures": {},
         "systems": {},

@@ -23,8 +23,10 @@ from visavoid.cli._args import (
     check_seconds,
     check_workers,
     opt,
+    parallel,
     prefixed,
     progress_opt,
+    ray_opt,
     reuse_failed_collection,
     seed_opt,
     workers_opt,
@@ -44,6 +46,7 @@ class Config:
     sample_hz: float = opt(3.0, "samples per simulated second")
     backend: str = opt("lk", "flow backend", choices=["lk", "dis"])
     workers: int = workers_opt()
+    ray: str | None = ray_opt()
     seed: int = seed_opt("the perturbation draws (the worlds are seeds 0 and up, test 1000 and up)")
     driver: Path | None = opt(
         None,
@@ -105,6 +108,7 @@ def _collect_set(cfg: Config, root: Path, target: int, world_seed: int, seed: in
                 episodes += 1
                 collided += bool(samples["collided"][0])
                 bar.update(min(usable_n, max(0, target - (got - usable_n))))
+                bar.set_postfix(episodes=episodes, refresh=False)
                 if got >= target:
                     results.close()  # cancels the episodes not started
                     break
@@ -123,12 +127,18 @@ def _driver_options(cfg: Config) -> dict:
 
 
 def run(cfg: Config) -> dict:
+    """`_run_command` on the executor `--ray` names (this machine's processes by default)."""
+    with parallel(cfg):
+        return _run_command(cfg)
+
+
+def _run_command(cfg: Config) -> dict:
     """Collect the train and test sets; return (and write `OUT/collect.json`) their counts."""
     from tqdm import tqdm
 
     for name, least in (("train_samples", 1), ("test_samples", 0)):
         check_count(f"--{name.replace('_', '-')}", getattr(cfg, name), least)
-    check_workers(cfg.workers)
+    check_workers(cfg.workers, ray=cfg.ray)
     check_seconds("--seconds", cfg.seconds, "per episode")
     if not (isinstance(cfg.sample_hz, (int, float)) and 0 < cfg.sample_hz <= 100):
         raise ConfigError(f"--sample-hz must be above 0 and at most 100. Got {cfg.sample_hz}.")

@@ -27,8 +27,10 @@ from visavoid.cli._args import (
     check_seconds,
     check_workers,
     opt,
+    parallel,
     prefixed,
     progress_opt,
+    ray_opt,
     reuse_failed_collection,
     seed_opt,
     workers_opt,
@@ -84,6 +86,7 @@ class Config:
         dotted=("driver",),
     )
     workers: int = workers_opt()
+    ray: str | None = ray_opt()
     compression: str = opt("lzf", "image compression in the episode files", choices=["lzf", "none"])
     resume: bool = opt(
         False,
@@ -242,6 +245,12 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def run(cfg: Config) -> dict:
+    """`_run_command` on the executor `--ray` names (this machine's processes by default)."""
+    with parallel(cfg):
+        return _run_command(cfg)
+
+
+def _run_command(cfg: Config) -> dict:
     """Drive, record and summarise (also written to `OUT/collect.json`)."""
     from tqdm import tqdm
 
@@ -264,7 +273,7 @@ def run(cfg: Config) -> dict:
         ("lag-frames", cfg.lag_frames, 0),
     ):
         check_count(f"--{name}", value, least)
-    check_workers(cfg.workers)
+    check_workers(cfg.workers, ray=cfg.ray)
     check_seconds("--seconds", cfg.seconds, "per episode")
     if not (isinstance(cfg.fps, (int, float)) and 0 < cfg.fps <= 1000):
         raise ConfigError(f"--fps must be above 0 and at most 1000. Got {cfg.fps}.")
@@ -334,6 +343,7 @@ def run(cfg: Config) -> dict:
                 course = ":".join(filter(None, (spec.world, spec.world_options.get("variant"))))
                 summary["course_episodes"][course] = summary["course_episodes"].get(course, 0) + 1
                 bar.update(n)
+                bar.set_postfix(episodes=summary["episodes"], refresh=False)
             if target is None or summary["frames"] >= target:
                 break
     rates = summary.pop("switch_hz")

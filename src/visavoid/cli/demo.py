@@ -45,7 +45,9 @@ from visavoid.cli._args import (
     check_seconds,
     check_workers,
     opt,
+    parallel,
     progress_opt,
+    ray_opt,
     seed_opt,
     workers_opt,
     world_seed_opt,
@@ -135,6 +137,7 @@ class Config:
     cnn_seconds: float = opt(60.0, "longest operator drive and course trial, simulated s")
     cnn_trials: int = opt(2, "course trials per corridor test and pilot")
     workers: int = workers_opt()
+    ray: str | None = ray_opt()
     quick: bool = opt(False, "smoke-test scale for the stage options left at their defaults")
     progress: bool = progress_opt()
 
@@ -166,7 +169,7 @@ def _check(cfg: Config) -> None:
         )
     for name in ("collect_seconds", "trial_seconds", "video_seconds", "cnn_seconds"):
         check_seconds(f"--{name.replace('_', '-')}", getattr(cfg, name), "")
-    check_workers(cfg.workers)
+    check_workers(cfg.workers, ray=cfg.ray)
     rounds = [f"keys-r{r}" for r in range(1, cfg.cnn_rounds + 1)]
     for part in ("dataset", "flow", "models", "eval", "analysis", "keys", *rounds, VIDEO_NAME,
                  "summary.json"):  # fmt: skip
@@ -177,6 +180,12 @@ def _check(cfg: Config) -> None:
 
 
 def run(cfg: Config) -> dict:
+    """`_run_command` on the executor `--ray` names (this machine's processes by default)."""
+    with parallel(cfg):
+        return _run_command(cfg)
+
+
+def _run_command(cfg: Config) -> dict:
     """Run the demo; return the summary that is also written to `out/summary.json` (and, for
     reading, `out/summary.md`).
 

@@ -37,7 +37,9 @@ from visavoid.cli._args import (
     check_seconds,
     check_workers,
     opt,
+    parallel,
     progress_opt,
+    ray_opt,
     seed_opt,
     workers_opt,
     world_seed_opt,
@@ -124,6 +126,7 @@ class Config:
         "--no-reference skips it",
     )
     workers: int = workers_opt()
+    ray: str | None = ray_opt()
     maps: int = opt(3, "how many starts get a map with every policy's path")
     out: Path = opt(Path("visavoid-eval"), "folder for results.json and the maps")
     progress: bool = progress_opt()
@@ -344,6 +347,12 @@ def trial_task(cfg: Config) -> str:
 
 
 def run(cfg: Config) -> dict:
+    """`_run_command` on the executor `--ray` names (this machine's processes by default)."""
+    with parallel(cfg):
+        return _run_command(cfg)
+
+
+def _run_command(cfg: Config) -> dict:
     """Run the trials of `trial_task(cfg)`; write `results.json` and maps; print and return
     the summary table."""
     from visavoid.evaluation.plots import save_paths
@@ -352,7 +361,7 @@ def run(cfg: Config) -> dict:
     from visavoid.sim.worlds import make_world
 
     check_seconds("--seconds", cfg.seconds, "per trial")
-    check_workers(cfg.workers)
+    check_workers(cfg.workers, ray=cfg.ray)
     check_out_folder(cfg.out)
     if (cfg.robot or "").startswith("tcp://"):
         return run_remote(cfg)

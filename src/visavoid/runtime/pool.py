@@ -1,12 +1,15 @@
-"""The one process pool: every command that runs episodes or trials in parallel goes
-through `imap` (streamed) or `run_all` (a list, with a progress bar).
+"""The one entry to parallel work: every command that runs episodes or trials in parallel
+goes through `imap` (streamed) or `run_all` (a list, with a progress bar), which run it on
+the active executor (`visavoid.runtime.executor`: this machine's processes by default, a Ray
+cluster inside `using(RayExecutor(...))`).
 
 Work is split by item (an episode's or a trial's spec, seeded on its own), so results are
-the same whatever the number of workers. The start method is chosen in one place: `spawn`
-when the work runs torch (`uses_torch`: a CNN drives), because a forked child that calls
-into torch after the parent's torch thread pool has run can hang; the platform's default
-(fork on Linux, much cheaper to start) otherwise, also when this process has loaded torch
-but the work does not touch it.
+the same whatever the backend and the number of workers. On this machine the start method
+is chosen in one place (`executor.start_method`): `spawn` when the work runs torch
+(`uses_torch`: a CNN drives), because a forked child that calls into torch after the
+parent's torch thread pool has run can hang; the platform's default (fork on Linux, much
+cheaper to start) otherwise, also when this process has loaded torch but the work does not
+touch it.
 
 >>> list(imap(abs, [-2, 3, -1], workers=1))
 [2, 3, 1]
@@ -14,44 +17,21 @@ but the work does not touch it.
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Iterable, Iterator, Sequence
 
-from visavoid._validation import check_range
-
-
-def start_method(uses_torch: bool = False) -> str | None:
-    """ "spawn" when the work runs torch, else None (the platform's default).
-
-    >>> start_method(uses_torch=True), start_method()
-    ('spawn', None)
-    """
-    return "spawn" if uses_torch else None
+from visavoid.runtime.executor import LocalPool, active, start_method
 
 
 def imap(fn: Callable, items: Iterable, *, workers: int = 2, uses_torch: bool = False) -> Iterator:
-    """`fn(item)` for each item, in item order, as each is done; in `workers` processes
-    (1: in this process). Closing the iterator early cancels the items not yet started.
+    """`fn(item)` for each item, in item order, as each is done; at most `workers` at once
+    (1 on the local pool: in this process), on the active executor. Closing the iterator
+    early cancels the items not yet started.
 
     Raises:
         ConfigError: `workers` is not a whole number of at least 1.
     """
-    from concurrent.futures import ProcessPoolExecutor
-
-    check_range("the pool", "workers", workers, 1, kind=int)
-    items = list(items)
-    if workers == 1:
-        for item in items:
-            yield fn(item)
-        return
-    context = multiprocessing.get_context(start_method(uses_torch))
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
-    futures = [pool.submit(fn, item) for item in items]
-    try:
-        for future in futures:
-            yield future.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    executor = active() or LocalPool()
+    return executor.imap(fn, items, workers=workers, uses_torch=uses_torch)
 
 
 def run_all(
@@ -64,12 +44,20 @@ def run_all(
     unit: str = "trial",
     uses_torch: bool = False,
 ) -> list:
-    """`[fn(item) for item in items]` through `imap`, with a progress bar."""
+    """`[fn(item) for item in items]` through `imap`, with a progress bar (a live count of
+    the items done, on either backend)."""
     from tqdm import tqdm
 
     results = []
     with tqdm(total=len(items), unit=unit, disable=not progress, desc=desc) as bar:
-        for result in imap(fn, items, workers=workers, uses_torch=uses_torch):
-            results.append(result)
-            bar.update(1)
+        done = imap(fn, items, workers=workers, uses_torch=uses_torch)
+        try:
+            for result in done:
+                results.append(result)
+                bar.update(1)
+        finally:
+            done.close()
     return results
+
+
+__all__ = ["imap", "run_all", "start_method"]
