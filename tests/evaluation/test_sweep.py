@@ -58,7 +58,7 @@ def test_a_trainer_configuration_trains_its_own_model_and_drives_it(tmp_path):
     )
     cfg = _cfg(tmp_path, policy="nnoa", train=f"nnoa --data {data} --max-epochs 3", trials=1)
     job = SweepJob(
-        evaluation=sweep.evaluation_config(cfg),
+        evaluation=sweep.evaluation_config(cfg)[0],
         task="ground",
         train_args=cfg.train,
         models=tmp_path / "models",
@@ -69,6 +69,19 @@ def test_a_trainer_configuration_trains_its_own_model_and_drives_it(tmp_path):
     assert spec.policy_options["model"] == model and spec.world_seed == 50_000
     with pytest.raises(ConfigError, match="not arguments of `visavoid train`"):
         sweep.run(_cfg(tmp_path, grid={"grid.train.n_hidden": "2"}, train="nnoa --no-such 1"))
+
+
+def test_a_course_sweep_sets_the_option_on_validation_courses(tmp_path):
+    from visavoid.evaluation.sweep import SweepJob
+
+    cfg = _cfg(tmp_path, policy="course-operator", task="", tests="corridor-a", trials=2,
+               grid={"grid.margin_m": "0.05,0.15"})  # fmt: skip
+    base, task = sweep.evaluation_config(cfg)
+    assert task == "course"
+    specs = SweepJob(evaluation=base, task=task).specs({"margin_m": 0.15})
+    assert [s.world_seed for s in specs] == [50_000, 50_001]
+    assert all(s.policy == "course-operator" and s.policy_options == {"margin_m": 0.15}
+               for s in specs)  # fmt: skip
 
 
 def test_sweeps_run_on_validation_seeds_only(tmp_path):

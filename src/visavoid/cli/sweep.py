@@ -87,25 +87,30 @@ class Config:
 def _absolute(text: str) -> str:
     """A model path made absolute (Tune's workers run in their own folders); a policy name
     as it is."""
+    from visavoid.cli.evaluate import _TRIAL_ONLY
     from visavoid.policies import policy_names
 
-    return text if text in policy_names() else str(Path(text).resolve())
+    if text in policy_names() or text in _TRIAL_ONLY:
+        return text
+    return str(Path(text).resolve())
 
 
 def evaluation_config(cfg: Config):
-    """`visavoid evaluate`'s config of the base evaluation: the swept policy, labelled
-    `SweepJob.LABEL`."""
+    """`visavoid evaluate`'s config of the base evaluation (the swept policy, labelled
+    `SweepJob.LABEL`) and its trial kind.
+
+    Raises:
+        ConfigError: a trial kind a sweep does not run.
+    """
     from visavoid.cli import evaluate
     from visavoid.evaluation.sweep import SweepJob
 
-    course = cfg.task == "course" or (not cfg.task and cfg.tests)
-    return evaluate.Config(
+    base = evaluate.Config(
         policies=f"{SweepJob.LABEL}={_absolute(cfg.policy)}",
         model=None if cfg.model is None else Path(cfg.model).resolve(),
         task=cfg.task,
         world=cfg.world,
-        # the course trials run in world seeds 1000 + world_seed + i
-        world_seed=cfg.world_seed - 1000 if course else cfg.world_seed,
+        world_seed=cfg.world_seed,
         starts_per_world=cfg.starts_per_world,
         trials=cfg.trials,
         seconds=cfg.seconds,
@@ -117,6 +122,13 @@ def evaluation_config(cfg: Config):
         reference=False,
         out=cfg.out / "evaluate",
     )
+    task = evaluate.trial_task(base)
+    if task not in ("ground", "course", "hover"):
+        raise ConfigError(f"visavoid sweep runs ground, course or hover trials, not {task}.")
+    base.robot = {"hover": "aerial", "course": None}.get(task, "pioneer")
+    if task == "course":  # the course trials run in world seeds 1000 + world_seed + i
+        base.world_seed = cfg.world_seed - 1000
+    return base, task
 
 
 def _check(cfg: Config) -> None:
@@ -167,11 +179,7 @@ def run(cfg: Config) -> dict:
     _check(cfg)
     values = sweep.grid_values({k.removeprefix("grid."): v for k, v in cfg.grid.items()})
     params = list(values)
-    base = evaluation_config(cfg)
-    task = evaluate.trial_task(base)
-    if task not in ("ground", "course", "hover"):
-        raise ConfigError(f"visavoid sweep runs ground, course or hover trials, not {task}.")
-    base.robot = {"hover": "aerial", "course": None}.get(task, "pioneer")
+    base, task = evaluation_config(cfg)
     job = sweep.SweepJob(
         evaluation=base,
         task=task,
