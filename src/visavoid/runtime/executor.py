@@ -266,8 +266,10 @@ class RayExecutor:
     ) -> Iterator:
         """`fn(item)` for each item, in item order, as each is done, at most `workers` tasks
         in flight (and at most `4 * workers` results held for order). Closing the iterator
-        early cancels the tasks not yet done. `uses_torch` is moot: Ray's workers are fresh
-        processes."""
+        early submits nothing more; the tasks in flight run out in the background and their
+        results are dropped (they are not cancelled: Ray 2.61's `ray.cancel` of a task that
+        is just finishing aborted the driver process, a failed check in its task manager).
+        `uses_torch` is moot: Ray's workers are fresh processes."""
         ray = _import_ray()
         check_range("the Ray executor", "workers", workers, 1, kind=int)
         if self._task is None:
@@ -276,25 +278,21 @@ class RayExecutor:
         pending: dict = {}  # object ref -> item index
         held: dict[int, object] = {}
         submitted = k = 0
-        try:
-            while k < len(items):
-                while (
-                    submitted < len(items)
-                    and len(pending) < workers
-                    and len(pending) + len(held) < 4 * workers
-                ):
-                    pending[self._task.remote(fn, items[submitted])] = submitted
-                    submitted += 1
-                if k in held:
-                    yield held.pop(k)
-                    k += 1
-                    continue
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    held[pending.pop(ref)] = _result(ray, ref)
-        finally:
-            for ref in pending:
-                ray.cancel(ref)
+        while k < len(items):
+            while (
+                submitted < len(items)
+                and len(pending) < workers
+                and len(pending) + len(held) < 4 * workers
+            ):
+                pending[self._task.remote(fn, items[submitted])] = submitted
+                submitted += 1
+            if k in held:
+                yield held.pop(k)
+                k += 1
+                continue
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                held[pending.pop(ref)] = _result(ray, ref)
 
     def cpus(self) -> int:
         """CPUs of the cluster (Ray's resources), for sizing `--workers`."""

@@ -25,7 +25,8 @@ from visavoid.runtime.executor import LocalPool, active, start_method
 def imap(fn: Callable, items: Iterable, *, workers: int = 2, uses_torch: bool = False) -> Iterator:
     """`fn(item)` for each item, in item order, as each is done; at most `workers` at once
     (1 on the local pool: in this process), on the active executor. Closing the iterator
-    early cancels the items not yet started.
+    early starts nothing more (the local pool cancels what has not started; Ray lets its few
+    tasks in flight run out).
 
     Raises:
         ConfigError: `workers` is not a whole number of at least 1.
