@@ -200,7 +200,7 @@ def run(cfg: Config) -> dict:
     cfg.out.mkdir(parents=True, exist_ok=True)
     with parallel(cfg):
         if task == "ground":
-            job.references = _reference_distances(specs, cfg)
+            job.references = _references(specs, cfg)
         rows = sweep.run_sweep(
             job,
             values,
@@ -235,10 +235,9 @@ def run(cfg: Config) -> dict:
     return record
 
 
-def _reference_distances(specs, cfg: Config) -> dict:
-    """Ground: the VFF expert's distance from every start, driven once for all
-    configurations (on the executor)."""
-    from visavoid.evaluation.trials import _start_key, reference_specs, run_trials
+def _references(specs, cfg: Config) -> list:
+    """Ground: the VFF expert's trial from every start, driven once for all configurations
+    (on the executor)."""
+    from visavoid.evaluation.trials import reference_specs, run_trials
 
-    refs = run_trials(reference_specs(specs), workers=cfg.workers, progress=cfg.progress)
-    return {_start_key(r.spec): r.distance_m for r in refs}
+    return run_trials(reference_specs(specs), workers=cfg.workers, progress=cfg.progress)

@@ -98,14 +98,14 @@ class SweepJob:
         evaluation: `visavoid evaluate`'s config of the base evaluation, the swept policy as
             its one entry, labelled `LABEL`.
         task: the trial kind ("ground", "course", "hover").
-        references: ground: the reference's distance per start (`trials._start_key`).
+        references: ground: the reference's trials, one per start (`trials.reference_specs`).
         train_args: `visavoid train` arguments of the trainer swept (None: no training).
         models: folder for the models a trainer sweep trains, one per configuration.
     """
 
     evaluation: object
     task: str
-    references: dict = field(default_factory=dict)
+    references: list = field(default_factory=list)
     train_args: str | None = None
     models: Path | None = None
 
@@ -171,10 +171,9 @@ class SweepJob:
             ok = [r.success for r in results]
             second = {}
         else:
-            from visavoid.evaluation.trials import _start_key
+            from visavoid.evaluation.trials import score_success
 
-            for r in results:
-                r.score(self.references[_start_key(r.spec)])
+            score_success(results, self.references)
             ok = [r.success for r in results]
             second = {
                 "collision_free": round(float(np.mean([not r.collided for r in results])), 4),

@@ -43,8 +43,6 @@ from visavoid.errors import ConfigError
 RETRIES = 3
 #: the environment of Ray's workers: one thread per library (`worker_setup`)
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-#: the backends' names, as `describe` and the benchmark's records give them
-BACKENDS = ("local", "ray")
 
 
 def start_method(uses_torch: bool = False) -> str | None:
@@ -294,10 +292,6 @@ class RayExecutor:
             for ref in ready:
                 held[pending.pop(ref)] = _result(ray, ref)
 
-    def cpus(self) -> int:
-        """CPUs of the cluster (Ray's resources), for sizing `--workers`."""
-        return int(_import_ray().cluster_resources().get("CPU", 0))
-
     def describe(self) -> dict:
         return {"backend": self.name, "address": self.address}
 
@@ -377,7 +371,6 @@ def describe() -> dict:
 
 
 __all__ = [
-    "BACKENDS",
     "RETRIES",
     "LocalPool",
     "RayExecutor",
