@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Everything visavoid needs on a fresh Debian/Ubuntu machine: the GL libraries for headless
 # MuJoCo rendering and Chromium (apt-get), then a Python virtual environment with CPU
-# PyTorch and the project (editable, with the test tools and Ray for clusters). Safe to run
+# PyTorch and the project (editable, with the test tools, Ray for clusters and
+# Stable-Baselines3 for the pilot's RL fine-tune). Safe to run
 # again: it reuses what it made.
 #
 # Where it installs (the distribution's own Python refuses `pip install`, PEP 668):
@@ -67,7 +68,7 @@ PY="$VENV/bin/python"
 
 # CPU PyTorch first: left to itself, pip would resolve `torch` to a multi-GB CUDA build.
 "$PY" -m pip install -q torch==2.13.0
-"$PY" -m pip install -q -e ".[test,cluster]"
+"$PY" -m pip install -q -e ".[test,cluster,rl]"
 "$VENV/bin/visavoid" --help >/dev/null || fail "visavoid was installed but does not start."
 
 cat <<EOF

@@ -85,7 +85,7 @@ def test_setup_makes_a_venv_with_python3_and_installs_only_there(project):
     installers = {c.split(" -m pip ")[0] for c in calls if " -m pip " in c}
     assert installers == {".venv/bin/python"}, "pip ran outside the new environment"
     # CPU torch before the project, or pip resolves torch to a CUDA build
-    assert _pip_calls(calls) == ["install -q torch==2.13.0", "install -q -e .[test,cluster]"]
+    assert _pip_calls(calls) == ["install -q torch==2.13.0", "install -q -e .[test,cluster,rl]"]
     assert ".venv/bin/visavoid demo" in done.stdout and "source .venv/bin/activate" in done.stdout
 
 

@@ -23,7 +23,7 @@ def _train_cnn(data, out, **options):
 @pytest.mark.slow
 def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
     """From the demo's key-driving data (the operator's drives, made once a session)."""
-    data = tiny_demo[0] / "keys"
+    data = tiny_demo[0] / "pilot" / "data" / "operator"
     summary = json.loads((data / "collect.json").read_text())
     assert summary["episodes"] == 3 and summary["frames"] == 3 * EPISODE
     assert sum(summary["keys"]) == summary["frames"]
@@ -38,8 +38,9 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
     assert report["test_frames"] == report["val_frames"] == report["train_frames"] == EPISODE
     val = [h["val_accuracy"] for h in report["history"]]
     assert report["chosen_epoch"] == 1 + int(np.argmax(val))  # the first of the best
-    after = report["class_counts"]["after"]
-    assert after[0] == after[1] == after[2]  # undersampled to the smallest class
+    before, after = report["class_counts"]["before"], report["class_counts"]["after"]
+    present = [a for a, b in zip(after, before, strict=True) if b]
+    assert set(present) == {min(b for b in before if b)}  # cut to the smallest class there
     assert len(report["history"]) == 2
     # the report's accuracy is that of the saved network on the episodes it held out
     net, test = key_test_samples(model, data)

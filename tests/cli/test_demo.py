@@ -12,7 +12,7 @@ from tests.cli.helpers import TINY, nnoa_within_5
 from visavoid.cli import demo, main
 from visavoid.data import Dataset
 from visavoid.evaluation.benchmark import GROUND_BASELINES, SEED_OFFSETS
-from visavoid.evaluation.protocol import TEST_SEEDS
+from visavoid.evaluation.protocol import TEST_SEEDS, VALIDATION_SEEDS
 
 
 def _image(path):
@@ -150,13 +150,15 @@ def test_demo_runs_the_single_image_mrf_pipeline(tiny_demo):
 def test_demo_runs_the_fumebot_cnn_pipeline(tiny_demo):
     out, s = tiny_demo
     c = s["cnn"]
-    # the operator's drives, and the round the first network drove, as recorded
-    assert set(c["data"]) == {"operator", "round 1"} and set(c["models"]) == {"cnn", "cnn-r1"}
-    for name, folder in (("operator", "keys"), ("round 1", "keys-r1")):
-        collected = json.loads((out / folder / "collect.json").read_text())
+    root = out / "pilot"
+    # the recipe: the operator's drives, the round the first network drove, as recorded
+    assert set(c["data"]) == {"operator", "round 1"}
+    assert set(c["models"]) == {"cnn", "cnn-r1", "pilot"}
+    for name, folder in (("operator", "operator"), ("round 1", "round1")):
+        collected = json.loads((root / "data" / folder / "collect.json").read_text())
         d = c["data"][name]
         assert d["episodes"] == collected["episodes"] == TINY["cnn_episodes"]
-        assert len(Dataset(out / folder)) == TINY["cnn_episodes"]
+        assert len(Dataset(root / "data" / folder)) == TINY["cnn_episodes"]
         assert d["frames"] == collected["frames"] == sum(d["keys"])
     assert c["data"]["round 1"]["driver"] == c["models"]["cnn"]["model"]
     # the networks, tested on the operator's whole held-out drives; the round trains too
@@ -171,25 +173,32 @@ def test_demo_runs_the_fumebot_cnn_pipeline(tiny_demo):
     held_out = first["val_frames"] + first["test_frames"]
     assert first["train_frames"] + held_out == c["data"]["operator"]["frames"]
     assert second["train_frames"] == first["train_frames"] + c["data"]["round 1"]["frames"]
+    # the pilot is the stage the recipe kept on validation seeds
+    r = c["recipe"]
+    assert set(r["validation"]) == {"r0", "r1"}
+    assert r["chosen"] == max(["r0", "r1"], key=lambda n: (r["validation"][n]["completed"],
+                                                          n == "r0"))  # fmt: skip
+    assert c["models"]["pilot"]["stage"] == ("cnn" if r["chosen"] == "r0" else "cnn-r1")
+    assert all(VALIDATION_SEEDS.start <= w < VALIDATION_SEEDS.stop for w in r["validation_seeds"])
     # the corridor tests: every pilot on the same unseen world seeds
     saved = json.loads(Path(c["results"]).read_text())
     assert saved["courses"] == c["courses"]
-    assert set(c["courses"]) == {"cnn", "cnn-r1", "operator", "always W"}
+    assert set(c["courses"]) == {"cnn", "pilot", "operator", "always W"}
     trials = saved["trials"]
     assert len(trials) == 4 * 3 * TINY["cnn_trials"]
     seeds = {p: sorted((t["test"], t["world_seed"]) for t in trials if t["policy"] == p)
              for p in c["courses"]}  # fmt: skip
-    assert seeds["cnn"] == seeds["cnn-r1"] == seeds["operator"] == seeds["always W"]
+    assert seeds["cnn"] == seeds["pilot"] == seeds["operator"] == seeds["always W"]
     assert {t for t, _ in seeds["cnn"]} == {"corridor-a", "corridor-b", "corridor-c"}
     assert all(w >= TEST_SEEDS.start for _, w in seeds["cnn"])  # never a recording's seed
     rows = [r for r in s["rows"] if r["system"] == "fumebot"]
-    assert [r["figure"].split(":")[0] for r in rows] == ["cnn", "cnn-r1", "cnn", "cnn-r1"]
+    assert [r["figure"].split(":")[0] for r in rows] == ["cnn", "pilot", "cnn", "pilot"]
     assert set(rows[0]["baselines"]) == {"operator", "always W"}
     assert set(rows[2]["baselines"]) == {"repeat the previous key", "always W"}
     for figure in [c["pilots"], *c["maps"]]:
         _image(figure)
     md = (out / "summary.md").read_text()
-    assert "## 8. FumeBot CNN" in md
+    assert "## 8. FumeBot CNN" in md and "`visavoid train-pilot`" in md
     for text in (c["pilots"], c["results"], f"{100 * second['test_accuracy']:.1f} %"):
         assert text in md, text
 

@@ -35,7 +35,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _start_agent(address, log_path):
+def _start_agent(address, log_path, *, world="gate", world_seed=0, start=0):
     env = dict(os.environ, VISAVOID_LINK_TOKEN=TOKEN, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     log = open(log_path, "ab")  # noqa: SIM115 - the child keeps it
     return subprocess.Popen(
@@ -49,7 +49,11 @@ def _start_agent(address, log_path):
             "--robot",
             "fumebot",
             "--world",
-            "gate",
+            world,
+            "--world-seed",
+            str(world_seed),
+            "--start",
+            str(start),
             "--address",
             address,
             "--rate-hz",

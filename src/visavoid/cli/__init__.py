@@ -29,6 +29,11 @@ COMMANDS = {
     "collect": ("visavoid.cli.collect", "collect optical-flow samples with the VFF expert"),
     "collect-keys": ("visavoid.cli.collect_keys", "record key-driving data on FumeBot courses"),
     "train": ("visavoid.cli.train", "train a model (nnoa, mrf, cnn)"),
+    "train-pilot": (
+        "visavoid.cli.train_pilot",
+        "the FumeBot pilot recipe: operator drives, imitation, aggregation rounds and RL, "
+        "chosen on validation seeds",
+    ),
     "evaluate": ("visavoid.cli.evaluate", "closed-loop trials of policies from the same starts"),
     "score": (
         "visavoid.cli.score",

@@ -24,6 +24,7 @@ the same protocol on layouts nobody has seen.
 Example:
     visavoid benchmark --scale smoke --out /tmp/bench
     visavoid benchmark --scale small --test-seed 91000 --out bench-91000
+    visavoid benchmark --scale small --systems fumebot --pilot runs/pilot/pilot --out bench-pilot
 """
 
 from __future__ import annotations
@@ -115,6 +116,12 @@ class Config:
         "real-images section, where the simulator-trained CNN and region model score real "
         f"photos; auto: {DEFAULT_REAL} when it exists; an empty string skips the section",
     )
+    pilot: Path | None = opt(
+        None,
+        "a pilot from `visavoid train-pilot` (its OUT/pilot): the fumebot stage tests it on "
+        "all fifteen course tests (the scale's trials per test) beside the operator and "
+        "always W, instead of training a corridor CNN of its own",
+    )
     progress: bool = progress_opt()
 
 
@@ -129,8 +136,33 @@ def _systems(cfg: Config) -> list[str]:
     return names
 
 
+def _fumebot_pilot(cfg: Config, scale: Scale, root: Path) -> dict:
+    """The recipe's pilot at `cfg.pilot` on every course test, on the test seeds."""
+    from visavoid.evaluation.course_trials import COURSE_TESTS
+
+    tests = [t.name for t in COURSE_TESTS]
+    done = course_test(root, {"pilot": str(cfg.pilot)}, tests=tests, trials=scale.course_trials,
+                       seconds=scale.cnn_seconds, run=_run(cfg))  # fmt: skip
+    report_file = Path(f"{cfg.pilot}.report.json")
+    if report_file.is_file():
+        done["rows"] += cnn_rows({"pilot": json.loads(report_file.read_text())})
+    recipe = cfg.pilot.parent / "recipe.json"
+    if recipe.is_file():
+        done["recipe"] = json.loads(recipe.read_text()).get("summary")
+    return {**done, "model": str(cfg.pilot)}
+
+
 def _check(cfg: Config) -> list[str]:
     check_workers(cfg.workers, ray=cfg.ray)
+    if cfg.pilot is not None:
+        from visavoid.core.checkpoint import checkpoint_paths
+
+        missing = [str(p) for p in checkpoint_paths(cfg.pilot) if not p.is_file()]
+        if missing:
+            raise ConfigError(
+                f"--pilot {cfg.pilot}: no model there ({', '.join(missing)} missing); give "
+                f"the OUT/pilot of `visavoid train-pilot --out OUT`."
+            )
     systems = _systems(cfg)
     if cfg.test_seed < VALIDATION_SEEDS.stop:
         raise ConfigError(
@@ -307,11 +339,14 @@ def _mrf(cfg: Config, scale: Scale) -> dict:
 
 def _fumebot(cfg: Config, scale: Scale) -> dict:
     """The operator's drives of the corridor (development seeds), the small CNN (choices on
-    validation drives, accuracy on test drives), then the course tests on test seeds."""
+    validation drives, accuracy on test drives), then the course tests on test seeds; with
+    --pilot, that pilot on all fifteen tests instead."""
     from visavoid.cli import collect_keys, train
     from visavoid.evaluation.course_trials import COURSE_TESTS
 
     root = cfg.out / "fumebot"
+    if cfg.pilot is not None:
+        return _fumebot_pilot(cfg, scale, root)
     data = root / "keys"
     collected = collect_keys.run(
         collect_keys.Config(out=data, courses="corridor-obstacles", episodes=scale.cnn_episodes,
@@ -322,7 +357,8 @@ def _fumebot(cfg: Config, scale: Scale) -> dict:
     model = root / "models" / "cnn"
     report = train.run(
         train.Config(model="cnn", data=data, out=model, epochs=scale.cnn_epochs, seed=cfg.seed,
-                     arch="small", memory="stack", stack_offsets="0,1,3", balance="none")
+                     arch="small", memory="stack", stack_offsets="0,1,3", balance="none",
+                     progress=cfg.progress)
     )  # fmt: skip
     tests = ([t.name for t in COURSE_TESTS] if scale.course_tests == "all"
              else scale.course_tests.split(","))  # fmt: skip

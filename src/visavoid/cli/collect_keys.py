@@ -11,6 +11,7 @@ Example:
     visavoid collect-keys --out /tmp/keys --episodes 4
     visavoid collect-keys --out data/keys-dagger --driver models/cnn --frames 20000
     visavoid collect-keys --out data/keys-real --randomize --frames 63000
+    visavoid collect-keys --out data/keys-tests --tests all --episodes 4 --randomize
 """
 
 from __future__ import annotations
@@ -51,7 +52,14 @@ class Config:
         "courses to drive, comma-separated, NAME or NAME:VARIANT (a bare name cycles its "
         "variants); `visavoid worlds` lists them",
     )
-    episodes: int = opt(8, "episodes per course (one world seed each)")
+    tests: str = opt(
+        "",
+        "drive the course tests instead of --courses: their worlds, variants and starts "
+        "(turned to a wall, before the gate), comma-separated names or `all` (`visavoid "
+        "evaluate --tests`); a pilot then trains on the situations it is tested in, on "
+        "other world seeds",
+    )
+    episodes: int = opt(8, "episodes per course (one world seed each), or per test")
     frames: int = opt(
         0, "record until this many frames in all, adding episodes round-robin (0: --episodes)"
     )
@@ -112,6 +120,8 @@ def _plan_options(cfg: Config) -> dict[str, str]:
     skip = {"progress", "resume"} | ({"workers"} if not cfg.frames else set())
     if not cfg.randomize:  # as a run file written before the option was
         skip.add("randomize")
+    if not cfg.tests:
+        skip.add("tests")
     return {
         k: json.dumps(v, sort_keys=True) if isinstance(v, dict) else str(v)
         for k, v in vars(cfg).items()
@@ -188,11 +198,12 @@ def _rounds(cfg: Config, courses: list[str], fields: dict) -> Iterator[list]:
     --frames rounds of --workers per course, without end (the caller stops at --frames).
     The variants cycle over the whole collection (`first_episode`), the world seeds run
     on from round to round; with --randomize every course is randomised."""
-    from visavoid.fumebot.driving import plan_key_episodes
+    from visavoid.fumebot.driving import plan_key_episodes, plan_test_episodes
 
     per = max(1, cfg.workers) if cfg.frames else cfg.episodes
+    plan = plan_test_episodes if cfg.tests else plan_key_episodes
     for round_no in count() if cfg.frames else (0,):
-        specs = plan_key_episodes(
+        specs = plan(
             courses,
             per,
             world_seed=cfg.world_seed + round_no * per,
@@ -204,6 +215,25 @@ def _rounds(cfg: Config, courses: list[str], fields: dict) -> Iterator[list]:
             looks = {"randomize": True}
             specs = [replace(s, world_options={**s.world_options, **looks}) for s in specs]
         yield specs
+
+
+def _courses(cfg: Config) -> list[str]:
+    """The courses to drive, or with --tests the course test names (checked)."""
+    if cfg.tests:
+        from visavoid.tasks.course import COURSE_TESTS, course_test
+
+        names = [t.strip() for t in cfg.tests.split(",") if t.strip()]
+        if names == ["all"]:
+            return [t.name for t in COURSE_TESTS]
+        if not names:
+            raise ConfigError("--tests names no test; e.g. --tests all or --tests wall45,gate")
+        for name in names:
+            course_test(name)  # an unknown name fails here, with the closest names
+        return names
+    courses = [c.strip() for c in cfg.courses.split(",") if c.strip()]
+    if not courses:
+        raise ConfigError("--courses names no course; e.g. --courses gate:standing")
+    return courses
 
 
 def _episode_key(attrs) -> tuple:
@@ -264,9 +294,7 @@ def _run_command(cfg: Config) -> dict:
         write_key_episode,
     )
 
-    courses = [c.strip() for c in cfg.courses.split(",") if c.strip()]
-    if not courses:
-        raise ConfigError("--courses names no course; e.g. --courses gate:standing")
+    courses = _courses(cfg)
     for name, value, least in (
         ("episodes", cfg.episodes, 1),
         ("frames", cfg.frames, 0),
@@ -302,7 +330,8 @@ def _run_command(cfg: Config) -> dict:
 
         # a bad model or option fails here, not in every worker
         make_policy("cnn", config, model=str(cfg.driver), **fields["driver_options"])
-    plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
+    if not cfg.tests:
+        plan_key_episodes(courses[:1], 1, **fields)  # a bad course or option fails here
     if done:
         _check_resumable(cfg, done, version, _rounds(cfg, courses, fields))
     rec = Recorder(
@@ -341,6 +370,8 @@ def _run_command(cfg: Config) -> dict:
                     summary["keys"][int(k)] += 1
                 summary["switch_hz"].append(switch_rate_hz(frames["key"], cfg.fps))
                 course = ":".join(filter(None, (spec.world, spec.world_options.get("variant"))))
+                if spec.start_kind != "entrance":
+                    course += f"@{spec.start_kind}"
                 summary["course_episodes"][course] = summary["course_episodes"].get(course, 0) + 1
                 bar.update(n)
                 bar.set_postfix(episodes=summary["episodes"], refresh=False)

@@ -9,10 +9,12 @@ and the benchmark's baselines (`visavoid benchmark`'s protocol at the demo's sca
    region model (its choices made on validation instances), fly aerial avoidance trials (the
    paper's Table II protocol and the harder one) beside blind, random and the true labels'
    choice;
-3. FumeBot, camera frame -> WASD key: the course operator drives the corridor with
-   obstacles, the small CNN learns its keys (epoch chosen on validation drives, tested on
-   test drives), an aggregation round lets it drive while the operator labels, and both
-   networks drive the corridor course tests beside the operator and always W;
+3. FumeBot, camera frame -> WASD key: the pilot recipe (`visavoid train-pilot`) on the
+   corridor tests: the course operator drives them, the small CNN learns its keys (epoch
+   chosen on validation drives), aggregation rounds let the latest CNN drive while the
+   operator labels, for as long as validation trials say they help; the imitation CNN and
+   the recipe's pilot then drive the corridor tests on test seeds beside the operator and
+   always W;
 then write a summary of every number, led by the benchmark's rows (`--no-mrf`, `--no-cnn`
 skip stages 2 and 3), and `report.html`, the same rows with their pictures.
 
@@ -21,8 +23,9 @@ back), `flow/` (train and test samples), `models/` (the networks, their reports 
 histograms), `eval/office` and `eval/lab` (results.json and path maps), `eval/success.png`,
 `analysis/` (Hinton diagrams, contours, neurons.json), `demo-lab.mp4`, `models/mrf*` (the
 region model, its report and Figure 6 curve), `eval/aerial` (each protocol's table as JSON
-and markdown, `aerial.png`), `keys/` and `keys-r1/` (the operator's key-driving drives, and
-an aggregation round's), `models/cnn*` (the CNNs, their reports and accuracy curves),
+and markdown, `aerial.png`), `pilot/` (the recipe: `data/` the operator's drives and the
+aggregation rounds', `models/` the CNNs with their reports, `pilot` the one kept,
+`recipe.json`, `recipe.md`, `recipe.png`),
 `eval/courses` (the course table, path maps, `pilots.png`, `completed.png`), `summary.json`,
 `summary.md` and `report.html`.
 `--quick` shrinks every stage that is left at its default to a smoke-test scale.
@@ -79,11 +82,15 @@ QUICK = {
     "cnn_seconds": 20.0,
     "cnn_trials": 1,
 }
-#: the FumeBot stage: the paper's corridor (its Table 1 set), the small frame-stack CNN, and
-#: the corridor course tests with the operator beside the network
+#: the FumeBot stage: the pilot recipe on the paper's corridor tests (its Table 1 course), the
+#: small frame-stack CNN, then the corridor tests with the operator beside the pilots
 CNN_COURSE = "corridor-obstacles"
 CNN_TRAIN = {"arch": "small", "memory": "stack", "stack_offsets": "0,1,3", "balance": "none"}
 CNN_TESTS = "corridor-a,corridor-b,corridor-c"
+#: the recipe's rounds stop after this many in a row that complete no more validation trials
+CNN_PATIENCE = 2
+#: validation trials per corridor test for each test trial (validation chooses the round)
+CNN_VAL_TRIALS = 2
 CNN_REPORT = ("train_frames", "val_frames", "test_frames", "epochs", "chosen_epoch",
               "seconds", "val_accuracy", "test_accuracy", "test_balanced_accuracy",
               "test_accuracy_repeat_previous_key", "test_accuracy_always_w",
@@ -126,16 +133,23 @@ class Config:
     )
     cnn_episodes: int = opt(
         12,
-        "drives of the corridor with obstacles (a, b, c in turn) by the operator, and in each "
-        "aggregation round; one in five of the operator's held out for validation, one in "
-        "five for the test",
+        "drives of the corridor tests (a, b, c in turn, rounded up to a multiple of 3) by the "
+        "operator, and in each aggregation round; one in five of the operator's held out for "
+        "validation, one in five for the test",
     )
-    cnn_epochs: int = opt(8, "training epochs of the small CNN")
+    cnn_epochs: int = opt(8, "training epochs of each small CNN")
     cnn_rounds: int = opt(
-        1, "aggregation rounds: the CNN drives, the operator labels, the CNN trains on all"
+        3,
+        "aggregation rounds at most: the latest CNN drives, the operator labels, a CNN trains "
+        "on all; the recipe (`visavoid train-pilot`) keeps the best on validation seeds and "
+        f"stops after {CNN_PATIENCE} rounds in a row that complete no more",
     )
     cnn_seconds: float = opt(60.0, "longest operator drive and course trial, simulated s")
-    cnn_trials: int = opt(2, "course trials per corridor test and pilot")
+    cnn_trials: int = opt(
+        2,
+        f"course trials per corridor test and pilot on test seeds ({CNN_VAL_TRIALS} times as "
+        "many on validation seeds for each round)",
+    )
     workers: int = workers_opt()
     ray: str | None = ray_opt()
     quick: bool = opt(False, "smoke-test scale for the stage options left at their defaults")
@@ -170,8 +184,7 @@ def _check(cfg: Config) -> None:
     for name in ("collect_seconds", "trial_seconds", "video_seconds", "cnn_seconds"):
         check_seconds(f"--{name.replace('_', '-')}", getattr(cfg, name), "")
     check_workers(cfg.workers, ray=cfg.ray)
-    rounds = [f"keys-r{r}" for r in range(1, cfg.cnn_rounds + 1)]
-    for part in ("dataset", "flow", "models", "eval", "analysis", "keys", *rounds, VIDEO_NAME,
+    for part in ("dataset", "flow", "models", "eval", "analysis", "pilot", VIDEO_NAME,
                  "summary.json"):  # fmt: skip
         if (cfg.out / part).exists():
             raise OutputExistsError(
@@ -483,60 +496,44 @@ def _mrf(cfg: Config) -> dict:
 
 
 def _cnn(cfg: Config) -> dict:
-    """Key-driving data from the course operator, the small CNN, aggregation rounds (the CNN
-    drives, the operator labels, the CNN trains again on everything), and the corridor tests
-    with every model beside the operator."""
-    from visavoid.cli import collect_keys, train
+    """The pilot recipe (`visavoid train-pilot`) on the corridor tests: the operator's drives,
+    the small CNN, aggregation rounds while validation says they help; then the corridor
+    tests on test seeds: the imitation model alone (`cnn`) and the recipe's pilot beside
+    the operator and always W."""
+    from visavoid.cli import train_pilot
     from visavoid.cli.evaluate import courses_markdown
 
-    def collect(out: Path, world_seed: int, driver: Path | None = None) -> dict:
-        done = collect_keys.run(
-            collect_keys.Config(
-                out=out,
-                courses=CNN_COURSE,
-                episodes=cfg.cnn_episodes,
-                seconds=cfg.cnn_seconds,
-                lag_frames=0,
-                slip_rate=0.0,
-                world_seed=world_seed,
-                seed=cfg.seed,
-                driver=driver,
-                workers=cfg.workers,
-                progress=cfg.progress,
-            )
-        )
-        keep = ("episodes", "frames", "keys", "key_switch_hz_mean", "outcomes")
-        return {"path": str(out), **{k: done[k] for k in keep}}
+    per_test = -(-cfg.cnn_episodes // len(CNN_TESTS.split(",")))
+    recipe_cfg = train_pilot.Config(
+        out=cfg.out / "pilot", tests=CNN_TESTS, episodes=per_test, rounds=cfg.cnn_rounds,
+        patience=CNN_PATIENCE, round_episodes=per_test, epochs=cfg.cnn_epochs,
+        randomize=False, rl_steps=0, val_trials=CNN_VAL_TRIALS * cfg.cnn_trials,
+        seconds=cfg.cnn_seconds,
+        seed=cfg.seed, workers=cfg.workers, progress=cfg.progress, **CNN_TRAIN,
+    )  # fmt: skip
+    recipe = train_pilot.run(recipe_cfg)
+    doc = json.loads((cfg.out / "pilot" / "recipe.json").read_text())
+    stages = doc["stages"]
+    keep = ("path", "driver", "episodes", "frames", "keys", "key_switch_hz_mean", "outcomes")
+    data = {("operator" if name == "data-operator" else f"round {name[10:]}"):
+            {k: stages[name][k] for k in keep}
+            for name in doc["order"] if name.startswith("data-")}  # fmt: skip
 
-    def fit(out: Path, extra: list[str]) -> dict:
-        report = train.run(
-            train.Config(
-                model="cnn",
-                data=cfg.out / "keys",
-                extra=",".join(extra),
-                out=out,
-                epochs=cfg.cnn_epochs,
-                seed=cfg.seed,
-                **CNN_TRAIN,
-            )
-        )
-        return {"model": str(out), **{k: report.get(k) for k in CNN_REPORT}}
+    def report(name: str) -> dict:
+        path = stages[f"model-{name}"]["model"]
+        rep = json.loads(Path(path + ".report.json").read_text())
+        return {"model": path, **{k: rep.get(k) for k in CNN_REPORT}}
 
-    data = {"operator": collect(cfg.out / "keys", cfg.seed)}
-    models = {"cnn": fit(cfg.out / "models" / "cnn", [])}
-    extra: list[str] = []
-    for r in range(1, cfg.cnn_rounds + 1):
-        driver = Path(models[f"cnn-r{r - 1}" if r > 1 else "cnn"]["model"])
-        round_data = collect(cfg.out / f"keys-r{r}", cfg.seed + 100 * r, driver)
-        data[f"round {r}"] = {**round_data, "driver": str(driver)}
-        extra.append(round_data["path"])
-        models[f"cnn-r{r}"] = fit(cfg.out / "models" / f"cnn-r{r}", extra)
+    models = {("cnn" if name == "model-r0" else f"cnn-{name[6:]}"): report(name[6:])
+              for name in doc["order"] if name.startswith("model-")}  # fmt: skip
+    chosen = "cnn" if recipe["chosen"] == "r0" else f"cnn-{recipe['chosen']}"
+    models["pilot"] = {**models[chosen], "model": recipe["pilot"], "stage": chosen}
     from visavoid.evaluation.benchmark import cnn_rows, course_test
 
+    tested = {"cnn": models["cnn"]["model"], "pilot": recipe["pilot"]}
     eval_out = cfg.out / "eval" / "courses"
     eval_out.mkdir(parents=True, exist_ok=True)
-    done = course_test(eval_out, {label: m["model"] for label, m in models.items()},
-                       tests=CNN_TESTS.split(","), trials=cfg.cnn_trials,
+    done = course_test(eval_out, tested, tests=CNN_TESTS.split(","), trials=cfg.cnn_trials,
                        seconds=cfg.cnn_seconds, run=_test_run(cfg))  # fmt: skip
     (eval_out / "results.json").write_text(
         json.dumps({"courses": done["courses"], "trials": done["trials"]}, indent=1) + "\n"
@@ -545,12 +542,17 @@ def _cnn(cfg: Config) -> dict:
     return {
         "data": data,
         "models": models,
+        "recipe": {
+            k: recipe[k]
+            for k in ("chosen", "chosen_by", "rounds_stopped", "validation", "validation_seeds")
+        },
+        "recipe_md": str(cfg.out / "pilot" / "recipe.md"),
         "courses": done["courses"],
         "results": str(eval_out / "results.json"),
         "courses_md": str(eval_out / "courses.md"),
         "pilots": str(eval_out / "pilots.png"),
         "maps": done["maps"],
-        "rows": done["rows"] + cnn_rows({label: m for label, m in models.items()}),
+        "rows": done["rows"] + cnn_rows({label: models[label] for label in tested}),
         "figures": done["figures"],
     }
 
@@ -558,8 +560,22 @@ def _cnn(cfg: Config) -> dict:
 def _cnn_markdown(c: dict) -> list[str]:
     from visavoid.cli.evaluate import courses_markdown
 
+    r = c["recipe"]
+    first, last = r["validation_seeds"]
     lines = [
-        "## 8. FumeBot CNN: key-driving data, the CNN, aggregation and the corridor tests",
+        "## 8. FumeBot CNN: the pilot recipe and the corridor tests",
+        "",
+        f"`visavoid train-pilot` on the corridor tests (`{c['recipe_md']}`): kept "
+        f"**{r['chosen']}**, {r['chosen_by']}; rounds: {r['rounds_stopped']}. Validation "
+        f"trials (world seeds {first}-{last}):",
+        "",
+        "| stage | completed | collisions | key switches / s |",
+        "|---|---|---|---|",
+        *(
+            f"| {name} | {v['completed']}/{v['trials']} | {v['collided']} | "
+            f"{v['switch_rate_hz']:.2f} |"
+            for name, v in r["validation"].items()
+        ),
         "",
         f"Drives of `{CNN_COURSE}` at 20 fps (a, b and c in turn):",
         "",

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from visavoid.cli._args import check_out_folder, opt, seed_opt
+from visavoid.cli._args import check_out_folder, opt, progress_opt, seed_opt
 from visavoid.errors import ConfigError, OutputExistsError
 
 
@@ -218,6 +218,7 @@ class Config:
         "replace a model already at --out (without it an existing OUT.json or OUT.npz is "
         "refused); the old model stays until the new one is complete",
     )
+    progress: bool = progress_opt()
 
 
 def run(cfg: Config) -> dict:

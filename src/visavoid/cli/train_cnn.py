@@ -177,7 +177,13 @@ def run(cfg) -> dict:
     if val is not None:  # the weights kept are those of the best validation epoch
         chosen_by = "val"
         chosen = fit_on_validation(
-            model, train, val, progress=True, on_epoch=checkpoint, resume=resume, init=init
+            model,
+            train,
+            val,
+            progress=cfg.progress,
+            on_epoch=checkpoint,
+            resume=resume,
+            init=init,
         )
     else:  # --split frames scores its test frames every epoch, as before; keeps the last
         chosen_by = "frames" if cfg.split == "frames" else "none"
@@ -186,7 +192,7 @@ def run(cfg) -> dict:
             test,
             train_idx=train_idx,
             test_idx=test_idx,
-            progress=True,
+            progress=cfg.progress,
             on_epoch=checkpoint,
             resume=resume,
             init=init,

@@ -85,6 +85,9 @@ class KeyEpisodeSpec:
             labels: dataset aggregation (DAgger), the states the network drives into
             labelled with what the operator would press. None: the operator drives.
         driver_options: options of the driver's `cnn` policy (threshold, int8...).
+        start_kind: "entrance" (the course's start `start`) or another kind of
+            `visavoid.tasks.course.START_KINDS` (a course test's start: turned to a wall,
+            before the gate), drawn from (seed, world_seed) as the course tests draw it.
     """
 
     world: str
@@ -100,6 +103,17 @@ class KeyEpisodeSpec:
     smooth_aim: bool = False
     driver: str | None = None
     driver_options: dict = field(default_factory=dict)
+    start_kind: str = "entrance"
+
+    def start_pose(self, world):
+        """Where the robot starts in `world` (this spec's course): a start index, or a pose."""
+        if self.start_kind == "entrance":
+            return self.start % len(world.starts)
+        from visavoid.tasks.course import start_pose
+
+        return start_pose(
+            world, self.start_kind, np.random.default_rng([self.seed, self.world_seed])
+        )
 
 
 def drive_episode(spec: KeyEpisodeSpec) -> dict:
@@ -136,7 +150,7 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
         torch.set_num_threads(1)  # one worker per core
         driver = CNNPolicy(config, spec.driver, **spec.driver_options)
         driver.reset(spec.seed)
-    robot = make_sim_robot(world, config, seed=spec.seed, start=spec.start % len(world.starts))
+    robot = make_sim_robot(world, config, seed=spec.seed, start=spec.start_pose(world))
     hooks: list = []
     policy = operator  # the operator drives ...
     if driver is not None:  # ... or the network drives and the operator labels
@@ -231,6 +245,7 @@ def write_key_episode(rec, spec: KeyEpisodeSpec, frames: dict) -> int:
         "variant": str(spec.world_options.get("variant", "")),
         "world_seed": spec.world_seed,
         "start": spec.start,
+        "start_kind": spec.start_kind,
         "seed": spec.seed,
         "lag_frames": spec.lag_frames,
         "slip_rate": spec.slip_rate,
@@ -301,6 +316,43 @@ def plan_key_episodes(
                     world_seed=world_seed + k,
                     start=k,
                     seed=seed * 100_003 + c * 10_007 + k,
+                    **spec_fields,
+                )
+            )
+    return specs
+
+
+def plan_test_episodes(
+    tests: Sequence[str],
+    episodes: int,
+    *,
+    world_seed: int = 0,
+    seed: int = 0,
+    first_episode: int = 0,
+    **spec_fields,
+) -> list[KeyEpisodeSpec]:
+    """Episode specs that drive the course tests `tests` (`visavoid.tasks.course.
+    COURSE_TESTS` names): their worlds, variants and kinds of start, `episodes` per test,
+    so that a pilot trains on the situations it is tested in (on other world seeds). The
+    world seed of episode k of test t is `world_seed + k`; seeds as `plan_key_episodes`.
+
+    >>> [(s.world, s.start_kind) for s in plan_test_episodes(["wall90", "gate-0.6m"], 1)]
+    [('corridor-obstacles', 'wall90'), ('gate', 'gate0.6')]
+    """
+    from visavoid.tasks.course import course_test
+
+    specs = []
+    for c, name in enumerate(tests):
+        test = course_test(name)
+        for k in range(episodes):
+            specs.append(
+                KeyEpisodeSpec(
+                    test.world,
+                    dict(test.options),
+                    world_seed=world_seed + k,
+                    start=first_episode + k,
+                    seed=seed * 100_003 + c * 10_007 + k,
+                    start_kind=test.start,
                     **spec_fields,
                 )
             )

@@ -96,6 +96,8 @@ class CourseTrialSpec:
         raw_size: camera frame (width, height), px.
         policy_options: keyword options of the policy factory (model=..., threshold=...).
         label: name for tables and plots.
+        world_options: more options of the course's world, on top of the test's own
+            (`{"randomize": True}`: domain randomisation, as `collect-keys --randomize`).
     """
 
     policy: str
@@ -107,6 +109,7 @@ class CourseTrialSpec:
     raw_size: tuple[int, int] = (160, 120)
     policy_options: dict = field(default_factory=dict)
     label: str | None = None
+    world_options: dict = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -265,7 +268,8 @@ class CourseTask:
 
         self.spec = spec
         self.test = course_test(spec.test)
-        self.world = make_world(self.test.world, spec.world_seed, **self.test.options)
+        options = {**self.test.options, **spec.world_options}
+        self.world = make_world(self.test.world, spec.world_seed, **options)
         self.config = fumebot_config(spec.fps, spec.raw_size)
         rng = np.random.default_rng([spec.seed, spec.world_seed])
         self.start_pose = start_pose(self.world, self.test.start, rng)

@@ -1,0 +1,433 @@
+"""`visavoid train-pilot`: the FumeBot pilot recipe in one command.
+
+1. **The operator drives the course tests** (`collect-keys --tests`: every test's world,
+   variant and start, on development world seeds; domain randomisation on by default).
+2. **Imitation**: the CNN learns the operator's keys (`train cnn`: training, validation and
+   test drives; the epoch kept is the best on validation).
+3. **Dataset aggregation rounds** (DAgger): the latest pilot drives, the operator labels
+   the states it drives into, and a new pilot trains on everything. After each round the
+   pilot drives the course tests on **validation** world seeds (from 54,000); the rounds
+   stop at `--rounds`, or after `--patience` rounds in a row that complete no more of those
+   trials than the best so far, and the best is kept.
+4. **Reinforcement learning** (`--rl-steps`, Stable-Baselines3's PPO in the simulated
+   courses: progress to the goal, a cost for contact and for key switches; the network,
+   input and runtime stay the CNN pilot's). The fine-tuned pilot replaces the imitation one
+   only if it completes more validation trials.
+
+The chosen pilot is written to `OUT/pilot` (a `train cnn` model with its policy config:
+rejection off), ready for `visavoid evaluate --policies OUT/pilot`, the benchmark, the robot
+link and the web UI's autopilot. `OUT/recipe.json` records every stage (data, reports,
+validation figures, the choice), `OUT/recipe.md` tabulates it and `OUT/recipe.png` plots the
+validation completion per stage. Test figures come from the benchmark on its reserved test
+seeds, never from here. A stopped run goes on with `--resume`: finished stages are kept.
+
+Example:
+    visavoid train-pilot --out runs/pilot
+    visavoid train-pilot --out runs/pilot-corridor --tests corridor-a,corridor-b,corridor-c
+    visavoid train-pilot --out runs/pilot --episodes 20 --rounds 4 --rl-steps 200000 --ray auto
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from visavoid.cli._args import (
+    check_count,
+    check_seconds,
+    check_workers,
+    opt,
+    parallel,
+    progress_opt,
+    ray_opt,
+    seed_opt,
+    workers_opt,
+    world_seed_opt,
+)
+from visavoid.errors import ConfigError, OutputExistsError
+from visavoid.evaluation.protocol import TRAIN_SEEDS, VALIDATION_SEEDS
+
+#: the first validation world seed of the course trials (the benchmark's course offset)
+VALIDATION_COURSE_SEED = VALIDATION_SEEDS.start + 4000
+#: world seeds of a round's drives: the operator's from --world-seed, round r's 1000 r on
+ROUND_SEED_STEP = 1000
+
+
+@dataclass
+class Config:
+    out: Path = opt(Path("visavoid-pilot"), "folder to write (must not exist, unless --resume)")
+    tests: str = opt(
+        "all", "course tests to drive and to validate on, comma-separated names or `all`"
+    )
+    episodes: int = opt(4, "the operator's drives per test")
+    rounds: int = opt(3, "aggregation rounds at most")
+    patience: int = opt(
+        2,
+        "stop the rounds after this many in a row complete no more validation trials than "
+        "the best so far",
+    )
+    round_episodes: int = opt(2, "drives per test in each aggregation round")
+    arch: str = opt("small", "network (fumebot = the paper's 21.6 M)", choices=["fumebot", "small"])
+    memory: str = opt("stack", "memory model", choices=["none", "concat", "stack"])
+    stack_offsets: str = opt("0,1,3", "stack memory: frames back of each channel")
+    prev_key: bool = opt(False, "the network also reads the key pressed at the previous frame")
+    epochs: int = opt(8, "training epochs of each imitation model (the best on validation kept)")
+    balance: str = opt("none", "class balancing", choices=["undersample", "weights", "none"])
+    extra_weight: float = opt(1.0, "weight of an aggregation round's frame against the operator's")
+    randomize: bool = opt(
+        True, "domain randomisation of every drive (the pilot meant for a real robot)"
+    )
+    rl_steps: int = opt(
+        0, "frames of reinforcement-learning fine-tune (PPO) after the rounds (0: none)"
+    )
+    rl_lr: float = opt(1e-5, "the fine-tune's learning rate")
+    val_trials: int = opt(2, "validation trials per test (world seeds from 54,000)")
+    seconds: float = opt(60.0, "longest drive and trial, simulated s")
+    world_seed: int = world_seed_opt(
+        "the operator's first drive (development seeds; round r's drives from 1000 r on)",
+        default=3000,
+    )
+    seed: int = seed_opt("the drives' starts, the networks and the fine-tune")
+    threads: int = opt(0, "torch threads of training (0: torch's default)")
+    workers: int = workers_opt()
+    ray: str | None = ray_opt()
+    resume: bool = opt(False, "go on with a stopped run at --out: its finished stages are kept")
+    progress: bool = progress_opt()
+
+
+def run(cfg: Config) -> dict:
+    """`_run_recipe` on the executor `--ray` names (this machine's processes by default)."""
+    _check(cfg)
+    with parallel(cfg):
+        return _run_recipe(cfg)
+
+
+def _check(cfg: Config) -> None:
+    check_count("--episodes", cfg.episodes, 1)
+    check_count("--rounds", cfg.rounds, 0, 100)
+    check_count("--patience", cfg.patience, 1, 100)
+    check_count("--round-episodes", cfg.round_episodes, 1)
+    check_count("--epochs", cfg.epochs, 1, 10_000)
+    check_count("--rl-steps", cfg.rl_steps, 0)
+    check_count("--val-trials", cfg.val_trials, 1)
+    check_seconds("--seconds", cfg.seconds, "per drive and trial")
+    check_workers(cfg.workers, ray=cfg.ray)
+    if not 0 < cfg.extra_weight <= 10:
+        raise ConfigError(f"--extra-weight must be in (0, 10]. Got {cfg.extra_weight}.")
+    if not 0 < cfg.rl_lr <= 1:
+        raise ConfigError(f"--rl-lr must be in (0, 1]. Got {cfg.rl_lr}.")
+    last = cfg.world_seed + ROUND_SEED_STEP * (cfg.rounds + 1)
+    if cfg.world_seed not in TRAIN_SEEDS or last not in TRAIN_SEEDS:
+        raise ConfigError(
+            f"--world-seed {cfg.world_seed}: the drives (seeds {cfg.world_seed}-{last}) must lie "
+            f"in the development range {TRAIN_SEEDS.start}-{TRAIN_SEEDS.stop - 1}; validation "
+            f"and test seeds stay unseen by training."
+        )
+    if cfg.rl_steps:
+        from visavoid.fumebot.rl import _sb3
+
+        _sb3()  # no Stable-Baselines3: fail before hours of work
+    if cfg.out.exists() and not cfg.resume and any(cfg.out.iterdir()):
+        raise OutputExistsError(
+            f"{cfg.out} already exists; pass --resume to go on with it, or another --out."
+        )
+    if cfg.resume and not (cfg.out / "recipe.json").is_file():
+        raise ConfigError(f"--resume: {cfg.out} holds no recipe.json to go on with.")
+
+
+def _tests(cfg: Config) -> list[str]:
+    from visavoid.cli.collect_keys import Config as KeysConfig
+    from visavoid.cli.collect_keys import _courses
+
+    return _courses(KeysConfig(tests=cfg.tests))
+
+
+class _Recipe:
+    """The run's record (`OUT/recipe.json`), written after every stage; with --resume a stage
+    already recorded is not run again."""
+
+    def __init__(self, cfg: Config):
+        self.cfg, self.path = cfg, cfg.out / "recipe.json"
+        options = _options(cfg)
+        if cfg.resume:
+            self.doc = json.loads(self.path.read_text())
+            differ = sorted(k for k in options if self.doc["options"].get(k) != options[k])
+            if differ:
+                raise ConfigError(
+                    f"--resume: the run at {cfg.out} used other options: "
+                    + ", ".join(
+                        f"--{k.replace('_', '-')} {self.doc['options'].get(k)}" for k in differ
+                    )
+                    + "; give the same options to go on with it."
+                )
+        else:
+            self.doc = {"options": options, "stages": {}, "order": []}
+
+    def stage(self, name: str, fn):
+        """The stage `name`'s record: recorded before, or `fn()` run now and recorded."""
+        if name in self.doc["stages"]:
+            return self.doc["stages"][name]
+        record = fn()
+        self.doc["stages"][name] = record
+        self.doc["order"].append(name)
+        self.save()
+        return record
+
+    def save(self) -> None:
+        self.cfg.out.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_suffix(".json.partial")
+        tmp.write_text(json.dumps(self.doc, indent=1) + "\n")
+        tmp.replace(self.path)
+
+
+def _options(cfg: Config) -> dict:
+    """The options a resumed run must share with the stopped one. The fine-tune's may
+    differ: `--resume --rl-steps N` adds a fine-tune to a finished imitation run."""
+    skip = {"out", "resume", "progress", "workers", "ray", "threads", "rl_steps", "rl_lr"}
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(cfg).items()
+            if k not in skip}  # fmt: skip
+
+
+def _run_recipe(cfg: Config) -> dict:
+    from visavoid.cli import collect_keys, train
+
+    tests = _tests(cfg)
+    recipe = _Recipe(cfg)
+    t0 = time.perf_counter()
+    out = cfg.out
+
+    def collect(name: str, world_seed: int, episodes: int, driver: str | None) -> dict:
+        def go():
+            folder = out / "data" / name
+            # a stage that a stopped run left unfinished goes on where it stopped
+            stopped = (folder / collect_keys.RUN_FILE).is_file()
+            done = collect_keys.run(
+                collect_keys.Config(
+                    out=folder,
+                    tests=",".join(tests),
+                    episodes=episodes,
+                    seconds=cfg.seconds,
+                    lag_frames=0,
+                    slip_rate=0.0,
+                    randomize=cfg.randomize,
+                    world_seed=world_seed,
+                    seed=cfg.seed,
+                    driver=None if driver is None else Path(driver),
+                    workers=cfg.workers,
+                    ray=None,
+                    resume=stopped,
+                    progress=cfg.progress,
+                )
+            )
+            keep = ("episodes", "frames", "keys", "key_switch_hz_mean", "outcomes")
+            return {"path": str(folder), "driver": driver, **{k: done[k] for k in keep}}
+
+        return recipe.stage(f"data-{name}", go)
+
+    def fit(name: str, extra: list[str]) -> dict:
+        def go():
+            model = out / "models" / name
+            report = train.run(
+                train.Config(
+                    model="cnn",
+                    data=Path(recipe.doc["stages"]["data-operator"]["path"]),
+                    extra=",".join(extra),
+                    extra_weight=cfg.extra_weight,
+                    out=model,
+                    arch=cfg.arch,
+                    memory=cfg.memory,
+                    stack_offsets=cfg.stack_offsets,
+                    prev_key=cfg.prev_key,
+                    key_noise=0.3 if cfg.prev_key else 0.0,
+                    epochs=cfg.epochs,
+                    balance=cfg.balance,
+                    seed=cfg.seed,
+                    threads=cfg.threads,
+                    overwrite=True,  # a stage left unfinished: ours
+                    progress=cfg.progress,
+                )
+            )
+            _configure(model)
+            keep = ("train_frames", "val_frames", "test_frames", "chosen_epoch", "val_accuracy",
+                    "test_accuracy", "test_accuracy_always_w",
+                    "test_accuracy_repeat_previous_key")  # fmt: skip
+            return {"model": str(model), **{k: report.get(k) for k in keep}}
+
+        return recipe.stage(f"model-{name}", go)
+
+    def validate(name: str, model: str) -> dict:
+        return recipe.stage(f"validation-{name}", lambda: _validate(cfg, tests, model, name))
+
+    collect("operator", cfg.world_seed, cfg.episodes, None)
+    candidates = [("r0", fit("r0", []))]
+    scores = {"r0": validate("r0", candidates[0][1]["model"])}
+    best, since = "r0", 0
+    extra: list[str] = []
+    stopped = f"all {cfg.rounds} rounds run" if cfg.rounds else "no rounds asked"
+    for r in range(1, cfg.rounds + 1):
+        # DAgger: the latest pilot drives, the operator labels, the next trains on everything
+        driver = recipe.doc["stages"][f"model-r{r - 1}"]["model"]
+        data = collect(f"round{r}", cfg.world_seed + ROUND_SEED_STEP * r, cfg.round_episodes,
+                       driver)  # fmt: skip
+        extra.append(data["path"])
+        model = fit(f"r{r}", list(extra))
+        scores[f"r{r}"] = validate(f"r{r}", model["model"])
+        if _better(scores[f"r{r}"], scores[best]):
+            best, since = f"r{r}", 0
+        else:
+            since += 1
+        if since >= cfg.patience and r < cfg.rounds:
+            stopped = (f"stopped after round {r}: {since} round(s) in a row completed no more "
+                       f"validation trials than {best}")  # fmt: skip
+            break
+    imitation = best
+    if cfg.rl_steps:
+        done = recipe.doc["stages"].get("model-rl")
+        if done is not None and (done["settings"] != [cfg.rl_steps, cfg.rl_lr]
+                                 or done["from"] != best):  # fmt: skip
+            raise ConfigError(
+                f"--resume: the run at {cfg.out} fine-tuned {done['from']} with --rl-steps "
+                f"{done['settings'][0]} --rl-lr {done['settings'][1]}; give those, or another "
+                f"--out for another fine-tune."
+            )
+        rl = recipe.stage("model-rl", lambda: _fine_tune(cfg, tests, recipe, best))
+        scores["rl"] = validate("rl", rl["model"])
+        if _better(scores["rl"], scores[best]):
+            best = "rl"
+    chosen = recipe.doc["stages"][f"model-{best}"]["model"]
+    pilot = out / "pilot"
+    for suffix in (".json", ".npz", ".policy.json", ".report.json"):
+        if Path(chosen + suffix).is_file():
+            shutil.copyfile(chosen + suffix, str(pilot) + suffix)
+    summary = {
+        "pilot": str(pilot),
+        "chosen": best,
+        "chosen_by": "the most validation trials completed (ties: the earlier stage)",
+        "imitation": imitation,
+        "rounds_stopped": stopped,
+        "validation": {k: v for k, v in scores.items()},
+        "validation_seeds": [VALIDATION_COURSE_SEED, VALIDATION_COURSE_SEED + cfg.val_trials - 1],
+        "tests": tests,
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+    recipe.doc["summary"] = summary
+    recipe.save()
+    (out / "recipe.md").write_text(_markdown(recipe.doc) + "\n")
+    _plot(out / "recipe.png", scores, best)
+    print(
+        f"train-pilot: {best} kept ({scores[best]['completed']}/{scores[best]['trials']} "
+        f"validation trials completed, {scores[best]['switch_rate_hz']:.2f} key switches/s); "
+        f"{stopped}; pilot at {pilot}"
+    )
+    return summary
+
+
+def _configure(model: Path) -> None:
+    """Save the pilot's policy config: rejection off (every closed-loop figure drives so)."""
+    from visavoid.fumebot.policy import CNNPolicyConfig
+    from visavoid.policies import save_policy_config
+
+    save_policy_config(model, "cnn", CNNPolicyConfig(threshold=0.0))
+
+
+def _validate(cfg: Config, tests: list[str], model: str, label: str) -> dict:
+    """The pilot at `model` on every test, `--val-trials` validation world seeds each."""
+    from visavoid.evaluation.course_trials import CourseTrialSpec, run_course_trials
+
+    specs = [
+        CourseTrialSpec(policy="cnn", test=test, world_seed=VALIDATION_COURSE_SEED + i,
+                        seed=cfg.seed + i, seconds=cfg.seconds, policy_options={"model": model},
+                        label=label)
+        for test in tests
+        for i in range(cfg.val_trials)
+    ]  # fmt: skip
+    results = run_course_trials(specs, workers=cfg.workers, progress=cfg.progress)
+    n = len(results)
+    return {
+        "trials": n,
+        "completed": sum(r.completed for r in results),
+        "collided": sum(r.collided for r in results),
+        "unseen_collisions": sum(r.unseen_collision for r in results),
+        "switch_rate_hz": round(sum(r.switch_rate_hz for r in results) / n, 3),
+        "per_test": {t: sum(r.completed for r in results if r.spec.test == t) for t in tests},
+    }
+
+
+def _better(a: dict, b: dict) -> bool:
+    return a["completed"] > b["completed"]
+
+
+def _fine_tune(cfg: Config, tests: list[str], recipe: _Recipe, start: str) -> dict:
+    from visavoid.fumebot.rl import FineTuneConfig, fine_tune
+
+    model = recipe.doc["stages"][f"model-{start}"]["model"]
+    out = cfg.out / "models" / "rl"
+    report = fine_tune(
+        model, out, tests=tests,
+        world_seed=cfg.world_seed + ROUND_SEED_STEP * (cfg.rounds + 1) - 500,
+        config=FineTuneConfig(steps=cfg.rl_steps, rollout=min(512, max(2, cfg.rl_steps)),
+                              batch_size=min(128, max(2, cfg.rl_steps)), lr=cfg.rl_lr,
+                              seconds=cfg.seconds, seed=cfg.seed),
+        world_options={"randomize": True} if cfg.randomize else None, progress=cfg.progress,
+    )  # fmt: skip
+    keep = ("steps", "episodes", "completed", "collided", "first_half_completed",
+            "second_half_completed", "seconds")  # fmt: skip
+    return {"model": str(out), "from": start, "settings": [cfg.rl_steps, cfg.rl_lr],
+            **{k: report[k] for k in keep}}  # fmt: skip
+
+
+def _markdown(doc: dict) -> str:
+    s = doc["summary"]
+    lines = [
+        "# The pilot recipe",
+        "",
+        f"Kept: **{s['chosen']}** ({s['chosen_by']}); aggregation rounds: {s['rounds_stopped']}.",
+        f"Validation: the tests {', '.join(s['tests'])}, world seeds "
+        f"{s['validation_seeds'][0]}-{s['validation_seeds'][1]}.",
+        "",
+        "| stage | completed | collisions (out of view) | key switches / s |",
+        "|---|---|---|---|",
+    ]
+    for name, v in s["validation"].items():
+        lines.append(
+            f"| {name} | {v['completed']}/{v['trials']} | {v['collided']} "
+            f"({v['unseen_collisions']}) | {v['switch_rate_hz']:.2f} |"
+        )
+    lines += [
+        "",
+        "| data | drives | frames | keys W+A / W / W+D | outcomes |",
+        "|---|---|---|---|---|",
+    ]
+    for name in doc["order"]:
+        if name.startswith("data-"):
+            d = doc["stages"][name]
+            keys = " / ".join(str(k) for k in d["keys"])
+            lines.append(f"| {name[5:]} | {d['episodes']} | {d['frames']} | {keys} | "
+                         f"{d['outcomes']} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def _plot(path: Path, scores: dict, best: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(scores)
+    share = [scores[n]["completed"] / scores[n]["trials"] for n in names]
+    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 3.2))
+    bars = ax.bar(names, share, color=["tab:green" if n == best else "tab:gray" for n in names])
+    for bar, n in zip(bars, names, strict=True):
+        v = scores[n]
+        ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height() + 0.01,
+                f"{v['completed']}/{v['trials']}\n{v['switch_rate_hz']:.1f}/s", ha="center",
+                va="bottom", fontsize=8)  # fmt: skip
+    ax.set_ylim(0, 1.2)
+    ax.set_ylabel("validation trials completed")
+    ax.set_title(f"the pilot recipe: {best} kept (green)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
