@@ -20,7 +20,11 @@ After an intended change of numbers, re-record (and say why in the commit):
 
     cd /work/main && MUJOCO_GL=egl .venv/bin/python -m tests.golden.record
 
-About 50-65 s on the 2-core development machine, hence `slow`.
+About 50-65 s on the 2-core development machine, hence `slow`, and `golden`: the README's
+test command leaves the recomputation out (`-m 'not golden'` in pyproject's addopts) to stay
+near its time budget, and `.ci/run` runs it before the tests (`python -m tests.golden.record
+--check`, the same comparison with every difference printed; or `pytest -m golden
+tests/golden`). The checks of the file itself still run with the tests.
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ CASES = list(GOLDEN["cases"])
 
 
 @pytest.fixture(scope="module")
-def computed() -> dict[str, dict]:
+def computed() -> dict[str, dict]:  # the recomputation: tests that read it are `golden`
     return record.compute(1)
 
 
@@ -49,6 +53,7 @@ def test_the_golden_file_is_one_this_code_reads():
         )
 
 
+@pytest.mark.golden
 def test_every_case_is_recorded_and_computed(computed):
     assert list(computed) == CASES, (
         f"cases only in this run: {sorted(set(computed) - set(CASES))}; only in the golden "
@@ -56,6 +61,7 @@ def test_every_case_is_recorded_and_computed(computed):
     )
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("case", CASES, ids=CASES)
 def test_case_gives_the_golden_numbers(case, computed):
     if case not in computed:
