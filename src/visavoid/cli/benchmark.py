@@ -342,7 +342,6 @@ def _fumebot(cfg: Config, scale: Scale) -> dict:
     validation drives, accuracy on test drives), then the course tests on test seeds; with
     --pilot, that pilot on all fifteen tests instead."""
     from visavoid.cli import collect_keys, train
-    from visavoid.evaluation.course_trials import COURSE_TESTS
 
     root = cfg.out / "fumebot"
     if cfg.pilot is not None:
@@ -360,8 +359,9 @@ def _fumebot(cfg: Config, scale: Scale) -> dict:
                      arch="small", memory="stack", stack_offsets="0,1,3", balance="none",
                      progress=cfg.progress)
     )  # fmt: skip
-    tests = ([t.name for t in COURSE_TESTS] if scale.course_tests == "all"
-             else scale.course_tests.split(","))  # fmt: skip
+    from visavoid.tasks.course import course_tests
+
+    tests = course_tests(scale.course_tests)
     done = course_test(root, {"cnn": str(model)}, tests=tests, trials=scale.course_trials,
                        seconds=scale.cnn_seconds, run=_run(cfg))  # fmt: skip
     done["rows"] += cnn_rows({"cnn": report})

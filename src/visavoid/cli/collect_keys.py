@@ -220,16 +220,9 @@ def _rounds(cfg: Config, courses: list[str], fields: dict) -> Iterator[list]:
 def _courses(cfg: Config) -> list[str]:
     """The courses to drive, or with --tests the course test names (checked)."""
     if cfg.tests:
-        from visavoid.tasks.course import COURSE_TESTS, course_test
+        from visavoid.tasks.course import course_tests
 
-        names = [t.strip() for t in cfg.tests.split(",") if t.strip()]
-        if names == ["all"]:
-            return [t.name for t in COURSE_TESTS]
-        if not names:
-            raise ConfigError("--tests names no test; e.g. --tests all or --tests wall45,gate")
-        for name in names:
-            course_test(name)  # an unknown name fails here, with the closest names
-        return names
+        return course_tests(cfg.tests)
     courses = [c.strip() for c in cfg.courses.split(",") if c.strip()]
     if not courses:
         raise ConfigError("--courses names no course; e.g. --courses gate:standing")

@@ -488,19 +488,17 @@ def aerial_specs(cfg: Config) -> list:
 def course_specs(cfg: Config) -> list:
     """The course trials: for every label the same tests, world seeds (1000 + world_seed +
     trial, never a training seed) and starts."""
-    from visavoid.evaluation.course_trials import CourseTrialSpec, course_test
+    from visavoid.evaluation.course_trials import CourseTrialSpec
     from visavoid.policies import is_learned, make_policy, policy_names
     from visavoid.robot.specs import robot_config
+    from visavoid.tasks.course import course_tests
 
     entries = _entries(cfg)
     if not entries:
         raise ConfigError("--policies is empty; name at least one policy.")
     if cfg.robot not in (None, "fumebot"):
         raise ConfigError(f"The course tests drive the fumebot robot, not --robot {cfg.robot}.")
-    names = [t.strip() for t in (cfg.tests or "all").split(",") if t.strip()]
-    tests = [t.name for t in COURSE_TESTS] if names == ["all"] else names
-    for t in tests:
-        course_test(t)  # raises the did-you-mean error
+    tests = course_tests(cfg.tests or "all")  # unknown names: the did-you-mean error
     for name in ("trials", "workers"):
         if getattr(cfg, name) < 1:
             raise ConfigError(f"--{name} must be at least 1. Got {getattr(cfg, name)}.")

@@ -127,22 +127,15 @@ def _check(cfg: Config) -> None:
             f"and test seeds stay unseen by training."
         )
     if cfg.rl_steps:
-        from visavoid.fumebot.rl import _sb3
+        from visavoid.fumebot.rl import require_sb3
 
-        _sb3()  # no Stable-Baselines3: fail before hours of work
+        require_sb3()  # no Stable-Baselines3: fail before hours of work
     if cfg.out.exists() and not cfg.resume and any(cfg.out.iterdir()):
         raise OutputExistsError(
             f"{cfg.out} already exists; pass --resume to go on with it, or another --out."
         )
     if cfg.resume and not (cfg.out / "recipe.json").is_file():
         raise ConfigError(f"--resume: {cfg.out} holds no recipe.json to go on with.")
-
-
-def _tests(cfg: Config) -> list[str]:
-    from visavoid.cli.collect_keys import Config as KeysConfig
-    from visavoid.cli.collect_keys import _courses
-
-    return _courses(KeysConfig(tests=cfg.tests))
 
 
 class _Recipe:
@@ -193,8 +186,9 @@ def _options(cfg: Config) -> dict:
 
 def _run_recipe(cfg: Config) -> dict:
     from visavoid.cli import collect_keys, train
+    from visavoid.tasks.course import course_tests
 
-    tests = _tests(cfg)
+    tests = course_tests(cfg.tests)
     recipe = _Recipe(cfg)
     t0 = time.perf_counter()
     out = cfg.out

@@ -186,6 +186,17 @@ class CourseOperator(ReportingPolicy):
         r = min(max(int((y - y0) / self.cell_m), 0), ny - 1)
         return r, c
 
+    def _blend(self, x: float, y: float) -> tuple[int, int, float, float]:
+        """(r0, c0, fu, fv): the plan cell whose centre is the lower corner of the four
+        centres around (x, y), and the position's fractions between them (bilinear weights)."""
+        x0, y0, *_ = self.world.bounds_m
+        ny, nx = self._clear.shape
+        # position in cell-centre coordinates: cell (r, c) has its centre at (c, r)
+        u = min(max((x - x0) / self.cell_m - 0.5, 0.0), nx - 1.0)
+        v = min(max((y - y0) / self.cell_m - 0.5, 0.0), ny - 1.0)
+        c0, r0 = min(int(u), nx - 2), min(int(v), ny - 2)
+        return r0, c0, u - c0, v - r0
+
     def path_length_m(self, x: float, y: float) -> float:
         """Length of the shortest path from (x, y) to the goal that keeps the robot's half
         width clear of obstacles, m (the course's progress measure; the plan's own field
@@ -198,12 +209,7 @@ class CourseOperator(ReportingPolicy):
             unit = np.where(self._clear < half_width, np.inf, 1.0)
             self._length = cost_to_goal(unit, self._cell(*self.world.goal_m)) * self.cell_m
         length = self._length
-        x0, y0, *_ = self.world.bounds_m
-        ny, nx = length.shape
-        u = min(max((x - x0) / self.cell_m - 0.5, 0.0), nx - 1.0)
-        v = min(max((y - y0) / self.cell_m - 0.5, 0.0), ny - 1.0)
-        c0, r0 = min(int(u), nx - 2), min(int(v), ny - 2)
-        fu, fv = u - c0, v - r0
+        r0, c0, fu, fv = self._blend(x, y)
         corners = length[r0 : r0 + 2, c0 : c0 + 2]
         if not np.isfinite(corners).all():  # beside an obstacle: the cell's own value
             return float(length[self._cell(x, y)])
@@ -221,13 +227,7 @@ class CourseOperator(ReportingPolicy):
         (with `smooth_aim`, blended over the four cells around (x, y))."""
         if not self.smooth_aim:
             return self._cell_aim(*self._cell(x, y))
-        x0, y0, *_ = self.world.bounds_m
-        ny, nx = self._dist.shape
-        # position in cell-centre coordinates: cell (r, c) has its centre at (c, r)
-        u = min(max((x - x0) / self.cell_m - 0.5, 0.0), nx - 1.0)
-        v = min(max((y - y0) / self.cell_m - 0.5, 0.0), ny - 1.0)
-        c0, r0 = min(int(u), nx - 2), min(int(v), ny - 2)
-        fu, fv = u - c0, v - r0
+        r0, c0, fu, fv = self._blend(x, y)
         ax = ay = 0.0
         for dr, dc, weight in (
             (0, 0, (1 - fu) * (1 - fv)),

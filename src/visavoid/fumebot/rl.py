@@ -84,7 +84,7 @@ class FineTuneConfig:
         return asdict(self)
 
 
-def _sb3():
+def require_sb3():
     try:
         import stable_baselines3
     except ImportError:
@@ -127,7 +127,7 @@ def pilot_ppo(pilot, env, config: FineTuneConfig):
     """An SB3 PPO on `env` whose policy is `pilot`'s network (see the module's text)."""
     import torch
 
-    sb3 = _sb3()
+    sb3 = require_sb3()
     if pilot.memory == "recurrent":
         raise ConfigError("The RL fine-tune takes memory none, concat or stack pilots, not "
                           "recurrent ones.")  # fmt: skip
@@ -205,7 +205,7 @@ def fine_tune(
     from visavoid.fumebot.cnn import CNNPilot
 
     config = config or FineTuneConfig()
-    _sb3()
+    require_sb3()
     pilot = CNNPilot.load(model)
     torch.manual_seed(config.seed)
 

@@ -63,6 +63,25 @@ def course_test(name: str) -> CourseTest:
     return tests[name]
 
 
+def course_tests(text: str) -> list[str]:
+    """The test names of `text`: `all`, or names comma-separated (each checked, with the
+    closest names when unknown).
+
+    >>> course_tests("wall90, gate"), len(course_tests("all"))
+    (['wall90', 'gate'], 15)
+    """
+    from visavoid.errors import ConfigError
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if names == ["all"]:
+        return [t.name for t in COURSE_TESTS]
+    if not names:
+        raise ConfigError(f"No course test in {text!r}; e.g. all, or wall45,gate.")
+    for name in names:
+        course_test(name)  # an unknown name fails here
+    return names
+
+
 def start_pose(world, kind: str, rng: np.random.Generator) -> tuple[float, float, float]:
     """A start pose of `kind` in `world` (see `START_KINDS`), jittered by `rng`."""
     if kind not in START_KINDS:
