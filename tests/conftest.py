@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import threading
 from http.server import BaseHTTPRequestHandler, HTTPServer
 from pathlib import Path
@@ -10,6 +11,13 @@ from pathlib import Path
 import pytest
 
 from visavoid.sim.worlds.custom import custom_world as hand_world
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one of `-n auto`'s workers, one per core: torch's and OpenMP's thread pools on one
+    # thread each (set before torch is imported), else every worker spins a pool as large
+    # as the machine and they fight over the cores (the test_cnn.py tests took 2.5x as long)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 #: session fixtures that cost a pipeline run each: the tests that use them share one worker

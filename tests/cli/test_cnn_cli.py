@@ -176,6 +176,26 @@ def test_collect_train_and_evaluate_a_cnn(tiny_demo, tmp_path, capsys):
     )
     assert both["train_frames"] == EPISODE + len(labels)
     assert both["test_frames"] == EPISODE  # the test set stays the operator's own episodes
+    with pytest.raises(ValueError, match="cannot spare one for validation"):
+        _train_cnn(data, tmp_path / "c", extra=str(dagger), extra_val=True)
+
+    # --extra-val: a round's drives validate too (the demo's round: 3 drives, 1 held out)
+    round1 = tiny_demo[0] / "pilot" / "data" / "round1"
+    held = _train_cnn(data, tmp_path / "h", extra=str(round1), extra_val=True)
+    meta = json.loads((tmp_path / "h.json").read_text())["meta"]
+    assert list(meta["extra_val_episodes"]) == [str(round1)]
+    (out_eps,) = meta["extra_val_episodes"].values()
+    frames = {e.index: e.n_frames for e in Dataset(round1).episodes}
+    assert len(frames) == 3 and len(out_eps) == 1
+    assert held["val_frames"] == EPISODE + frames[out_eps[0]]  # the operator's and the round's
+    assert held["train_frames"] == EPISODE + sum(frames.values()) - frames[out_eps[0]]
+
+    # --goal: the network also reads where the goal lies (from the recorded poses)
+    from visavoid.fumebot.cnn import CNNPilot
+
+    goal = _train_cnn(data, tmp_path / "g", goal=True, memory="stack", stack_offsets="0,1")
+    assert goal["goal"] and CNNPilot.load(tmp_path / "g").in_channels == 2 + 4
+    assert held["test_frames"] == EPISODE
 
     out = tmp_path / "eval"
     table = evaluate.run(

@@ -17,9 +17,11 @@ from visavoid.evaluation.protocol import TRAIN_SEEDS, VALIDATION_SEEDS
 
 pytestmark = pytest.mark.slow
 
-#: a recipe small enough for the test suite: one short test, one round, a few RL frames
-TINY = dict(tests="gate-0.6m", episodes=3, rounds=1, round_episodes=1, epochs=1,
-            val_trials=1, seconds=3.0, rl_steps=24, workers=1, progress=False)  # fmt: skip
+#: a recipe small enough for the test suite: one short test, one round, a few RL frames; a
+#: goal pilot, each round's epoch chosen on its drives too
+TINY = dict(tests="gate-0.6m", episodes=3, rounds=1, round_episodes=2, epochs=1,
+            val_trials=1, seconds=3.0, rl_steps=24, goal=True, extra_val=True, workers=1,
+            progress=False)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -94,12 +96,18 @@ def test_the_recipe_runs_every_stage_on_its_seeds_and_keeps_the_best(recipe):
     from visavoid.policies import make_policy
     from visavoid.robot.fumebot_keys import fumebot_config
 
+    r1 = CNNPilot.load(stages["model-r1"]["model"])
+    assert r1.goal and r1.in_channels == 3 + 4  # the frame stack, the goal's planes
+    assert list(r1.meta_["extra_val_episodes"]) == [stages["data-round1"]["path"]]
+    assert stages["model-r1"]["val_frames"] > stages["model-r0"]["val_frames"]
     kept = CNNPilot.load(stages[f"model-{best}"]["model"]).net_.state_dict()
     pilot = CNNPilot.load(cfg.out / "pilot").net_.state_dict()
     assert all(np.array_equal(kept[k].numpy(), pilot[k].numpy()) for k in kept)
     assert make_policy("cnn", fumebot_config(), model=str(cfg.out / "pilot")).threshold == 0
     md = (cfg.out / "recipe.md").read_text()
     assert f"Kept: **{best}**" in md and "| r1 |" in md and "| rl |" in md
+    timed = json.loads((cfg.out / "recipe.json").read_text())["seconds"]
+    assert "Time: data " in md and set(timed) == set(stages)  # how long each stage took
     assert (cfg.out / "recipe.png").stat().st_size > 5_000
 
 

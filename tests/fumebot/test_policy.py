@@ -118,9 +118,9 @@ def test_an_action_memory_model_reads_the_key_the_policy_pressed_before(tmp_path
     fed = []
     original = policy.pilot.input_from_history
 
-    def spy(frames, prev_key=None):
+    def spy(frames, prev_key=None, goal=None):
         fed.append(prev_key)
-        return original(frames, prev_key)
+        return original(frames, prev_key, goal)
 
     policy.pilot.input_from_history = spy
     policy.reset()

@@ -83,7 +83,12 @@ def test_the_fine_tune_writes_a_model_the_cnn_policy_runs(pilot, tmp_path):
     assert len(result.keys) == 20 and (result.keys >= 0).all()  # it drives, in int8 too
 
 
-def test_the_same_seed_gives_the_same_fine_tune(pilot, tmp_path):
+def test_the_same_seed_gives_the_same_fine_tune(pilot, tmp_path, monkeypatch):
+    import tempfile
+
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))  # where SB3's default logger writes
     a = fine_tune(pilot, tmp_path / "a", tests=["gate-1.2m"], world_seed=3000, config=TINY,
                   progress=False)  # fmt: skip
     b = fine_tune(pilot, tmp_path / "b", tests=["gate-1.2m"], world_seed=3000, config=TINY,
@@ -93,6 +98,7 @@ def test_the_same_seed_gives_the_same_fine_tune(pilot, tmp_path):
     }
     wa, wb = (CNNPilot.load(tmp_path / n).net_.state_dict() for n in "ab")
     assert all(np.array_equal(wa[k].numpy(), wb[k].numpy()) for k in wa)
+    assert list(temp.iterdir()) == []  # no log folder left behind
 
 
 def test_bad_settings_and_recurrent_pilots_are_refused(tmp_path):

@@ -53,6 +53,12 @@ class Config:
         "of `visavoid collect --driver`); cnn, key-driving datasets (`visavoid collect-keys "
         "--driver`), all their episodes for training",
     )
+    extra_val: bool = opt(
+        False,
+        "cnn: hold out validation drives from each --extra set too (whole episodes, the share "
+        "--val-fraction), so that the epoch kept is the best on the states the earlier pilots "
+        "drove into as well as on the operator's own drives",
+    )
     extra_weight: float = opt(
         0.3,
         "weight of each --extra sample against a sample of --data, in (0, 10]: the states a "
@@ -114,6 +120,12 @@ class Config:
         False,
         "cnn: action memory: the network also reads the key pressed at the previous frame "
         "(memory none, concat or stack)",
+    )
+    goal: bool = opt(
+        False,
+        "cnn: the network also reads where the course's goal lies from the robot (the plan; "
+        "from the recorded poses here, from the goal given at the start and the odometry "
+        "when driving; memory none, concat or stack)",
     )
     key_noise: float = opt(
         0.0, "cnn, --prev-key: share of training samples whose previous key is made random"

@@ -55,7 +55,7 @@ def run(cfg) -> dict:
     from visavoid.core.checkpoint import checkpoint_paths
     from visavoid.data import Dataset
     from visavoid.fumebot.cnn import CNNPilot, partial_model_path
-    from visavoid.fumebot.cnn_train import episode_splits, fit_on_validation
+    from visavoid.fumebot.cnn_train import episode_splits, extra_val_split, fit_on_validation
     from visavoid.fumebot.metrics import (
         accuracy,
         balanced_accuracy,
@@ -99,6 +99,7 @@ def run(cfg) -> dict:
         seq_stride=network["seq_stride"],
         stack_offsets=network["stack_offsets"],
         prev_key=network["prev_key"],
+        goal=network["goal"],
         key_noise=cfg.key_noise,
         side_weight=network["side_weight"],
         ray_weight=network["ray_weight"],
@@ -110,7 +111,7 @@ def run(cfg) -> dict:
         threads=cfg.threads or None,
     )
     ds = Dataset(data)  # the parameters are checked first: no data is read for bad ones
-    heads = {"side": model.side_weight > 0, "rays": model.ray_weight > 0}
+    heads = {"side": model.side_weight > 0, "rays": model.ray_weight > 0, "goal": model.goal}
     val = test = None
     val_eps: list[int] = []
     if cfg.split == "episodes":
@@ -121,8 +122,24 @@ def run(cfg) -> dict:
         val = load_key_samples(data, val_eps, **heads) if val_eps else None
         train_idx = test_idx = None  # the test drives are loaded after training
         extra = [Path(p.strip()) for p in cfg.extra.split(",") if p.strip()]
-        if extra:  # aggregated sets (DAgger rounds): all their episodes train
-            train = concat_samples([train] + [load_key_samples(p, **heads) for p in extra])
+        if cfg.extra_val and not extra:
+            raise ConfigError("--extra-val holds out drives of the --extra sets: give --extra.")
+        if cfg.extra_val and not val_eps:
+            raise ConfigError("--extra-val needs validation drives: a --val-fraction above 0.")
+        extra_val_eps: dict[str, list[int]] = {}
+        trains, vals = [train], [val]
+        for path in extra:  # aggregated sets (DAgger rounds): all their episodes train,
+            if not cfg.extra_val:  # or all but a validation share of them
+                trains.append(load_key_samples(path, **heads))
+                continue
+            rounds = [e.index for e in Dataset(path).episodes]
+            fit_eps, held = extra_val_split(rounds, cfg.val_fraction, cfg.seed)
+            extra_val_eps[str(path)] = held
+            trains.append(load_key_samples(path, fit_eps, **heads))
+            vals.append(load_key_samples(path, held, **heads))
+        if extra:  # joined at once: each part's episode ids offset apart
+            train = concat_samples(trains)
+            val = concat_samples(vals) if len(vals) > 1 else val
     else:
         if cfg.extra.strip():
             raise ConfigError("--extra works with --split episodes only.")
@@ -144,6 +161,7 @@ def run(cfg) -> dict:
         "dataset": str(data),
         "init": None if init is None else _init_record(cfg.init),
         "extra": cfg.extra,
+        "extra_val_episodes": extra_val_eps if cfg.split == "episodes" else {},
         "split": cfg.split,
         "test_frames": cfg.test_frames if cfg.split == "frames" else None,
         "fps": ds.meta.label_semantics.get("fps"),
@@ -217,6 +235,7 @@ def run(cfg) -> dict:
         "arch": model.arch,
         "memory": model.memory,
         "prev_key": model.prev_key,
+        "goal": model.goal,
         "parameters": int(sum(p.numel() for p in model.net_.parameters())),
         "split": cfg.split,
         "val_fraction": cfg.val_fraction if cfg.split == "episodes" else None,
@@ -265,7 +284,8 @@ def run(cfg) -> dict:
         for runtime, value in quantized_accuracies(model, test, test_idx).items():
             report[f"test_accuracy_{runtime}"] = round(value, 4)
     figure = json_path.with_name(json_path.stem + ".accuracy.png")
-    title = f"{model.arch} / memory {model.memory}" + (" + previous key" if model.prev_key else "")
+    title = (f"{model.arch} / memory {model.memory}" + (" + previous key" if model.prev_key else "")
+             + (" + goal" if model.goal else ""))  # fmt: skip
     plot_accuracy_history(figure, model.history_, title, chosen_epoch=chosen)
     report["figures"] = [str(figure)]
     json_path.with_name(json_path.stem + ".report.json").write_text(
@@ -294,6 +314,7 @@ NETWORK_FIELDS = (
     "seq_stride",
     "stack_offsets",
     "prev_key",
+    "goal",
     "side_weight",
     "ray_weight",
     "ray_columns",
@@ -443,6 +464,7 @@ def _check_same_data(out, meta: dict) -> None:
         "dataset",
         "init",
         "extra",
+        "extra_val_episodes",
         "split",
         "test_frames",
         "train_episodes",
@@ -450,7 +472,9 @@ def _check_same_data(out, meta: dict) -> None:
         "test_episodes",
     )
     # a run saved before the validation split has no val_episodes: it validated on nothing
-    differ = [k for k in keys if saved.get(k, [] if k == "val_episodes" else None) != meta.get(k)]
+    # nor extra_val_episodes: it held out none of its --extra drives
+    missing = {"val_episodes": [], "extra_val_episodes": {}}
+    differ = [k for k in keys if saved.get(k, missing.get(k)) != meta.get(k)]
     if differ:
         raise ConfigError(
             f"--resume: the run at {json_path} trained on other data ({', '.join(differ)} "

@@ -74,9 +74,19 @@ class Config:
     memory: str = opt("stack", "memory model", choices=["none", "concat", "stack"])
     stack_offsets: str = opt("0,1,3", "stack memory: frames back of each channel")
     prev_key: bool = opt(False, "the network also reads the key pressed at the previous frame")
+    goal: bool = opt(
+        False,
+        "the network also reads where the goal lies from the robot (the plan: given at the "
+        "start, carried by the odometry and gyro)",
+    )
     epochs: int = opt(8, "training epochs of each imitation model (the best on validation kept)")
     balance: str = opt("none", "class balancing", choices=["undersample", "weights", "none"])
     extra_weight: float = opt(1.0, "weight of an aggregation round's frame against the operator's")
+    extra_val: bool = opt(
+        False,
+        "choose each model's epoch on validation drives of the rounds too (train cnn "
+        "--extra-val), not on the operator's drives alone",
+    )
     randomize: bool = opt(
         True, "domain randomisation of every drive (the pilot meant for a real robot)"
     )
@@ -147,13 +157,13 @@ class _Recipe:
         options = _options(cfg)
         if cfg.resume:
             self.doc = json.loads(self.path.read_text())
-            differ = sorted(k for k in options if self.doc["options"].get(k) != options[k])
+            # an option added since the run was recorded reads as its default there
+            saved = {**_options(Config()), **self.doc["options"]}
+            differ = sorted(k for k in options if saved.get(k) != options[k])
             if differ:
                 raise ConfigError(
                     f"--resume: the run at {cfg.out} used other options: "
-                    + ", ".join(
-                        f"--{k.replace('_', '-')} {self.doc['options'].get(k)}" for k in differ
-                    )
+                    + ", ".join(f"--{k.replace('_', '-')} {saved.get(k)}" for k in differ)
                     + "; give the same options to go on with it."
                 )
         else:
@@ -163,8 +173,11 @@ class _Recipe:
         """The stage `name`'s record: recorded before, or `fn()` run now and recorded."""
         if name in self.doc["stages"]:
             return self.doc["stages"][name]
+        t0 = time.perf_counter()
         record = fn()
         self.doc["stages"][name] = record
+        # how long each stage took, apart from the records (which the same seeds repeat)
+        self.doc.setdefault("seconds", {})[name] = round(time.perf_counter() - t0, 1)
         self.doc["order"].append(name)
         self.save()
         return record
@@ -230,11 +243,13 @@ def _run_recipe(cfg: Config) -> dict:
                     data=Path(recipe.doc["stages"]["data-operator"]["path"]),
                     extra=",".join(extra),
                     extra_weight=cfg.extra_weight,
+                    extra_val=cfg.extra_val and bool(extra),
                     out=model,
                     arch=cfg.arch,
                     memory=cfg.memory,
                     stack_offsets=cfg.stack_offsets,
                     prev_key=cfg.prev_key,
+                    goal=cfg.goal,
                     key_noise=0.3 if cfg.prev_key else 0.0,
                     epochs=cfg.epochs,
                     balance=cfg.balance,
@@ -401,6 +416,12 @@ def _markdown(doc: dict) -> str:
             keys = " / ".join(str(k) for k in d["keys"])
             lines.append(f"| {name[5:]} | {d['episodes']} | {d['frames']} | {keys} | "
                          f"{d['outcomes']} |")  # fmt: skip
+    spent = {"data": 0.0, "model": 0.0, "validation": 0.0}
+    for name in doc["order"]:
+        kind = name.split("-")[0]
+        spent[kind] = spent.get(kind, 0.0) + doc.get("seconds", {}).get(name, 0.0)
+    if any(spent.values()):  # runs recorded before the stages were timed have no times
+        lines += ["", "Time: " + ", ".join(f"{k} {v:.0f} s" for k, v in spent.items()) + "."]
     return "\n".join(lines)
 
 

@@ -26,6 +26,7 @@ from visavoid.tasks.course import (
     CourseTrialSpec,
     course_test,
     frame_keys,
+    give_goal,
     in_view,
     out_of_view_s,
     start_pose,
@@ -46,6 +47,7 @@ def run_course_trial(spec: CourseTrialSpec) -> CourseTrialResult:
         policy = make_policy(spec.policy, task.config, **spec.policy_options)
     policy.reset(spec.seed)
     robot = make_sim_robot(task.world, task.config, seed=spec.seed, start=task.start_pose)
+    give_goal(policy, task.world, robot.start_pose)
     return rollout(robot, policy, task, close=True)
 
 

@@ -123,6 +123,9 @@ class CNNConfig:
         seq_stride: frames between the window's frames.
         prev_key: also read the previous frame's key (action memory; memory none, concat
             or stack: the recurrent model keeps its own state).
+        goal: also read where the course's goal lies from the robot (`goal_planes`: the
+            plan; memory none, concat or stack); trained from the simulator's poses,
+            driven from the goal given at the start and the robot's odometry.
         key_noise: share of training samples whose previous key is replaced by a random
             key, in [0, 1); needs `prev_key`.
         side_weight: weight, in [0, 100], of a second training target against the key's
@@ -172,6 +175,7 @@ class CNNConfig:
     seq_len: Annotated[int, Field(ge=1)] = 8
     seq_stride: Annotated[int, Field(ge=1)] = 2
     prev_key: bool = False
+    goal: bool = False
     key_noise: Annotated[float, Field(ge=0, lt=1)] = 0.0
     side_weight: Annotated[float, Field(ge=0, le=100)] = 0.0
     ray_weight: Annotated[float, Field(ge=0, le=100)] = 0.0
@@ -202,6 +206,11 @@ class CNNConfig:
             raise ValueError(
                 "prev_key works with memory none, concat or stack; the recurrent model keeps "
                 "its own state. Got prev_key with memory recurrent."
+            )
+        if self.goal and self.memory == "recurrent":
+            raise ValueError(
+                "goal works with memory none, concat or stack (its planes join the frames'). "
+                "Got goal with memory recurrent."
             )
         if self.key_noise and not self.prev_key:
             raise ValueError(
@@ -264,6 +273,7 @@ class CNNPilot:
         seq_len: int = 8,
         seq_stride: int = 2,
         prev_key: bool = False,
+        goal: bool = False,
         key_noise: float = 0.0,
         side_weight: float = 0.0,
         ray_weight: float = 0.0,
@@ -286,6 +296,7 @@ class CNNPilot:
             seq_len=seq_len,
             seq_stride=seq_stride,
             prev_key=prev_key,
+            goal=goal,
             key_noise=key_noise,
             side_weight=side_weight,
             ray_weight=ray_weight,
@@ -318,12 +329,13 @@ class CNNPilot:
             self.seq_len,
             self.seq_stride,
             self.prev_key,
+            self.goal,
         )
 
     @property
     def in_channels(self) -> int:
-        """Input planes: the frames (stacked for "stack"), then 3 key planes with
-        `prev_key`."""
+        """Input planes: the frames (stacked for "stack"), then the goal's with `goal`,
+        then 3 key planes with `prev_key`."""
         return self.layout.in_channels
 
     previous_keys = staticmethod(previous_keys)
@@ -342,12 +354,13 @@ class CNNPilot:
         return self.layout.of_samples(samples, idx, prev_keys)
 
     def input_from_history(
-        self, frames: list[np.ndarray], prev_key: int | None = None
+        self, frames: list[np.ndarray], prev_key: int | None = None, goal=None
     ) -> np.ndarray:
         """The (1, ...) input from the frames seen so far in this episode (newest last),
         with the same clamping to the first frame as in training; `prev_key` (the index of
-        the key pressed at the previous frame, None = W) feeds a `prev_key` model."""
-        return self.layout.from_history(frames, prev_key)
+        the key pressed at the previous frame, None = W) feeds a `prev_key` model, `goal`
+        ((forward, left) m from the robot now) a `goal` model (others ignore it)."""
+        return self.layout.from_history(frames, prev_key, goal)
 
     def new_history(self) -> deque:
         """A frame buffer long enough for this model's memory."""

@@ -12,6 +12,15 @@ Action memory (`prev_key`, with memory none, concat or stack): the key pressed a
 previous frame as three more input planes (one-hot, constant over the image). Training reads
 the operator's previous key (W at an episode's first frame); driving, the pilot's own.
 
+The goal (`goal`, with memory none, concat or stack): where the course's goal lies from the
+robot, as `GOAL_PLANES` more planes after the frames (`goal_planes`): a bright column at the
+goal's bearing across the camera's view (at the image's edge when the goal is outside it),
+the bearing's cosine and sine and the distance as constant planes. Training reads it from
+the simulator's recorded pose (`visavoid.fumebot.samples.goal_vectors`); driving, from the
+goal given at the start and the pose the robot dead-reckons from its odometry and gyro
+(`visavoid.fumebot.policy.Odometer`). It is the plan the FumeBot paper's pilot lacks: which
+way round an obstacle leads on.
+
 Past frames are clamped to the episode's first frame, in training (`KeySamples.past`) and
 while driving (`InputLayout.from_history`) alike, so that both give the same input.
 
@@ -36,6 +45,45 @@ from visavoid.fumebot.samples import SIDE_POINTS_M, KeySamples
 from visavoid.robot.fumebot_keys import KEYS
 
 MEMORY = ("none", "concat", "stack", "recurrent")
+
+#: planes of the goal input: the bearing's column, cos, sin, the distance
+GOAL_PLANES = 4
+#: the camera's horizontal field of view the goal column is drawn over (FumeBot's Pi camera)
+GOAL_FOV_DEG = 62.0
+#: distance of the goal plane's full scale, m (farther reads as this)
+GOAL_FAR_M = 10.0
+#: width (standard deviation) of the goal column, px of the 80-px frame
+GOAL_COLUMN_PX = 3.0
+#: the goal a photo is scored with (a goal model asked whether the way straight on is free)
+PHOTO_GOAL = (GOAL_FAR_M, 0.0)
+
+
+def goal_planes(goal: np.ndarray) -> np.ndarray:
+    """(n, GOAL_PLANES, 60, 80) uint8 planes of `goal` (n, 2): the goal's position in the
+    robot's frame, (forward, left) m.
+
+    Plane 0: a vertical band at the goal's bearing across `GOAL_FOV_DEG` (left of the frame
+    for a goal to the left), clamped to the frame's edge column outside the view; 1 and 2:
+    the bearing's cosine and sine, (v + 1) * 127.5; 3: the distance over `GOAL_FAR_M`.
+
+    >>> x = goal_planes(np.array([[2.0, 0.0], [0.0, 3.0]]))
+    >>> x.shape, int(x[0, 0, 0].argmax()), int(x[1, 0, 0].argmax()), x[1, 2:, 0, 0].tolist()
+    ((2, 4, 60, 80), 39, 0, [255, 76])
+    """
+    goal = np.asarray(goal, np.float64).reshape(-1, 2)
+    bearing = np.arctan2(goal[:, 1], goal[:, 0])
+    half = np.radians(GOAL_FOV_DEG) / 2
+    # column of the bearing on a pinhole camera: the first column at +half, the last at
+    # -half, symmetric about the frame's centre (so that a mirrored frame is a mirrored goal)
+    col = (W - 1) / 2 * (1 - np.tan(np.clip(bearing, -half, half)) / np.tan(half))
+    band = np.exp(-0.5 * ((np.arange(W)[None] - col[:, None]) / GOAL_COLUMN_PX) ** 2)
+    out = np.empty((len(goal), GOAL_PLANES, H, W), np.uint8)
+    out[:, 0] = np.round(255 * band)[:, None, :]
+    out[:, 1] = np.round((np.cos(bearing) + 1) * 127.5)[:, None, None]
+    out[:, 2] = np.round((np.sin(bearing) + 1) * 127.5)[:, None, None]
+    dist = np.clip(np.hypot(goal[:, 0], goal[:, 1]) / GOAL_FAR_M, 0, 1)
+    out[:, 3] = np.round(255 * dist)[:, None, None]
+    return out
 
 
 def previous_keys(samples: KeySamples, idx: np.ndarray) -> np.ndarray:
@@ -63,13 +111,22 @@ class InputLayout:
     seq_len: int = 8
     seq_stride: int = 2
     prev_key: bool = False
+    goal: bool = False
+
+    @property
+    def frame_planes(self) -> int:
+        """Planes of camera frames (stacked for "stack"; the window's frames for
+        "recurrent")."""
+        if self.memory == "recurrent":
+            return self.seq_len
+        return len(self.stack_offsets) if self.memory == "stack" else 1
 
     @property
     def in_channels(self) -> int:
-        """Input planes: the frames (stacked for "stack"), then 3 key planes with
-        `prev_key`."""
+        """Input planes: the frames (stacked for "stack"), then `GOAL_PLANES` with `goal`,
+        then 3 key planes with `prev_key`."""
         frames = len(self.stack_offsets) if self.memory == "stack" else 1
-        return frames + (len(KEYS) if self.prev_key else 0)
+        return frames + (GOAL_PLANES if self.goal else 0) + (len(KEYS) if self.prev_key else 0)
 
     @property
     def history_frames(self) -> int:
@@ -105,18 +162,28 @@ class InputLayout:
             x = np.stack([g[samples.past(idx, o)] for o in self.stack_offsets], axis=1)
         else:
             x = np.stack([g[samples.past(idx, b)] for b in self._backs()], axis=1)
+        if self.goal:
+            if samples.goal is None:
+                raise ValueError(
+                    "This pilot reads the goal, and these samples have none: load them with "
+                    "load_key_samples(..., goal=True)."
+                )
+            x = np.concatenate([x, goal_planes(samples.goal[idx])], axis=1)
         if self.prev_key:
             keys = previous_keys(samples, idx) if prev_keys is None else prev_keys
             x = with_key_planes(x, keys)
         return x
 
-    def from_history(self, frames: list[np.ndarray], prev_key: int | None = None) -> np.ndarray:
+    def from_history(
+        self, frames: list[np.ndarray], prev_key: int | None = None, goal=None
+    ) -> np.ndarray:
         """The (1, ...) input from the (60, 80) frames seen so far in this episode (newest
         last); `prev_key` (the index of the key pressed at the previous frame, None = W)
-        feeds a `prev_key` model.
+        feeds a `prev_key` model, `goal` ((forward, left) m: the goal from the robot now) a
+        `goal` model.
 
         Raises:
-            ValueError: `prev_key` is not a key index."""
+            ValueError: `prev_key` is not a key index; a `goal` model without a goal."""
         n = len(frames)
 
         def back(k):
@@ -130,6 +197,13 @@ class InputLayout:
             x = np.stack([back(o) for o in self.stack_offsets])[None]
         else:
             x = np.stack([back(b) for b in self._backs()])[None]
+        if self.goal:
+            if goal is None:
+                raise ValueError(
+                    "This pilot drives to a goal and was given none: set the goal (the cnn "
+                    "policy's goal_m, the goal from the robot's start, (forward, left) m)."
+                )
+            x = np.concatenate([x, goal_planes(np.asarray(goal, np.float64)[None])], axis=1)
         if self.prev_key:
             k = KEYS.index("W") if prev_key is None else int(prev_key)
             if not 0 <= k < len(KEYS):
@@ -152,6 +226,9 @@ class InputLayout:
         x, y = x.copy(), y.copy()
         x[flip] = x[flip][..., ::-1]
         y[flip] = len(KEYS) - 1 - y[flip]  # W+A <-> W+D, W stays
+        if self.goal:  # the goal's column flipped with the frame; its bearing's sine negated
+            sine = self.frame_planes + 2
+            x[flip, sine] = 255 - x[flip, sine]
         if self.prev_key:
             planes = x[flip]
             planes[:, -len(KEYS) :] = planes[:, -len(KEYS) :][:, ::-1]

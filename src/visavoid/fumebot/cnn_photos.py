@@ -59,9 +59,12 @@ class PhotoTuning:
 
 def photo_inputs(pilot, images) -> np.ndarray:
     """The uint8 network inputs of RGB photos, each as the first frame of an episode."""
+    from visavoid.fumebot.cnn_inputs import PHOTO_GOAL
     from visavoid.fumebot.policy import photo_frame
 
-    return np.concatenate([pilot.input_from_history([photo_frame(im)]) for im in images])
+    return np.concatenate(
+        [pilot.input_from_history([photo_frame(im)], goal=PHOTO_GOAL) for im in images]
+    )
 
 
 def free_probability(pilot, images) -> np.ndarray:
@@ -73,9 +76,9 @@ def free_probability(pilot, images) -> np.ndarray:
 
 def _augment(x: np.ndarray, rng: np.random.Generator, tuning: PhotoTuning, layout):
     """A fresh augmented copy of uint8 inputs `x` (n, C, H, W): mirrored at random,
-    brightness and contrast jittered, shifted; key planes (`prev_key`) untouched."""
+    brightness and contrast jittered, shifted; goal and key planes untouched."""
     out = x.astype(np.float32)
-    frames = layout.in_channels - (3 if layout.prev_key else 0)
+    frames = layout.frame_planes
     for i in range(len(out)):
         img = out[i, :frames]
         if rng.random() < 0.5:

@@ -131,6 +131,32 @@ def episode_splits(
     return sorted(order[n_test + n_val :]), sorted(val), sorted(test)
 
 
+def extra_val_split(episodes, val_fraction: float, seed: int = 0) -> tuple[list[int], list[int]]:
+    """(train, validation) episode indices of an aggregated set (a DAgger round, which
+    has no test drives of its own): `max(1, round(val_fraction * n))` whole episodes drawn
+    by a seeded permutation validate, the rest train.
+
+    Raises:
+        ConfigError: fewer than 2 episodes, or a fraction outside (0, 1).
+
+    >>> extra_val_split(range(10), 0.2, seed=0)[1] == extra_val_split(range(10), 0.2, 0)[1]
+    True
+    >>> [len(p) for p in extra_val_split(range(10), 0.2)]
+    [8, 2]
+    """
+    episodes = sorted(set(int(e) for e in episodes))
+    if not 0 < val_fraction < 1:
+        raise ConfigError(f"--val-fraction must be in (0, 1) with --extra-val. Got {val_fraction}.")
+    if len(episodes) < 2:
+        raise ConfigError(
+            f"--extra-val: an --extra set of {len(episodes)} episode(s) cannot spare one for "
+            f"validation and keep one to train on; record more drives, or leave --extra-val off."
+        )
+    n_val = min(len(episodes) - 1, max(1, round(val_fraction * len(episodes))))
+    order = [int(e) for e in np.random.default_rng(seed).permutation(episodes)]
+    return sorted(order[n_val:]), sorted(order[:n_val])
+
+
 def fit_on_validation(
     pilot: CNNPilot,
     train: KeySamples,

@@ -142,6 +142,12 @@ class CourseEnv(gym.Env):
         robot = make_sim_robot(task.world, task.config, seed=spec.seed, start=task.start_pose)
         self._run = Rollout(robot, task, close=True)
         obs = self._run.start()
+        # a goal pilot's goal, dead-reckoned as the cnn policy does
+        from visavoid.fumebot.policy import Odometer
+        from visavoid.fumebot.samples import goal_in_robot_frame
+
+        self._odometer, self._t = Odometer(), obs.t_s
+        self._goal = tuple(goal_in_robot_frame(robot.start_pose, task.world.goal_m)[0])
         self._frames = self.layout.new_history()
         self._last_image = obs.images["front"]
         self._frames.append(gray_input(self._last_image))
@@ -159,6 +165,9 @@ class CourseEnv(gym.Env):
         key, task, terms = KEYS[a], self._task, self.reward_terms
         step, done = self._run.step(motion_command(key, task.config), info={"key": key})
         obs = step.next_observation
+        moved = obs.odometry if obs.odometry is not None else step.executed
+        self._odometer.move(moved.v_m_s, float(obs.gyro_rad_s[2]), obs.t_s - self._t)
+        self._t = obs.t_s
         length = task.judge.path_length_m(*obs.truth.pose[:2])
         progress = self._length - length if math.isfinite(length + self._length) else 0.0
         self._length = length
@@ -182,7 +191,8 @@ class CourseEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, info
 
     def _observation(self) -> np.ndarray:
-        return self.layout.from_history(list(self._frames), self._prev_key)[0]
+        goal = self._odometer.to_robot(self._goal) if self.layout.goal else None
+        return self.layout.from_history(list(self._frames), self._prev_key, goal)[0]
 
     def _end(self) -> dict | None:
         """Close the running episode; its course result's summary (None when none ran)."""

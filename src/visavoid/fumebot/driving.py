@@ -151,6 +151,10 @@ def drive_episode(spec: KeyEpisodeSpec) -> dict:
         driver = CNNPolicy(config, spec.driver, **spec.driver_options)
         driver.reset(spec.seed)
     robot = make_sim_robot(world, config, seed=spec.seed, start=spec.start_pose(world))
+    if driver is not None:
+        from visavoid.tasks.course import give_goal
+
+        give_goal(driver, world, robot.start_pose)
     hooks: list = []
     policy = operator  # the operator drives ...
     if driver is not None:  # ... or the network drives and the operator labels

@@ -12,6 +12,12 @@ by the gyro and wheel odometry for that many seconds, and its guards (`visavoid.
 guards`: veto, path check, sweep check, brake) may change the network's key by what the
 memory holds, including what has left the camera's view.
 
+A goal model (`visavoid train cnn --goal`) also reads where the course's goal lies from the
+robot (`visavoid.fumebot.cnn_inputs.goal_planes`). The goal is given once, from the robot's
+start pose (`goal_m`, or `set_goal` by the course trials and drives, which know the
+course); the policy then dead-reckons its pose from the wheel odometry's speed and the
+gyro's yaw rate (`Odometer`) and turns the goal into the robot's frame every step.
+
 The settings are one typed config, `CNNPolicyConfig`, saved beside a model
 (`MODEL.policy.json`, `visavoid configure`) and loaded with it by `make_policy`.
 
@@ -28,6 +34,7 @@ aspect is brought to the network's input by `photo_frame`: centre-cropped to the
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from pathlib import Path
 from typing import Annotated, Literal
@@ -70,6 +77,38 @@ def photo_frame(image: np.ndarray, size: tuple[int, int] = GRAY_SIZE) -> np.ndar
     return gray_input(image[top : top + ch, left : left + cw], size)
 
 
+class Odometer:
+    """The robot's pose in the frame of its pose at `reset` (x forward, y left, yaw), by
+    integrating speed and yaw rate (midpoint rule).
+
+    >>> odo = Odometer()
+    >>> for _ in range(10):
+    ...     odo.move(0.2, 0.0, 0.1)
+    >>> [round(v, 6) for v in odo.pose]
+    [0.2, 0.0, 0.0]
+    >>> [round(v, 3) for v in Odometer().to_robot((1.0, 0.5))]
+    [1.0, 0.5]
+    """
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self) -> None:
+        self.pose = (0.0, 0.0, 0.0)
+
+    def move(self, v_m_s: float, w_rad_s: float, dt_s: float) -> None:
+        x, y, yaw = self.pose
+        mid, step = yaw + 0.5 * w_rad_s * dt_s, v_m_s * dt_s
+        self.pose = (x + step * math.cos(mid), y + step * math.sin(mid), yaw + w_rad_s * dt_s)
+
+    def to_robot(self, point) -> tuple[float, float]:
+        """`point` (x, y) of the start frame, as (forward, left) from the robot now."""
+        x, y, yaw = self.pose
+        dx, dy = point[0] - x, point[1] - y
+        c, s = np.cos(yaw), np.sin(yaw)
+        return float(c * dx + s * dy), float(-s * dx + c * dy)
+
+
 @config("the cnn policy's memory")
 class MemoryConfig:
     """The ray memory (`RayMemory`).
@@ -99,6 +138,9 @@ class CNNPolicyConfig:
         camera: camera to read (default: the robot's first).
         memory: the ray memory (`MemoryConfig`).
         guard: the guards that read it (`visavoid.fumebot.guards.GuardConfig`).
+        goal_m: for a goal model: the goal from the robot's pose at the episode's start,
+            (forward, left) m (the course trials and drives set it from the course; on a
+            real robot, where it should drive to). Other models ignore it.
     """
 
     threshold: Annotated[float, Field(ge=0, le=1)] = 0.5
@@ -107,6 +149,7 @@ class CNNPolicyConfig:
     camera: str | None = None
     memory: MemoryConfig = dataclasses.field(default_factory=MemoryConfig)
     guard: GuardConfig = dataclasses.field(default_factory=GuardConfig)
+    goal_m: tuple[float, float] | None = None
 
     def __post_init__(self):
         if self.guard.any and not self.memory.hold_s:
@@ -135,7 +178,8 @@ class CNNPolicy:
             "guards": names of the guards that changed it, "infer_ms": float,
             "motion": the FumeBot motion driven}; with the ray memory also "side":
             {"left", "right"} (the clearances the guards read, on the side scale),
-            "remembered" (its point count) and, with the sweep check, "contact_s".
+            "remembered" (its point count) and, with the sweep check, "contact_s"; a goal
+            model also "goal": [forward, left] m, the goal from the dead-reckoned pose.
 
     Raises:
         CheckpointError: the model files are missing or invalid.
@@ -176,10 +220,31 @@ class CNNPolicy:
             robot_config if isinstance(robot_config, FumeBotConfig) else FumeBotConfig()
         )
         self.info: dict = {}
+        self.odometer = Odometer()
         self.reset()
+
+    @property
+    def wants_goal(self) -> bool:
+        """The model reads the goal (`set_goal`, or the config's `goal_m`)."""
+        return bool(self.pilot.layout.goal)
+
+    def set_goal(self, goal_m) -> None:
+        """The goal of this episode, from the robot's pose now (at its start): (forward,
+        left) m; `reset` goes back to the config's `goal_m`."""
+        goal = tuple(float(v) for v in goal_m)
+        if len(goal) != 2 or not all(np.isfinite(goal)):
+            raise ValueError(f"A goal is (forward, left) metres, finite. Got {goal_m!r}.")
+        self._goal = goal
+        self.odometer.reset()
+
+    def goal_now(self) -> tuple[float, float] | None:
+        """The goal from the robot's dead-reckoned pose now, (forward, left) m."""
+        return None if self._goal is None else self.odometer.to_robot(self._goal)
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode: forget the past frames and what the memory holds."""
+        self._goal = self.config.goal_m
+        self.odometer.reset()
         self._frames = self.pilot.new_history()
         self._prev_key: int | None = None
         self._view: GuardView | None = None
@@ -193,7 +258,13 @@ class CNNPolicy:
     def choose_key(self, image: np.ndarray) -> tuple[str | None, np.ndarray]:
         """(key or None when rejected or braked, (3,) scores) for the next RGB frame."""
         self._frames.append(gray_input(image))
-        x = self.pilot.input_from_history(list(self._frames), self._prev_key)
+        goal = self.goal_now()
+        if self.wants_goal and goal is None:
+            raise ConfigError(
+                "This cnn model drives to a goal (trained with --goal) and has none: set the "
+                "policy's goal_m, (forward, left) m from the robot's start."
+            )
+        x = self.pilot.input_from_history(list(self._frames), self._prev_key, goal)
         scores, heads = self.pilot.outputs_of_inputs(x)
         scores = scores[0]
         best = int(scores.argmax())
@@ -231,7 +302,9 @@ class CNNPolicy:
             `threshold` (rejected: the robot stops); "key": the key pressed, None when
             rejected; "scores": {key: score}}.
         """
-        x = self.pilot.input_from_history([photo_frame(image)])
+        from visavoid.fumebot.cnn_inputs import PHOTO_GOAL
+
+        x = self.pilot.input_from_history([photo_frame(image)], goal=PHOTO_GOAL)
         scores = self.pilot.scores_of_inputs(x)[0]
         best = int(scores.argmax())
         key = KEYS[best] if scores[best] >= self.threshold else None
@@ -256,11 +329,14 @@ class CNNPolicy:
                 f"{sorted(obs.images)}."
             )
         t0 = time.perf_counter()
-        if self.memory is not None:  # carry what was seen by how far the robot went
+        if self.memory is not None or self.wants_goal:  # carried by how far the robot went
             dt = 0.0 if self._last_t is None else obs.t_s - self._last_t
             moved = obs.odometry if obs.odometry is not None else self._last_cmd
-            w = float(obs.gyro_rad_s[2]) if self.config.memory.yaw == "gyro" else moved.w_rad_s
-            self.memory.move(moved.v_m_s, w, dt)
+            gyro = self.config.memory.yaw == "gyro" and obs.gyro_rad_s is not None
+            w = float(obs.gyro_rad_s[2]) if gyro else moved.w_rad_s
+            if self.memory is not None:
+                self.memory.move(moved.v_m_s, w, dt)
+            self.odometer.move(moved.v_m_s, w, dt)
             self._last_t = obs.t_s
         key, scores = self.choose_key(obs.images[self.camera])
         braked = "brake" in self._reasons
@@ -284,6 +360,8 @@ class CNNPolicy:
             self.info["remembered"] = len(self.memory.points)
             if self._view.contact_s is not None:
                 self.info["contact_s"] = self._view.contact_s
+        if self.wants_goal:
+            self.info["goal"] = [round(v, 3) for v in self.goal_now()]
         self.info["motion"] = key
         self._last_cmd = (
             Command(0.0, 0.0) if key is None else motion_command(key, self.robot_config)

@@ -159,6 +159,10 @@ def pilot_ppo(pilot, env, config: FineTuneConfig):
             normalize_images=True,
         ),
     )
+    # SB3's default logger makes a folder under the temp dir on every learn(); log nowhere
+    from stable_baselines3.common.logger import Logger
+
+    ppo.set_logger(Logger(folder=None, output_formats=[]))
     policy = ppo.policy
     with torch.no_grad():  # the action layer reads the key logits, and stays so
         weight = torch.zeros_like(policy.action_net.weight)

@@ -57,7 +57,8 @@ class KeySamples:
     """Frames in episode order: `gray` (n, 60, 80) uint8, `key` (n,) int8 class index,
     `episode` (n,) episode index, `frame` (n,) position in its episode; `side` (n, 8)
     float32, optional: the side clearance targets (`side_clearance`); `rays` (n, RAY_COUNT)
-    float32, optional: the ray range targets (`ray_ranges`)."""
+    float32, optional: the ray range targets (`ray_ranges`); `goal` (n, 2) float32,
+    optional: the course's goal from the robot, (forward, left) m (`goal_vectors`)."""
 
     gray: np.ndarray
     key: np.ndarray
@@ -65,6 +66,7 @@ class KeySamples:
     frame: np.ndarray
     side: np.ndarray | None = None
     rays: np.ndarray | None = None
+    goal: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.key)
@@ -79,9 +81,11 @@ class KeySamples:
         """The samples where `mask` is true (whole episodes keep their order)."""
         side = None if self.side is None else self.side[mask]
         rays = None if self.rays is None else self.rays[mask]
+        goal = None if self.goal is None else self.goal[mask]
         return KeySamples(
-            self.gray[mask], self.key[mask], self.episode[mask], self.frame[mask], side, rays
-        )
+            self.gray[mask], self.key[mask], self.episode[mask], self.frame[mask], side, rays,
+            goal,
+        )  # fmt: skip
 
 
 def load_key_samples(
@@ -91,10 +95,11 @@ def load_key_samples(
     progress=False,
     side: bool = False,
     rays: bool = False,
+    goal: bool = False,
 ):
     """The samples of the key-driving dataset at `root` (all episodes, or `episodes`);
     with `side`, their side clearance targets too (`side_clearance`); with `rays`, their
-    ray range targets (`ray_ranges`).
+    ray range targets (`ray_ranges`); with `goal`, where the goal lay (`goal_vectors`).
 
     Raises:
         DatasetError: `root` is not a key-driving dataset (no `extra/gray` and `extra/key`,
@@ -133,6 +138,8 @@ def load_key_samples(
         samples.side = side_clearance(ds, list(dict.fromkeys(samples.episode.tolist())))
     if rays:
         samples.rays = ray_ranges(ds, list(dict.fromkeys(samples.episode.tolist())))
+    if goal:
+        samples.goal = goal_vectors(ds, list(dict.fromkeys(samples.episode.tolist())))
     bad = (samples.key < 0) | (samples.key >= len(KEYS))
     if bad.any():
         raise DatasetError(
@@ -141,11 +148,23 @@ def load_key_samples(
     return samples
 
 
-def _episode_grids(ds, episodes: Sequence[int], what: str):
-    """(true poses (n, 3), clearance grid, its origin (x0, y0)) of each of `episodes` of `ds`,
-    in order, for the geometric targets called `what` in error messages."""
+def goal_in_robot_frame(pose, goal_m) -> np.ndarray:
+    """(n, 2) float32: the point `goal_m` (x, y) seen from each pose (n, 3) (x, y, yaw),
+    as (forward, left) m.
+
+    >>> goal_in_robot_frame(np.array([[0.0, 0.0, np.pi / 2]]), (0.0, 2.0)).round(6).tolist()
+    [[2.0, 0.0]]
+    """
+    pose = np.asarray(pose, np.float64).reshape(-1, 3)
+    dx, dy = goal_m[0] - pose[:, 0], goal_m[1] - pose[:, 1]
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1).astype(np.float32)
+
+
+def _episode_worlds(ds, episodes: Sequence[int], what: str):
+    """(true poses (n, 3), the world) of each of `episodes` of `ds`, in order, for the
+    targets called `what` in error messages."""
     from visavoid.errors import DatasetError
-    from visavoid.fumebot.operator import clearance_grid
     from visavoid.sim.worlds import make_world
 
     if "pose" not in ds.meta.features:
@@ -165,6 +184,36 @@ def _episode_grids(ds, episodes: Sequence[int], what: str):
             options = {"variant": a["variant"]} if a.get("variant") else {}
             world = make_world(a["world"], int(a["world_seed"]), **options)
             pose = np.asarray(ep["pose"][:], np.float64)
+        yield pose, world
+
+
+def goal_vectors(ds, episodes: Sequence[int]) -> np.ndarray:
+    """(n, 2) float32: the goal of each frame's course from the robot's true pose, (forward,
+    left) m (`goal_in_robot_frame`), for the frames of `episodes` of dataset `ds` in order.
+
+    Raises:
+        DatasetError: an episode lacks its world or the `pose` field, or its world has no
+            goal (only the course worlds have one).
+    """
+    from visavoid.errors import DatasetError
+
+    out = []
+    for pose, world in _episode_worlds(ds, episodes, "goal"):
+        if world.goal_m is None:
+            raise DatasetError(
+                f"{ds.root}: world {world.name!r} has no goal; a goal pilot trains on the "
+                f"course tests' drives (`visavoid collect-keys --tests`)."
+            )
+        out.append(goal_in_robot_frame(pose, world.goal_m))
+    return np.concatenate(out) if out else np.zeros((0, 2), np.float32)
+
+
+def _episode_grids(ds, episodes: Sequence[int], what: str):
+    """(true poses (n, 3), clearance grid, its origin (x0, y0)) of each of `episodes` of `ds`,
+    in order, for the geometric targets called `what` in error messages."""
+    from visavoid.fumebot.operator import clearance_grid
+
+    for pose, world in _episode_worlds(ds, episodes, what):
         yield pose, clearance_grid(world, _CELL_M), world.bounds_m[:2]
 
 
@@ -243,11 +292,11 @@ def ray_cast(grid: np.ndarray, origin, pose: np.ndarray) -> np.ndarray:
 
 def concat_samples(parts: Sequence[KeySamples]) -> KeySamples:
     """One sample set from several (each in episode order); episode ids of part k are
-    offset by k * 1,000,000 so that they stay distinct. Side and ray targets are kept only
-    if every part has them."""
+    offset by k * 1,000,000 so that they stay distinct. Side and ray targets and goals are
+    kept only if every part has them."""
     if not parts:
         raise ValueError("No sample sets to join.")
-    sides, rays = [p.side for p in parts], [p.rays for p in parts]
+    sides, rays, goals = [p.side for p in parts], [p.rays for p in parts], [p.goal for p in parts]
     return KeySamples(
         gray=np.concatenate([p.gray for p in parts]),
         key=np.concatenate([p.key for p in parts]),
@@ -255,6 +304,7 @@ def concat_samples(parts: Sequence[KeySamples]) -> KeySamples:
         frame=np.concatenate([p.frame for p in parts]),
         side=None if any(x is None for x in sides) else np.concatenate(sides),
         rays=None if any(x is None for x in rays) else np.concatenate(rays),
+        goal=None if any(x is None for x in goals) else np.concatenate(goals),
     )
 
 

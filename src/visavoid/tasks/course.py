@@ -101,6 +101,15 @@ def start_pose(world, kind: str, rng: np.random.Generator) -> tuple[float, float
     return x, y, math.atan2(gy - y, gx - x) + math.radians(rng.uniform(-10, 10))
 
 
+def give_goal(policy, world, start_pose) -> None:
+    """Tell a policy that drives to a goal (`wants_goal`: a `cnn` goal model) where
+    `world`'s goal lies from the robot's `start_pose` (x, y, yaw); others are left alone."""
+    if getattr(policy, "wants_goal", False) and world.goal_m is not None:
+        from visavoid.fumebot.samples import goal_in_robot_frame
+
+        policy.set_goal(goal_in_robot_frame(start_pose, world.goal_m)[0])
+
+
 @dataclass(frozen=True)
 class CourseTrialSpec:
     """One course trial.
