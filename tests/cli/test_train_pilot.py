@@ -111,6 +111,24 @@ def test_the_recipe_runs_every_stage_on_its_seeds_and_keeps_the_best(recipe):
     assert (cfg.out / "recipe.png").stat().st_size > 5_000
 
 
+def test_choosing_the_epoch_by_trials_drives_every_epoch_and_keeps_the_best(tmp_path):
+    from visavoid.fumebot.cnn import CNNPilot
+
+    cfg = train_pilot.Config(out=tmp_path / "p", **{**TINY, "rounds": 0, "rl_steps": 0,
+                             "epochs": 2, "choose_epoch": "trials", "val_trials": 2})  # fmt: skip
+    summary = train_pilot.run(cfg)
+    v = summary["validation"]["r0"]
+    assert set(v["epochs"]) == {"1", "2"} and v["trials"] == 2
+    e = v["epoch"]
+    assert v["completed"] == max(v["epochs"].values()) == v["epochs"][str(e)]
+    assert all(n < v["completed"] for k, n in v["epochs"].items() if int(k) < e)  # ties: earlier
+    assert v["model"].endswith(f"r0.epoch-{e}")
+    kept = CNNPilot.load(v["model"]).net_.state_dict()
+    pilot = CNNPilot.load(cfg.out / "pilot").net_.state_dict()
+    assert all(np.array_equal(kept[k].numpy(), pilot[k].numpy()) for k in kept)
+    assert f"r0, epoch {e}" in (cfg.out / "recipe.md").read_text()
+
+
 def test_a_resumed_recipe_reruns_only_what_is_missing(recipe, tmp_path, monkeypatch):
     import shutil
 

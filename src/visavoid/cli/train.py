@@ -59,6 +59,11 @@ class Config:
         "--val-fraction), so that the epoch kept is the best on the states the earlier pilots "
         "drove into as well as on the operator's own drives",
     )
+    keep_epochs: bool = opt(
+        False,
+        "cnn: also save the model of every epoch as OUT.epoch-N (.json, .npz): the candidates "
+        "for a choice made by driving (`train-pilot --choose-epoch trials`)",
+    )
     extra_weight: float = opt(
         0.3,
         "weight of each --extra sample against a sample of --data, in (0, 10]: the states a "

@@ -55,7 +55,12 @@ def run(cfg) -> dict:
     from visavoid.core.checkpoint import checkpoint_paths
     from visavoid.data import Dataset
     from visavoid.fumebot.cnn import CNNPilot, partial_model_path
-    from visavoid.fumebot.cnn_train import episode_splits, extra_val_split, fit_on_validation
+    from visavoid.fumebot.cnn_train import (
+        episode_splits,
+        epoch_model_path,
+        extra_val_split,
+        fit_on_validation,
+    )
     from visavoid.fumebot.metrics import (
         accuracy,
         balanced_accuracy,
@@ -190,6 +195,8 @@ def run(cfg) -> dict:
     def checkpoint(m, record):  # a long run keeps every finished epoch, and can go on
         m.save(partial)  # OUT itself keeps the previous model until the run is complete
         m.save_training_state(cfg.out)
+        if cfg.keep_epochs:  # each epoch's model, for a choice made by driving
+            m.save(epoch_model_path(cfg.out, record["epoch"]))
 
     resume = cfg.out if cfg.resume else None
     if val is not None:  # the weights kept are those of the best validation epoch

@@ -80,6 +80,13 @@ class Config:
         "start, carried by the odometry and gyro)",
     )
     epochs: int = opt(8, "training epochs of each imitation model (the best on validation kept)")
+    choose_epoch: str = opt(
+        "drives",
+        "how each imitation model's epoch is chosen: `drives`, the best key accuracy on the "
+        "operator's validation drives (train cnn's own choice); `trials`, every epoch drives "
+        "the validation trials and the one completing most is kept (ties: the earlier)",
+        choices=["drives", "trials"],
+    )
     balance: str = opt("none", "class balancing", choices=["undersample", "weights", "none"])
     extra_weight: float = opt(1.0, "weight of an aggregation round's frame against the operator's")
     extra_val: bool = opt(
@@ -244,6 +251,7 @@ def _run_recipe(cfg: Config) -> dict:
                     extra=",".join(extra),
                     extra_weight=cfg.extra_weight,
                     extra_val=cfg.extra_val and bool(extra),
+                    keep_epochs=cfg.choose_epoch == "trials",
                     out=model,
                     arch=cfg.arch,
                     memory=cfg.memory,
@@ -267,23 +275,36 @@ def _run_recipe(cfg: Config) -> dict:
 
         return recipe.stage(f"model-{name}", go)
 
-    def validate(name: str, model: str) -> dict:
-        return recipe.stage(f"validation-{name}", lambda: _validate(cfg, tests, model, name))
+    def validate(name: str, model: str, epochs: int | None = None) -> dict:
+        if not epochs:
+            return recipe.stage(f"validation-{name}", lambda: _validate(cfg, tests, model, name))
+        return recipe.stage(f"validation-{name}",
+                            lambda: _validate_epochs(cfg, tests, model, name, epochs))  # fmt: skip
+
+    def driven(name: str) -> str:
+        """The model stage `name` stands for: its validation's chosen epoch, if any."""
+        return (
+            recipe.doc["stages"]
+            .get(f"validation-{name}", {})
+            .get("model", recipe.doc["stages"][f"model-{name}"]["model"])
+        )
+
+    by_trials = cfg.epochs if cfg.choose_epoch == "trials" else None
 
     collect("operator", cfg.world_seed, cfg.episodes, None)
     candidates = [("r0", fit("r0", []))]
-    scores = {"r0": validate("r0", candidates[0][1]["model"])}
+    scores = {"r0": validate("r0", candidates[0][1]["model"], by_trials)}
     best, since = "r0", 0
     extra: list[str] = []
     stopped = f"all {cfg.rounds} rounds run" if cfg.rounds else "no rounds asked"
     for r in range(1, cfg.rounds + 1):
         # DAgger: the latest pilot drives, the operator labels, the next trains on everything
-        driver = recipe.doc["stages"][f"model-r{r - 1}"]["model"]
+        driver = driven(f"r{r - 1}")
         data = collect(f"round{r}", cfg.world_seed + ROUND_SEED_STEP * r, cfg.round_episodes,
                        driver)  # fmt: skip
         extra.append(data["path"])
         model = fit(f"r{r}", list(extra))
-        scores[f"r{r}"] = validate(f"r{r}", model["model"])
+        scores[f"r{r}"] = validate(f"r{r}", model["model"], by_trials)
         if _better(scores[f"r{r}"], scores[best]):
             best, since = f"r{r}", 0
         else:
@@ -306,7 +327,7 @@ def _run_recipe(cfg: Config) -> dict:
         scores["rl"] = validate("rl", rl["model"])
         if _better(scores["rl"], scores[best]):
             best = "rl"
-    chosen = recipe.doc["stages"][f"model-{best}"]["model"]
+    chosen = driven(best)
     pilot = out / "pilot"
     for suffix in (".json", ".npz", ".policy.json", ".report.json"):
         if Path(chosen + suffix).is_file():
@@ -365,6 +386,23 @@ def _validate(cfg: Config, tests: list[str], model: str, label: str) -> dict:
     }
 
 
+def _validate_epochs(cfg: Config, tests: list[str], model: str, label: str, epochs: int) -> dict:
+    """`_validate` of every epoch's model of the run at `model` (`train cnn --keep-epochs`);
+    the record of the epoch completing most (ties: the earlier), with "epoch", "model" (its
+    path) and "epochs" (each epoch's trials completed)."""
+    from visavoid.fumebot.cnn_train import epoch_model_path
+
+    best, done = None, {}
+    for e in range(1, epochs + 1):
+        path = epoch_model_path(model, e)
+        _configure(path)
+        score = _validate(cfg, tests, str(path), label)
+        done[str(e)] = score["completed"]
+        if best is None or _better(score, best):
+            best = {**score, "epoch": e, "model": str(path)}
+    return {**best, "epochs": done}
+
+
 def _better(a: dict, b: dict) -> bool:
     return a["completed"] > b["completed"]
 
@@ -372,7 +410,11 @@ def _better(a: dict, b: dict) -> bool:
 def _fine_tune(cfg: Config, tests: list[str], recipe: _Recipe, start: str) -> dict:
     from visavoid.fumebot.rl import FineTuneConfig, fine_tune
 
-    model = recipe.doc["stages"][f"model-{start}"]["model"]
+    model = (
+        recipe.doc["stages"]
+        .get(f"validation-{start}", {})
+        .get("model", recipe.doc["stages"][f"model-{start}"]["model"])
+    )
     out = cfg.out / "models" / "rl"
     report = fine_tune(
         model, out, tests=tests,
@@ -401,6 +443,9 @@ def _markdown(doc: dict) -> str:
         "|---|---|---|---|",
     ]
     for name, v in s["validation"].items():
+        if "epoch" in v:  # --choose-epoch trials: the epoch kept, and what each completed
+            per = ", ".join(f"{e}: {n}" for e, n in v["epochs"].items())
+            name = f"{name}, epoch {v['epoch']} (completed by epoch: {per})"
         lines.append(
             f"| {name} | {v['completed']}/{v['trials']} | {v['collided']} "
             f"({v['unseen_collisions']}) | {v['switch_rate_hz']:.2f} |"

@@ -69,6 +69,17 @@ def partial_model_path(path) -> Path:
     return json_path.with_name(json_path.name[: -len(".json")] + ".partial")
 
 
+def epoch_model_path(path, epoch: int) -> Path:
+    """`PATH.epoch-N`: where `train cnn --keep-epochs` saves the model of epoch N (1-based),
+    as `PATH.epoch-N.json` / `.npz`.
+
+    >>> epoch_model_path("runs/r1", 3).name
+    'r1.epoch-3'
+    """
+    json_path, _ = checkpoint_paths(path)
+    return json_path.with_name(json_path.name[: -len(".json")] + f".epoch-{int(epoch)}")
+
+
 def training_state_path(path) -> Path:
     """`PATH.train.pt`, where a run saved at `PATH` keeps what resuming it needs."""
     json_path, _ = checkpoint_paths(path)
