@@ -127,6 +127,15 @@ def test_choosing_the_epoch_by_trials_drives_every_epoch_and_keeps_the_best(tmp_
     pilot = CNNPilot.load(cfg.out / "pilot").net_.state_dict()
     assert all(np.array_equal(kept[k].numpy(), pilot[k].numpy()) for k in kept)
     assert f"r0, epoch {e}" in (cfg.out / "recipe.md").read_text()
+    # the kept epoch's accuracy on the test drives, for the benchmark's offline row
+    report = json.loads((cfg.out / "pilot.report.json").read_text())
+    assert report["chosen_epoch"] == e and report["test_frames"] == 60  # one 3 s drive
+    net = CNNPilot.load(cfg.out / "pilot")
+    from visavoid.fumebot.samples import load_key_samples
+
+    test = load_key_samples(net.meta_["dataset"], net.meta_["test_episodes"], goal=True)
+    assert report["test_accuracy"] == pytest.approx(net.accuracy(test), abs=1e-4)
+    assert 0 <= report["test_accuracy_always_w"] <= 1
 
 
 def test_a_resumed_recipe_reruns_only_what_is_missing(recipe, tmp_path, monkeypatch):

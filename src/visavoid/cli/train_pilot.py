@@ -400,7 +400,43 @@ def _validate_epochs(cfg: Config, tests: list[str], model: str, label: str, epoc
         done[str(e)] = score["completed"]
         if best is None or _better(score, best):
             best = {**score, "epoch": e, "model": str(path)}
+    _epoch_report(best["model"], best["epoch"])
     return {**best, "epochs": done}
+
+
+def _epoch_report(path: str, epoch: int) -> None:
+    """`PATH.report.json` for the epoch model kept by the trials: its accuracy on the test
+    drives of its run (read now, once the epoch is chosen) beside the references, as `train
+    cnn` reports the epoch it keeps (what the benchmark's offline row reads)."""
+    import numpy as np
+
+    from visavoid.fumebot.cnn import CNNPilot
+    from visavoid.fumebot.metrics import (
+        accuracy,
+        previous_key_accuracy,
+        reference_scores,
+        switch_scores,
+    )
+    from visavoid.fumebot.samples import frames_from_switch, load_key_samples
+
+    model = CNNPilot.load(path)
+    meta = model.meta_
+    heads = {"side": model.side_weight > 0, "rays": model.ray_weight > 0, "goal": model.goal}
+    test = load_key_samples(meta["dataset"], meta["test_episodes"], **heads)
+    idx = np.arange(len(test))
+    predicted = model.scores(test).argmax(1)
+    report = {
+        "dataset": meta["dataset"],
+        "test_frames": len(test),
+        "chosen_epoch": epoch,
+        "chosen_by": "the validation trials completed (train-pilot --choose-epoch trials)",
+        "test_accuracy": round(accuracy(test.key, predicted), 4),
+        "test_accuracy_repeat_previous_key": round(previous_key_accuracy(test, idx), 4),
+    }
+    switches = switch_scores(frames_from_switch(test), test.key, predicted)
+    for k, v in {**reference_scores(test, predicted, idx), **switches}.items():
+        report.setdefault(f"test_{k}", None if v is None else round(float(v), 4))
+    Path(f"{path}.report.json").write_text(json.dumps(report, indent=1) + "\n")
 
 
 def _better(a: dict, b: dict) -> bool:
