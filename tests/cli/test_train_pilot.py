@@ -20,8 +20,8 @@ pytestmark = pytest.mark.slow
 #: a recipe small enough for the test suite: one short test, one round, a few RL frames; a
 #: goal pilot, each round's epoch chosen on its drives too
 TINY = dict(tests="gate-0.6m", episodes=3, rounds=1, round_episodes=2, epochs=1,
-            val_trials=1, seconds=3.0, rl_steps=24, goal=True, extra_val=True, workers=1,
-            progress=False)  # fmt: skip
+            val_trials=1, seconds=3.0, rl_steps=24, goal=True, extra_val=True,
+            choose_epoch="drives", workers=1, progress=False)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -114,8 +114,9 @@ def test_the_recipe_runs_every_stage_on_its_seeds_and_keeps_the_best(recipe):
 def test_choosing_the_epoch_by_trials_drives_every_epoch_and_keeps_the_best(tmp_path):
     from visavoid.fumebot.cnn import CNNPilot
 
-    cfg = train_pilot.Config(out=tmp_path / "p", **{**TINY, "rounds": 0, "rl_steps": 0,
-                             "epochs": 2, "choose_epoch": "trials", "val_trials": 2})  # fmt: skip
+    options = {k: v for k, v in TINY.items() if k != "choose_epoch"}  # the default: trials
+    cfg = train_pilot.Config(out=tmp_path / "p", **{**options, "rounds": 0, "rl_steps": 0,
+                             "epochs": 2, "val_trials": 2})  # fmt: skip
     summary = train_pilot.run(cfg)
     v = summary["validation"]["r0"]
     assert set(v["epochs"]) == {"1", "2"} and v["trials"] == 2

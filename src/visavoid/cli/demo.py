@@ -508,6 +508,7 @@ def _cnn(cfg: Config) -> dict:
         out=cfg.out / "pilot", tests=CNN_TESTS, episodes=per_test, rounds=cfg.cnn_rounds,
         patience=CNN_PATIENCE, round_episodes=per_test, epochs=cfg.cnn_epochs,
         randomize=False, rl_steps=0, val_trials=CNN_VAL_TRIALS * cfg.cnn_trials,
+        choose_epoch="drives",  # the demo's scale was chosen so; one validation a stage
         seconds=cfg.cnn_seconds,
         seed=cfg.seed, workers=cfg.workers, progress=cfg.progress, **CNN_TRAIN,
     )  # fmt: skip

@@ -81,11 +81,12 @@ class Config:
     )
     epochs: int = opt(8, "training epochs of each imitation model (the best on validation kept)")
     choose_epoch: str = opt(
-        "drives",
-        "how each imitation model's epoch is chosen: `drives`, the best key accuracy on the "
-        "operator's validation drives (train cnn's own choice); `trials`, every epoch drives "
-        "the validation trials and the one completing most is kept (ties: the earlier)",
-        choices=["drives", "trials"],
+        "trials",
+        "how each imitation model's epoch is chosen: `trials`, every epoch drives the "
+        "validation trials and the one completing most is kept (ties: the earlier; measured "
+        "better, fumebot-pilot-notes.md); `drives`, the best key accuracy on the operator's "
+        "validation drives (train cnn's own choice: one validation per stage, cheaper)",
+        choices=["trials", "drives"],
     )
     balance: str = opt("none", "class balancing", choices=["undersample", "weights", "none"])
     extra_weight: float = opt(1.0, "weight of an aggregation round's frame against the operator's")
