@@ -35,7 +35,7 @@ from torch import nn
 from visavoid.core.checkpoint import checkpoint_paths
 from visavoid.errors import CheckpointError, ConfigError
 from visavoid.fumebot.cnn_nets import build_network
-from visavoid.fumebot.samples import KeySamples, class_weights, undersample
+from visavoid.fumebot.samples import KeySamples, class_weights, episode_split, undersample
 from visavoid.robot.fumebot_keys import KEYS
 
 if TYPE_CHECKING:
@@ -163,9 +163,7 @@ def extra_val_split(episodes, val_fraction: float, seed: int = 0) -> tuple[list[
             f"--extra-val: an --extra set of {len(episodes)} episode(s) cannot spare one for "
             f"validation and keep one to train on; record more drives, or leave --extra-val off."
         )
-    n_val = min(len(episodes) - 1, max(1, round(val_fraction * len(episodes))))
-    order = [int(e) for e in np.random.default_rng(seed).permutation(episodes)]
-    return sorted(order[n_val:]), sorted(order[:n_val])
+    return episode_split(episodes, val_fraction, seed)  # the held-out share validates
 
 
 def fit_on_validation(
