@@ -239,3 +239,48 @@ def test_a_finished_imitation_run_takes_a_fine_tune_on_resume(recipe, tmp_path, 
 def summary_stage(cfg) -> dict:
     """The recorded fine-tune stage of the module's recipe run (its model, to validate)."""
     return json.loads((cfg.out / "recipe.json").read_text())["stages"]["model-rl"]
+
+
+def test_a_finished_run_takes_the_switch_margins_on_resume(recipe, tmp_path):
+    import shutil
+
+    from visavoid.fumebot.policy import CNNPolicy
+    from visavoid.robot.fumebot_keys import fumebot_config
+
+    cfg, summary = recipe
+    out = tmp_path / "copy"
+    shutil.copytree(cfg.out, out)
+    again = train_pilot.run(replace(cfg, out=out, resume=True, margins="1"))
+    doc = json.loads((out / "recipe.json").read_text())
+    m = doc["stages"]["margins"]
+    assert doc["order"][-1] == "margins" and m["tried"] == [1.0]
+    assert m["scores"]["0"] == summary["validation"][summary["chosen"]]  # the pilot as kept
+    # margin 1 is never beaten: the first key stays pressed, the trials drove with it
+    assert m["scores"]["1"]["switch_rate_hz"] == 0 and m["scores"]["1"]["trials"] == 1
+    chosen = m["chosen"]
+    assert again["switch_margin"] == chosen
+    policy = CNNPolicy(fumebot_config(), out / "pilot")
+    assert policy.config.switch_margin == chosen and policy.threshold == 0
+    assert "Switch margins on the kept pilot" in (out / "recipe.md").read_text()
+    with pytest.raises(ConfigError, match="--margins 1"):
+        train_pilot.run(replace(cfg, out=out, resume=True, margins="0.2"))
+    for bad in ("0", "x", "1.5"):
+        with pytest.raises(ConfigError, match="switch margin"):
+            train_pilot.run(replace(cfg, out=tmp_path / "bad", margins=bad))
+
+
+def test_the_margin_completing_most_is_chosen_ties_the_fewer_switches(monkeypatch):
+    made = {  # margin -> (completed, switches/s) the validation trials would give
+        0.1: (5, 2.0), 0.2: (7, 1.5), 0.3: (7, 1.2), 0.4: (3, 0.1)}  # fmt: skip
+
+    def fake(cfg, tests, model, label, options=None):
+        done, rate = made[options["switch_margin"]]
+        return {"completed": done, "switch_rate_hz": rate, "trials": 10}
+
+    monkeypatch.setattr(train_pilot, "_validate", fake)
+    plain = {"completed": 6, "switch_rate_hz": 3.0, "trials": 10}
+    found = train_pilot._choose_margin(train_pilot.Config(), ["gate"], "m", plain, list(made))
+    assert found["chosen"] == 0.3 and set(found["scores"]) == {"0", "0.1", "0.2", "0.3", "0.4"}
+    made.update({0.2: (6, 3.0), 0.3: (6, 3.0)})  # ties with none all through: no margin
+    again = train_pilot._choose_margin(train_pilot.Config(), ["gate"], "m", plain, list(made))
+    assert again["chosen"] == 0.0

@@ -89,6 +89,36 @@ def test_an_uncertain_prediction_is_rejected_and_the_robot_stops(model):
     assert policy.info["mode"] == "rejected"
 
 
+def test_the_switch_margin_keeps_the_key_until_another_beats_it_by_the_margin(model):
+    def keys(margin, said):
+        policy = make_policy("cnn", fumebot_config(), model=str(model), threshold=0.0,
+                             switch_margin=margin)  # fmt: skip
+        pressed = []
+        for scores in said:
+            policy.pilot.outputs_of_inputs = lambda x, s=scores: (np.array([s], np.float32), {})
+            policy.act(Observation(0.0, {"front": _frame(40)}))
+            pressed.append(policy.info["key"])
+        return pressed
+
+    said = [[0.45, 0.1, 0.45 - 0.01], [0.40, 0.1, 0.50], [0.30, 0.1, 0.60], [0.62, 0.1, 0.28]]
+    # without the margin the highest score wins every frame: a weave
+    assert keys(0.0, said) == ["W+A", "W+D", "W+D", "W+A"]
+    # with 0.25: W+D beats the pressed W+A by 0.10, then by 0.30 (it switches); W+A then
+    # beats W+D by 0.34
+    assert keys(0.25, said) == ["W+A", "W+A", "W+D", "W+A"]
+    assert keys(1.0, said) == ["W+A"] * 4  # never beaten by the whole scale: never switches
+    # the rejection rule still reads the highest score, and a rejected frame keeps nothing
+    policy = make_policy("cnn", fumebot_config(), model=str(model), threshold=0.7,
+                         switch_margin=0.5)  # fmt: skip
+    for scores, key in (([0.8, 0.1, 0.1], "W+A"), ([0.3, 0.05, 0.65], None),
+                        ([0.2, 0.1, 0.7], "W+D")):  # fmt: skip
+        policy.pilot.outputs_of_inputs = lambda x, s=scores: (np.array([s], np.float32), {})
+        policy.act(Observation(0.0, {"front": _frame(40)}))
+        assert policy.info["key"] == key
+    with pytest.raises(ValueError, match="switch_margin"):
+        make_policy("cnn", fumebot_config(), model=str(model), switch_margin=1.5)
+
+
 def test_reset_forgets_the_past_frames(model):
     policy = make_policy("cnn", fumebot_config(), model=str(model), threshold=0.0)
     for _ in range(5):

@@ -31,6 +31,13 @@ when run on two threads (`--check --threads 2`) carries a `"tolerance"` in the J
 `TOLERANCES`: only `train/nnoa`'s per-epoch MSEs); the others must match bit for bit
 (`"tolerance": null`). Camera images feed most cases, so the numbers are those of the
 renderer named in `recorded_with` (Mesa llvmpipe through `MUJOCO_GL=egl`).
+
+Bit for bit holds on the CPU the file was recorded on (`recorded_with.cpu`, torch's CPU
+capability: OpenCV, BLAS and torch take other SIMD paths on another and round floats
+differently; an AVX-512 machine moved every float array, and no trial result). On a CPU
+with another capability the check is the portable one (`PORTABLE`): float arrays by shape
+and dtype, floats within 1e-4 relative, everything else (trial results, counts, integer
+arrays, flags) still exactly; it says so, and recording on that CPU makes it bit for bit.
 """
 
 from __future__ import annotations
@@ -69,6 +76,19 @@ TOLERANCES: dict[str, dict] = {
         "outputs and predictions stayed bit-identical",
     },
 }
+
+
+#: the comparison on a CPU other than the recording's: float arrays by shape and dtype (their
+#: hashes and sums move with the SIMD rounding), floats within `rtol`
+PORTABLE = {"rtol": 1e-4, "atol": 1e-9, "float_arrays": "shape"}
+
+
+def cpu() -> str:
+    """The CPU's SIMD capability as torch reports it ("AVX512", "AVX2", ...): the floats of
+    OpenCV, BLAS and torch round by it."""
+    import torch
+
+    return str(torch.backends.cpu.get_cpu_capability())
 
 
 # ------------------------------------------------------------------------------ records
@@ -544,13 +564,24 @@ def differences(expected, actual, tolerance: dict | None = None, path: str = "")
 
     Floats under `tolerance["fields"]` (all floats when it names none) count as equal
     within `tolerance["atol"] + tolerance["rtol"] * |expected|`; everything else (hashes,
-    counts, flags, names, other floats) must be equal.
+    counts, flags, names, other floats) must be equal. With `"float_arrays": "shape"` (the
+    `PORTABLE` comparison) a float array's record is compared by shape and dtype only.
 
     >>> differences({"a": [1.0, 2.0], "n": 3}, {"a": [1.0, 2.5], "n": 4})
     ['a[1]: expected 2.0, got 2.5', 'n: expected 3, got 4']
     >>> differences({"loss": 1.0}, {"loss": 1.0 + 1e-9}, {"rtol": 1e-6, "fields": ["loss"]})
     []
     """
+    if (
+        tolerance
+        and tolerance.get("float_arrays") == "shape"
+        and _is_array_record(expected)
+        and _is_array_record(actual)
+        and np.dtype(expected["dtype"]).kind in "fc"
+    ):
+        expected, actual = (
+            {k: r[k] for k in ("shape", "dtype")} for r in (expected, actual)
+        )  # the SIMD rounding moves the bytes and the sum
     if isinstance(expected, dict) and isinstance(actual, dict):
         out = []
         for key in sorted(set(expected) | set(actual)):
@@ -579,6 +610,32 @@ def differences(expected, actual, tolerance: dict | None = None, path: str = "")
         bound = {k: tolerance[k] for k in ("rtol", "atol") if k in tolerance}
         return [f"{path}: expected {e!r}, got {a!r} (beyond the tolerance {bound})"]
     return [f"{path}: expected {_short(expected)}, got {_short(actual)}"]
+
+
+def _is_array_record(v) -> bool:
+    return isinstance(v, dict) and set(v) == {"shape", "dtype", "sha256", "sum"}
+
+
+def comparison(golden: dict, name: str) -> dict | None:
+    """How case `name` of the golden document is compared on this machine: its own
+    tolerance on the CPU it was recorded on, else `PORTABLE` (the looser of the two)."""
+    own = golden["cases"][name]["tolerance"]
+    if golden["recorded_with"].get("cpu") == cpu():
+        return own
+    return {**PORTABLE, "rtol": max(PORTABLE["rtol"], (own or {}).get("rtol", 0.0))}
+
+
+def cpu_note(golden: dict) -> str | None:
+    """A line saying the check is the portable one, or None when it is bit for bit."""
+    recorded, now = golden["recorded_with"].get("cpu"), cpu()
+    if recorded == now:
+        return None
+    return (
+        f"golden.json was recorded on a CPU with {recorded or 'an unrecorded capability'}, "
+        f"this one has {now}: float arrays compared by shape, floats within "
+        f"{PORTABLE['rtol']:g} relative, the rest exactly; `{RECORD_COMMAND}` on this CPU "
+        f"records the numbers bit for bit"
+    )
 
 
 def _tolerated(path: str, tolerance: dict | None) -> bool:
@@ -640,6 +697,7 @@ def golden_document(cases: dict[str, dict], n_threads: int) -> dict:
             "torch": torch.__version__,
             "mujoco": mujoco.__version__,
             "renderer": renderer(),
+            "cpu": cpu(),
         },
         "cases": {
             name: {"tolerance": TOLERANCES.get(name), "values": values}
@@ -660,6 +718,9 @@ def main(argv=None) -> int:
     document = golden_document(cases, args.threads)
     if args.check:
         golden = json.loads(args.out.read_text())
+        note = cpu_note(golden)
+        if note:
+            print(note)
         bad = 0
         for name in sorted(set(golden["cases"]) | set(cases)):
             if name not in cases or name not in golden["cases"]:
@@ -667,7 +728,7 @@ def main(argv=None) -> int:
                 bad += 1
                 continue
             entry = golden["cases"][name]
-            for line in differences(entry["values"], cases[name], entry["tolerance"]):
+            for line in differences(entry["values"], cases[name], comparison(golden, name)):
                 print(f"{name}: {line}")
                 bad += 1
         print(f"{bad} difference(s)")

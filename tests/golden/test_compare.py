@@ -39,3 +39,28 @@ def test_arrays_are_recorded_by_hash_and_sum():
     assert rec["shape"] == [2, 3] and rec["dtype"] == "<f4" and rec["sum"] == 15.0
     assert array(a.copy())["sha256"] == rec["sha256"] != array(a.astype(np.float64))["sha256"]
     assert plain({"x": (np.int8(1), np.bool_(True)), 2: a})["2"] == rec
+
+
+def test_on_another_cpu_float_arrays_count_by_shape_and_the_rest_still_exactly(monkeypatch):
+    from tests.golden import record
+
+    w = np.linspace(0, 1, 6, dtype=np.float32)
+    golden = {"weights": array(w), "keys": array(np.array([0, 1, 2], np.int8)), "steps": 30,
+              "loss": 0.5, "pose": [1.0, 2.0]}  # fmt: skip
+    rounded = {**golden, "weights": array(w + np.float32(1e-7)), "loss": 0.5 + 1e-6}
+    assert differences(golden, rounded) != []  # bit for bit: the rounding shows
+    assert differences(golden, rounded, record.PORTABLE) == []
+    changed = {**rounded, "keys": array(np.array([0, 1, 1], np.int8)), "steps": 31,
+               "weights": array(w[:5]), "pose": [1.0, 2.1]}  # fmt: skip
+    found = differences(golden, changed, record.PORTABLE)
+    assert [f.split(":")[0] for f in found] == [
+        "keys.sha256", "keys.sum", "pose[1]", "steps", "weights.shape[0]"]  # fmt: skip
+    # which comparison a case gets: its own on the recording's CPU, the portable one elsewhere
+    doc = {"recorded_with": {"cpu": "AVX2"},
+           "cases": {"c": {"tolerance": None}, "t": {"tolerance": {"rtol": 1e-3}}}}  # fmt: skip
+    monkeypatch.setattr(record, "cpu", lambda: "AVX2")
+    assert record.comparison(doc, "c") is None and record.cpu_note(doc) is None
+    monkeypatch.setattr(record, "cpu", lambda: "AVX512")
+    assert record.comparison(doc, "c") == record.PORTABLE
+    assert record.comparison(doc, "t")["rtol"] == 1e-3  # the looser of the two
+    assert "AVX2" in record.cpu_note(doc) and "AVX512" in record.cpu_note(doc)

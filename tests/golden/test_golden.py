@@ -16,6 +16,11 @@ The numbers depend on the machine's renderer (camera images feed most cases): th
 recorded with the `recorded_with.renderer` of the file (Mesa llvmpipe, `MUJOCO_GL=egl`), and a
 failure message says when this run's renderer is another.
 
+They depend on the CPU too (OpenCV, BLAS and torch round by their SIMD paths): bit for bit
+on the CPU capability it was recorded on (`recorded_with.cpu`), on another the portable
+comparison (`record.PORTABLE`: float arrays by shape, floats within 1e-4 relative, trial
+results, counts and integer arrays exactly).
+
 After an intended change of numbers, re-record (and say why in the commit):
 
     cd /work/main && MUJOCO_GL=egl .venv/bin/python -m tests.golden.record
@@ -67,7 +72,7 @@ def test_case_gives_the_golden_numbers(case, computed):
     if case not in computed:
         pytest.fail(f"{case}: recorded in golden.json but not computed any more")
     entry = GOLDEN["cases"][case]
-    diffs = record.differences(entry["values"], computed[case], entry["tolerance"])
+    diffs = record.differences(entry["values"], computed[case], record.comparison(GOLDEN, case))
     if diffs:
         shown = "\n  ".join(diffs[:20]) + (
             f"\n  ... {len(diffs) - 20} more" if len(diffs) > 20 else ""
@@ -78,4 +83,6 @@ def test_case_gives_the_golden_numbers(case, computed):
             if recorded == now
             else f"\n(recorded with renderer {recorded!r}; this run has {now!r})"
         )
+        cpu = record.cpu_note(GOLDEN)
+        note += f"\n({cpu})" if cpu else ""
         pytest.fail(f"{case}: {len(diffs)} field(s) differ from golden.json:\n  {shown}{note}")

@@ -13,6 +13,10 @@
    courses: progress to the goal, a cost for contact and for key switches; the network,
    input and runtime stay the CNN pilot's). The fine-tuned pilot replaces the imitation one
    only if it completes more validation trials.
+5. **The key hysteresis** (`--margins`): the kept pilot drives the validation trials again
+   with each switch margin (the key pressed stays until another beats it by the margin),
+   and the margin completing most (ties: the fewer key switches a second; 0, none, is the
+   pilot as kept) goes into its policy config.
 
 The chosen pilot is written to `OUT/pilot` (a `train cnn` model with its policy config:
 rejection off), ready for `visavoid evaluate --policies OUT/pilot`, the benchmark, the robot
@@ -102,6 +106,12 @@ class Config:
         0, "frames of reinforcement-learning fine-tune (PPO) after the rounds (0: none)"
     )
     rl_lr: float = opt(1e-5, "the fine-tune's learning rate")
+    margins: str = opt(
+        "",
+        "key switch margins to try on the kept pilot, comma-separated (the key pressed stays "
+        "until another's score beats it by the margin); the one completing most validation "
+        "trials (ties: the fewest switches/s; 0: none) goes into its policy config",
+    )
     val_trials: int = opt(2, "validation trials per test (world seeds from 54,000)")
     seconds: float = opt(60.0, "longest drive and trial, simulated s")
     world_seed: int = world_seed_opt(
@@ -144,6 +154,7 @@ def _check(cfg: Config) -> None:
             f"in the development range {TRAIN_SEEDS.start}-{TRAIN_SEEDS.stop - 1}; validation "
             f"and test seeds stay unseen by training."
         )
+    parse_margins(cfg.margins)
     if cfg.rl_steps:
         from visavoid.fumebot.rl import require_sb3
 
@@ -154,6 +165,30 @@ def _check(cfg: Config) -> None:
         )
     if cfg.resume and not (cfg.out / "recipe.json").is_file():
         raise ConfigError(f"--resume: {cfg.out} holds no recipe.json to go on with.")
+
+
+def parse_margins(text: str) -> list[float]:
+    """The `--margins` list: switch margins in (0, 1], each once, in order.
+
+    >>> parse_margins("0.1, 0.2"), parse_margins("")
+    ([0.1, 0.2], [])
+    """
+    out: list[float] = []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        try:
+            m = float(part)
+        except ValueError:
+            m = float("nan")
+        if not 0 < m <= 1:
+            raise ConfigError(
+                f"--margins: {part!r} is not a switch margin; give numbers in (0, 1], "
+                f"comma-separated, like 0.1,0.2,0.3 (0, no hysteresis, is always compared)."
+            )
+        if m not in out:
+            out.append(m)
+    return out
 
 
 class _Recipe:
@@ -198,9 +233,11 @@ class _Recipe:
 
 
 def _options(cfg: Config) -> dict:
-    """The options a resumed run must share with the stopped one. The fine-tune's may
-    differ: `--resume --rl-steps N` adds a fine-tune to a finished imitation run."""
-    skip = {"out", "resume", "progress", "workers", "ray", "threads", "rl_steps", "rl_lr"}
+    """The options a resumed run must share with the stopped one. The fine-tune's and the
+    margins' may differ: `--resume --rl-steps N` adds a fine-tune to a finished imitation
+    run, `--resume --margins 0.1,0.2` the hysteresis."""
+    skip = {"out", "resume", "progress", "workers", "ray", "threads", "rl_steps", "rl_lr",
+            "margins"}  # fmt: skip
     return {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(cfg).items()
             if k not in skip}  # fmt: skip
 
@@ -329,10 +366,26 @@ def _run_recipe(cfg: Config) -> dict:
         if _better(scores["rl"], scores[best]):
             best = "rl"
     chosen = driven(best)
+    margin = 0.0
+    margins = parse_margins(cfg.margins)
+    if margins:
+        done = recipe.doc["stages"].get("margins")
+        if done is not None and (done["tried"] != margins or done["pilot"] != chosen):
+            raise ConfigError(
+                f"--resume: the run at {cfg.out} tried --margins "
+                f"{','.join(f'{m:g}' for m in done['tried'])} on {done['pilot']}; give "
+                f"those, or another --out."
+            )
+        found = recipe.stage(
+            "margins", lambda: _choose_margin(cfg, tests, chosen, scores[best], margins)
+        )
+        margin = found["chosen"]
     pilot = out / "pilot"
     for suffix in (".json", ".npz", ".policy.json", ".report.json"):
         if Path(chosen + suffix).is_file():
             shutil.copyfile(chosen + suffix, str(pilot) + suffix)
+    if margin:
+        _configure(pilot, switch_margin=margin)
     summary = {
         "pilot": str(pilot),
         "chosen": best,
@@ -340,6 +393,7 @@ def _run_recipe(cfg: Config) -> dict:
         "imitation": imitation,
         "rounds_stopped": stopped,
         "validation": {k: v for k, v in scores.items()},
+        "switch_margin": margin,
         "validation_seeds": [VALIDATION_COURSE_SEED, VALIDATION_COURSE_SEED + cfg.val_trials - 1],
         "tests": tests,
         "seconds": round(time.perf_counter() - t0, 1),
@@ -348,29 +402,48 @@ def _run_recipe(cfg: Config) -> dict:
     recipe.save()
     (out / "recipe.md").write_text(_markdown(recipe.doc) + "\n")
     _plot(out / "recipe.png", scores, best)
+    kept = recipe.doc["stages"]["margins"]["scores"][f"{margin:g}"] if margin else scores[best]
     print(
-        f"train-pilot: {best} kept ({scores[best]['completed']}/{scores[best]['trials']} "
-        f"validation trials completed, {scores[best]['switch_rate_hz']:.2f} key switches/s); "
-        f"{stopped}; pilot at {pilot}"
+        f"train-pilot: {best} kept"
+        + (f" with switch margin {margin:g}" if margin else "")
+        + f" ({kept['completed']}/{kept['trials']} validation trials completed, "
+        f"{kept['switch_rate_hz']:.2f} key switches/s); {stopped}; pilot at {pilot}"
     )
     return summary
 
 
-def _configure(model: Path) -> None:
-    """Save the pilot's policy config: rejection off (every closed-loop figure drives so)."""
+def _configure(model: Path, switch_margin: float = 0.0) -> None:
+    """Save the pilot's policy config: rejection off (every closed-loop figure drives so),
+    the key hysteresis `switch_margin`."""
     from visavoid.fumebot.policy import CNNPolicyConfig
     from visavoid.policies import save_policy_config
 
-    save_policy_config(model, "cnn", CNNPolicyConfig(threshold=0.0))
+    save_policy_config(model, "cnn", CNNPolicyConfig(threshold=0.0, switch_margin=switch_margin))
 
 
-def _validate(cfg: Config, tests: list[str], model: str, label: str) -> dict:
-    """The pilot at `model` on every test, `--val-trials` validation world seeds each."""
+def _choose_margin(cfg: Config, tests: list[str], model: str, plain: dict,
+                   margins: list[float]) -> dict:  # fmt: skip
+    """The validation trials of the pilot at `model` with each switch margin; `plain` is its
+    record without one. The margin completing most is chosen (ties: the fewer key switches a
+    second, then the smaller margin)."""
+    scores = {"0": plain}
+    for m in margins:
+        scores[f"{m:g}"] = _validate(cfg, tests, model, f"margin {m:g}", {"switch_margin": m})
+    order = sorted(scores, key=lambda k: (-scores[k]["completed"],
+                                          scores[k]["switch_rate_hz"], float(k)))  # fmt: skip
+    return {"pilot": model, "tried": margins, "scores": scores, "chosen": float(order[0])}
+
+
+def _validate(cfg: Config, tests: list[str], model: str, label: str,
+              options: dict | None = None) -> dict:  # fmt: skip
+    """The pilot at `model` on every test, `--val-trials` validation world seeds each (its
+    saved policy config, `options` on top)."""
     from visavoid.evaluation.course_trials import CourseTrialSpec, run_course_trials
 
     specs = [
         CourseTrialSpec(policy="cnn", test=test, world_seed=VALIDATION_COURSE_SEED + i,
-                        seed=cfg.seed + i, seconds=cfg.seconds, policy_options={"model": model},
+                        seed=cfg.seed + i, seconds=cfg.seconds,
+                        policy_options={"model": model, **(options or {})},
                         label=label)
         for test in tests
         for i in range(cfg.val_trials)
@@ -487,6 +560,14 @@ def _markdown(doc: dict) -> str:
             f"| {name} | {v['completed']}/{v['trials']} | {v['collided']} "
             f"({v['unseen_collisions']}) | {v['switch_rate_hz']:.2f} |"
         )
+    if "margins" in doc["stages"]:
+        m = doc["stages"]["margins"]
+        lines += ["", f"Switch margins on the kept pilot (chosen: {m['chosen']:g}):", "",
+                  "| margin | completed | collisions (out of view) | key switches / s |",
+                  "|---|---|---|---|"]  # fmt: skip
+        for k, v in m["scores"].items():
+            lines.append(f"| {k} | {v['completed']}/{v['trials']} | {v['collided']} "
+                         f"({v['unseen_collisions']}) | {v['switch_rate_hz']:.2f} |")  # fmt: skip
     lines += [
         "",
         "| data | drives | frames | keys W+A / W / W+D | outcomes |",

@@ -141,9 +141,14 @@ class CNNPolicyConfig:
         goal_m: for a goal model: the goal from the robot's pose at the episode's start,
             (forward, left) m (the course trials and drives set it from the course; on a
             real robot, where it should drive to). Other models ignore it.
+        switch_margin: hysteresis of the keys: the key pressed at the previous frame stays
+            pressed unless another key's score beats it by at least this much (0: the
+            highest score always wins). Damps the weave between W+A and W+D; `train-pilot
+            --margins` chooses it on validation trials.
     """
 
     threshold: Annotated[float, Field(ge=0, le=1)] = 0.5
+    switch_margin: Annotated[float, Field(ge=0, le=1)] = 0.0
     int8: bool = False
     runtime: Literal["torch", "onnx"] = "torch"
     camera: str | None = None
@@ -268,7 +273,11 @@ class CNNPolicy:
         scores, heads = self.pilot.outputs_of_inputs(x)
         scores = scores[0]
         best = int(scores.argmax())
-        key = KEYS[best] if scores[best] >= self.threshold else None
+        chosen = best
+        prev = self._prev_key
+        if prev is not None and scores[best] - scores[prev] < self.config.switch_margin:
+            chosen = prev  # hysteresis: not beaten by the margin, the key stays
+        key = KEYS[chosen] if scores[best] >= self.threshold else None
         self._view, self._reasons = None, []
         if self.memory is not None:
             self.memory.add(heads["rays"][0])
