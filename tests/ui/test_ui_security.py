@@ -29,6 +29,7 @@ from tests.ui.test_ui import (  # noqa: F401
 
 from visavoid.robot.link import encode_frame, free_address
 from visavoid.ui import UISession, UISettings
+from visavoid.ui.session import KEYS_HOLD_S
 
 ORIGIN = "http://127.0.0.1:8000"  #: the UI's own origin in the TestClient's requests
 REPRO = '{"notify_command":["sh","-c","id > PWNED"],"thresholds":{"sim_t_s":0}}'
@@ -285,17 +286,28 @@ def test_held_keys_expire_without_a_heartbeat(agent, tmp_path):  # noqa: F811
         assert _wait(lambda: session.status()["frames"] > 0, 30), "no frames from the agent"
         client = _client(session)
         t_first = time.time()
+        sent = []  # when each beat's POST set off
         while time.time() < t_first + 1.2:  # the page's heartbeat: W again every 150 ms
+            sent.append(time.time())
             assert client.post("/api/keys", json={"keys": "W"}, headers=AUTH).status_code == 200
             t_last = time.time()
             time.sleep(0.15)
+        expired = session.status()["keys_expired"]
         assert session.keys == "W" and acks.moving_after(t_last - 0.5)  # it kept driving
-        assert acks.first_stop_after(t_first + 0.15) is None  # not stopped while it beats
+        # not stopped while it beats: a stop before the last beat is one the page earned by
+        # going quiet for KEYS_HOLD_S (a loaded machine can stretch a beat that long)
+        seen = list(acks.seen)
+        moving = min(at for at, v in seen if at > t_first and v > 0)  # W obeyed from here
+        stops = [at for at, v in seen if moving < at < sent[-1] and v == 0]
+        for stop in stops:
+            quiet = stop - max(t for t in sent if t < stop)
+            assert quiet > KEYS_HOLD_S - 0.02, f"stopped {quiet:.3f} s after a beat"
+        assert expired > 0 or not stops  # and every stop between beats was an expiry
         # then nothing: the robot stops within 0.6 s of the last POST, and stays stopped
         assert _wait(lambda: acks.first_stop_after(t_last) is not None, 3), "never stopped"
         stopped = acks.first_stop_after(t_last) - t_last
         assert 0.4 < stopped < 0.6, stopped
-        assert session.keys == "" and session.status()["keys_expired"] == 1
+        assert session.keys == "" and session.status()["keys_expired"] == expired + 1
         time.sleep(0.5)
         assert not acks.moving_after(t_last + 0.6)
     finally:
