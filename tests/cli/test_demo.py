@@ -180,6 +180,15 @@ def test_demo_runs_the_fumebot_cnn_pipeline(tiny_demo):
                                                           n == "r0"))  # fmt: skip
     assert c["models"]["pilot"]["stage"] == ("cnn" if r["chosen"] == "r0" else "cnn-r1")
     assert all(VALIDATION_SEEDS.start <= w < VALIDATION_SEEDS.stop for w in r["validation_seeds"])
+    # the key hysteresis tried on the kept pilot, on the same validation trials
+    margins = json.loads((root / "recipe.json").read_text())["stages"]["margins"]
+    assert set(margins["scores"]) == {"0", "0.1", "0.2", "0.3", "0.5"}
+    assert r["switch_margin"] == margins["chosen"]
+    from visavoid.fumebot.policy import CNNPolicy
+    from visavoid.robot.fumebot_keys import fumebot_config
+
+    pilot = CNNPolicy(fumebot_config(), c["models"]["pilot"]["model"])
+    assert pilot.config.switch_margin == r["switch_margin"] and pilot.threshold == 0
     # the corridor tests: every pilot on the same unseen world seeds
     saved = json.loads(Path(c["results"]).read_text())
     assert saved["courses"] == c["courses"]

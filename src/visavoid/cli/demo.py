@@ -91,6 +91,9 @@ CNN_TESTS = "corridor-a,corridor-b,corridor-c"
 CNN_PATIENCE = 2
 #: validation trials per corridor test for each test trial (validation chooses the round)
 CNN_VAL_TRIALS = 2
+#: key hysteresis margins the recipe tries on its kept pilot (validation keeps one or none;
+#: at this scale 0.2 completed 9 of 12 validation trials against 8 without, fumebot-pilot-notes)
+CNN_MARGINS = "0.1,0.2,0.3,0.5"
 CNN_REPORT = ("train_frames", "val_frames", "test_frames", "epochs", "chosen_epoch",
               "seconds", "val_accuracy", "test_accuracy", "test_balanced_accuracy",
               "test_accuracy_repeat_previous_key", "test_accuracy_always_w",
@@ -509,6 +512,7 @@ def _cnn(cfg: Config) -> dict:
         patience=CNN_PATIENCE, round_episodes=per_test, epochs=cfg.cnn_epochs,
         randomize=False, rl_steps=0, val_trials=CNN_VAL_TRIALS * cfg.cnn_trials,
         choose_epoch="drives",  # the demo's scale was chosen so; one validation a stage
+        margins=CNN_MARGINS,
         seconds=cfg.cnn_seconds,
         seed=cfg.seed, workers=cfg.workers, progress=cfg.progress, **CNN_TRAIN,
     )  # fmt: skip
@@ -545,7 +549,14 @@ def _cnn(cfg: Config) -> dict:
         "models": models,
         "recipe": {
             k: recipe[k]
-            for k in ("chosen", "chosen_by", "rounds_stopped", "validation", "validation_seeds")
+            for k in (
+                "chosen",
+                "chosen_by",
+                "rounds_stopped",
+                "validation",
+                "validation_seeds",
+                "switch_margin",
+            )
         },
         "recipe_md": str(cfg.out / "pilot" / "recipe.md"),
         "courses": done["courses"],
@@ -577,6 +588,10 @@ def _cnn_markdown(c: dict) -> list[str]:
             f"{v['switch_rate_hz']:.2f} |"
             for name, v in r["validation"].items()
         ),
+        "",
+        f"The key hysteresis (the key pressed stays until another's score beats it by the "
+        f"margin), margins {CNN_MARGINS} tried on the same validation trials: "
+        + (f"margin {r['switch_margin']:g} kept." if r.get("switch_margin") else "none kept."),
         "",
         f"Drives of `{CNN_COURSE}` at 20 fps (a, b and c in turn):",
         "",
