@@ -108,6 +108,7 @@ def test_the_recipe_runs_every_stage_on_its_seeds_and_keeps_the_best(recipe):
     assert f"Kept: **{best}**" in md and "| r1 |" in md and "| rl |" in md
     timed = json.loads((cfg.out / "recipe.json").read_text())["seconds"]
     assert "Time: data " in md and set(timed) == set(stages)  # how long each stage took
+    assert summary["stage_seconds"] == round(sum(timed.values()), 1)
     assert (cfg.out / "recipe.png").stat().st_size > 5_000
 
 
@@ -161,6 +162,9 @@ def test_a_resumed_recipe_reruns_only_what_is_missing(recipe, tmp_path, monkeypa
     monkeypatch.setattr(train, "run", no)
     again = train_pilot.run(replace(cfg, out=out, resume=True))
     assert again["validation"] == summary["validation"] and again["chosen"] == summary["chosen"]
+    # the resumed run validated one stage; the stages' time counts the first run's too
+    timed = json.loads((out / "recipe.json").read_text())["seconds"]
+    assert again["stage_seconds"] == round(sum(timed.values()), 1) > again["seconds"]
     with pytest.raises(ConfigError, match="--epochs 1"):
         train_pilot.run(replace(cfg, out=out, resume=True, epochs=2))
 

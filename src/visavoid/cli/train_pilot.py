@@ -396,7 +396,9 @@ def _run_recipe(cfg: Config) -> dict:
         "switch_margin": margin,
         "validation_seeds": [VALIDATION_COURSE_SEED, VALIDATION_COURSE_SEED + cfg.val_trials - 1],
         "tests": tests,
-        "seconds": round(time.perf_counter() - t0, 1),
+        "seconds": round(time.perf_counter() - t0, 1),  # this invocation's
+        # every stage's, over the resumed runs too
+        "stage_seconds": round(sum(recipe.doc.get("seconds", {}).values()), 1),
     }
     recipe.doc["summary"] = summary
     recipe.save()
