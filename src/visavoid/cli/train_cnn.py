@@ -62,21 +62,16 @@ def run(cfg) -> dict:
         fit_on_validation,
     )
     from visavoid.fumebot.metrics import (
-        accuracy,
         balanced_accuracy,
         confusion_matrix,
         head_errors,
         median_samples_per_s,
         plot_accuracy_history,
-        previous_key_accuracy,
         quantized_accuracies,
-        reference_scores,
-        switch_scores,
     )
     from visavoid.fumebot.samples import (
         class_counts,
         concat_samples,
-        frames_from_switch,
         load_key_samples,
         undersample,
     )
@@ -261,23 +256,16 @@ def run(cfg) -> dict:
         "chosen_epoch": chosen,
         "chosen_by": CHOSEN_BY[chosen_by],
         "val_accuracy": _round4(chosen_record.get("val_accuracy")),
-        "test_accuracy": round(accuracy(test_keys, predicted), 4),
         "test_balanced_accuracy": round(balanced_accuracy(test_keys, predicted), 4),
-        # the reference an action-memory model must beat: press the key pressed before
-        "test_accuracy_repeat_previous_key": round(previous_key_accuracy(test, idx), 4),
         "confusion": confusion_matrix(test_keys, predicted).tolist(),
+        # held-out episodes: where the errors are, by the key switches too
+        **held_out_scores(test, predicted, idx, by_switches=test_idx is None),
     }
-    references = reference_scores(test, predicted, idx)
-    references.pop("accuracy_repeat_previous_key")  # in the report already, as above
-    report.update({f"test_{k}": _round4(v) for k, v in references.items()})
     report["notes"] = [
         NOTES[chosen_by],
         "test_accuracy_key_switches*: over the test frames whose key differs from the "
         "previous frame's; repeating the previous key scores 0 there by construction",
     ]
-    if test_idx is None:  # held-out episodes: where the errors are, by the key switches
-        scores = switch_scores(frames_from_switch(test), test_keys, predicted)
-        report.update({f"test_{k}": _round4(v) for k, v in scores.items()})
     for name, weight, target in (
         ("side", model.side_weight, test.side),
         ("rays", model.ray_weight, test.rays),
@@ -490,6 +478,30 @@ def _check_same_data(out, meta: dict) -> None:
             f"without --resume (a run saved before there were validation drives goes on "
             f"only with --val-fraction 0)."
         )
+
+
+def held_out_scores(test, predicted, idx, by_switches: bool = True) -> dict:
+    """The `test_*` key scores of a report: the accuracy of `predicted` on the frames `idx`
+    of `test`, beside the references (repeating the previous key: what an action-memory
+    model must beat; always W), and with `by_switches` the accuracy around the operator's
+    key switches (`idx` must then be every frame of whole episodes)."""
+    from visavoid.fumebot.metrics import (
+        accuracy,
+        previous_key_accuracy,
+        reference_scores,
+        switch_scores,
+    )
+    from visavoid.fumebot.samples import frames_from_switch
+
+    keys = test.key[idx]
+    scores = {
+        "accuracy": accuracy(keys, predicted),
+        **reference_scores(test, predicted, idx),
+        "accuracy_repeat_previous_key": previous_key_accuracy(test, idx),
+    }
+    if by_switches:
+        scores.update(switch_scores(frames_from_switch(test), keys, predicted))
+    return {f"test_{k}": _round4(v) for k, v in scores.items()}
 
 
 def _round4(value: float | None) -> float | None:

@@ -320,12 +320,7 @@ def _run_recipe(cfg: Config) -> dict:
                             lambda: _validate_epochs(cfg, tests, model, name, epochs))  # fmt: skip
 
     def driven(name: str) -> str:
-        """The model stage `name` stands for: its validation's chosen epoch, if any."""
-        return (
-            recipe.doc["stages"]
-            .get(f"validation-{name}", {})
-            .get("model", recipe.doc["stages"][f"model-{name}"]["model"])
-        )
+        return _stage_model(recipe.doc, name)
 
     by_trials = cfg.epochs if cfg.choose_epoch == "trials" else None
 
@@ -486,14 +481,9 @@ def _epoch_report(path: str, epoch: int) -> None:
     cnn` reports the epoch it keeps (what the benchmark's offline row reads)."""
     import numpy as np
 
+    from visavoid.cli.train_cnn import held_out_scores
     from visavoid.fumebot.cnn import CNNPilot
-    from visavoid.fumebot.metrics import (
-        accuracy,
-        previous_key_accuracy,
-        reference_scores,
-        switch_scores,
-    )
-    from visavoid.fumebot.samples import frames_from_switch, load_key_samples
+    from visavoid.fumebot.samples import load_key_samples
 
     model = CNNPilot.load(path)
     meta = model.meta_
@@ -506,13 +496,16 @@ def _epoch_report(path: str, epoch: int) -> None:
         "test_frames": len(test),
         "chosen_epoch": epoch,
         "chosen_by": "the validation trials completed (train-pilot --choose-epoch trials)",
-        "test_accuracy": round(accuracy(test.key, predicted), 4),
-        "test_accuracy_repeat_previous_key": round(previous_key_accuracy(test, idx), 4),
+        **held_out_scores(test, predicted, idx),
     }
-    switches = switch_scores(frames_from_switch(test), test.key, predicted)
-    for k, v in {**reference_scores(test, predicted, idx), **switches}.items():
-        report.setdefault(f"test_{k}", None if v is None else round(float(v), 4))
     Path(f"{path}.report.json").write_text(json.dumps(report, indent=1) + "\n")
+
+
+def _stage_model(doc: dict, name: str) -> str:
+    """The model stage `name` of the recipe record `doc` stands for: the epoch its
+    validation chose (`--choose-epoch trials`), else the stage's model."""
+    stages = doc["stages"]
+    return stages.get(f"validation-{name}", {}).get("model", stages[f"model-{name}"]["model"])
 
 
 def _better(a: dict, b: dict) -> bool:
@@ -522,11 +515,7 @@ def _better(a: dict, b: dict) -> bool:
 def _fine_tune(cfg: Config, tests: list[str], recipe: _Recipe, start: str) -> dict:
     from visavoid.fumebot.rl import FineTuneConfig, fine_tune
 
-    model = (
-        recipe.doc["stages"]
-        .get(f"validation-{start}", {})
-        .get("model", recipe.doc["stages"][f"model-{start}"]["model"])
-    )
+    model = _stage_model(recipe.doc, start)
     out = cfg.out / "models" / "rl"
     report = fine_tune(
         model, out, tests=tests,
