@@ -54,6 +54,10 @@ def test_collect_keys_drives_the_course_tests_worlds_variants_and_starts(tmp_pat
         )
     )
     assert done["course_episodes"] == {"corridor-obstacles:b@wall90": 1, "gate:standing@gate0.6": 1}
+    # how each test's drives ended (0.5 s: on the clock), what train-pilot --focus reads
+    assert {t: sum(ends.values()) for t, ends in done["test_outcomes"].items()} == {
+        "wall90": 1, "gate-0.6m": 1}  # fmt: skip
+    assert "goal" not in done["test_outcomes"]["wall90"]
     eps = {ep.attrs["start_kind"]: ep for ep in Dataset(out).episodes}
     assert sorted(eps) == ["gate0.6", "wall90"]
     with Dataset(out).episode(eps["wall90"].index) as ep:
@@ -138,6 +142,30 @@ def test_choosing_the_epoch_by_trials_drives_every_epoch_and_keeps_the_best(tmp_
     test = load_key_samples(net.meta_["dataset"], net.meta_["test_episodes"], goal=True)
     assert report["test_accuracy"] == pytest.approx(net.accuracy(test), abs=1e-4)
     assert 0 <= report["test_accuracy_always_w"] <= 1
+
+
+def test_focus_drives_more_where_the_rounds_pilot_failed(tmp_path):
+    from visavoid.data import Dataset
+    from visavoid.fumebot.cnn import CNNPilot
+
+    cfg = train_pilot.Config(out=tmp_path / "p", **{**TINY, "rl_steps": 0, "extra_val": False,
+                                                    "focus": 2})  # fmt: skip
+    train_pilot.run(cfg)
+    doc = json.loads((cfg.out / "recipe.json").read_text())
+    assert doc["order"][:5] == ["data-operator", "model-r0", "validation-r0", "data-round1",
+                                "data-round1-focus"]  # fmt: skip
+    stages = doc["stages"]
+    # 3 s drives end on the clock: the test failed, and the same pilot drives it twice more
+    assert stages["data-round1"]["test_outcomes"]["gate-0.6m"].get("goal", 0) < 2
+    focus = stages["data-round1-focus"]
+    assert focus["driver"] == stages["data-round1"]["driver"] and focus["episodes"] == 2
+    seeds = sorted(ep.attrs["world_seed"] for ep in Dataset(focus["path"]).episodes)
+    assert seeds == [4200, 4201]  # the round's development seeds + 200, none of its own
+    extra = CNNPilot.load(stages["model-r1"]["model"]).meta_["extra"].split(",")
+    assert extra == [stages["data-round1"]["path"], focus["path"]]
+    assert "| round1-focus | 2 |" in (cfg.out / "recipe.md").read_text()
+    with pytest.raises(ConfigError, match="--focus"):
+        train_pilot.run(replace(cfg, out=tmp_path / "q", focus=-1))
 
 
 def test_a_resumed_recipe_reruns_only_what_is_missing(recipe, tmp_path, monkeypatch):

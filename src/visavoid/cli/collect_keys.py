@@ -340,10 +340,15 @@ def _run_command(cfg: Config) -> dict:
     t0 = time.perf_counter()
     summary = {"episodes": 0, "frames": 0, "outcomes": {}, "keys": [0, 0, 0], "switch_hz": []}
     summary["course_episodes"] = {}
+    if cfg.tests:  # how each test's drives ended (train-pilot --focus reads it)
+        summary["test_outcomes"] = {name: {} for name in courses}
     target = cfg.frames or None
     bar = tqdm(total=target, unit="frame", desc="collect-keys", disable=not cfg.progress)
     with rec, bar:
         for specs in _rounds(cfg, courses, fields):
+            # with --tests a round plans its episodes test by test, as many for each
+            per = max(1, len(specs) // len(courses))
+            test_of = {id(spec): courses[i // per] for i, spec in enumerate(specs)}
             # with --resume, the episodes the stopped run finished are read back, not driven
             kept = [spec for spec in specs if _episode_key(spec) in done]
             todo = [spec for spec in specs if _episode_key(spec) not in done]
@@ -366,6 +371,9 @@ def _run_command(cfg: Config) -> dict:
                 if spec.start_kind != "entrance":
                     course += f"@{spec.start_kind}"
                 summary["course_episodes"][course] = summary["course_episodes"].get(course, 0) + 1
+                if cfg.tests:
+                    ends = summary["test_outcomes"][test_of[id(spec)]]
+                    ends[frames["outcome"]] = ends.get(frames["outcome"], 0) + 1
                 bar.update(n)
                 bar.set_postfix(episodes=summary["episodes"], refresh=False)
             if target is None or summary["frames"] >= target:

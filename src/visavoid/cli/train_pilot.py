@@ -5,7 +5,8 @@
 2. **Imitation**: the CNN learns the operator's keys (`train cnn`: training, validation and
    test drives; the epoch kept is the best on validation).
 3. **Dataset aggregation rounds** (DAgger): the latest pilot drives, the operator labels
-   the states it drives into, and a new pilot trains on everything. After each round the
+   the states it drives into, and a new pilot trains on everything (`--focus N`: N more
+   drives of the same pilot on every test it failed in the round). After each round the
    pilot drives the course tests on **validation** world seeds (from 54,000); the rounds
    stop at `--rounds`, or after `--patience` rounds in a row that complete no more of those
    trials than the best so far, and the best is kept.
@@ -58,6 +59,10 @@ from visavoid.evaluation.protocol import TRAIN_SEEDS, VALIDATION_SEEDS
 VALIDATION_COURSE_SEED = VALIDATION_SEEDS.start + 4000
 #: world seeds of a round's drives: the operator's from --world-seed, round r's 1000 r on
 ROUND_SEED_STEP = 1000
+#: a round's --focus drives from its seeds + 200 (the fine-tune's start at + 500)
+FOCUS_SEED_OFFSET = 200
+#: the most --focus drives per test (their seeds stay below the fine-tune's)
+MAX_FOCUS = 300
 
 
 @dataclass
@@ -74,6 +79,11 @@ class Config:
         "the best so far",
     )
     round_episodes: int = opt(2, "drives per test in each aggregation round")
+    focus: int = opt(
+        0,
+        "in each round, this many more drives of the same pilot on every test whose round "
+        "drives did not all reach the goal (development seeds; 0: none)",
+    )
     arch: str = opt("small", "network (fumebot = the paper's 21.6 M)", choices=["fumebot", "small"])
     memory: str = opt("stack", "memory model", choices=["none", "concat", "stack"])
     stack_offsets: str = opt("0,1,3", "stack memory: frames back of each channel")
@@ -137,7 +147,9 @@ def _check(cfg: Config) -> None:
     check_count("--episodes", cfg.episodes, 1)
     check_count("--rounds", cfg.rounds, 0, 100)
     check_count("--patience", cfg.patience, 1, 100)
-    check_count("--round-episodes", cfg.round_episodes, 1)
+    # a round's drives keep below its --focus drives' seeds
+    check_count("--round-episodes", cfg.round_episodes, 1, FOCUS_SEED_OFFSET)
+    check_count("--focus", cfg.focus, 0, MAX_FOCUS)
     check_count("--epochs", cfg.epochs, 1, 10_000)
     check_count("--rl-steps", cfg.rl_steps, 0)
     check_count("--val-trials", cfg.val_trials, 1)
@@ -251,7 +263,8 @@ def _run_recipe(cfg: Config) -> dict:
     t0 = time.perf_counter()
     out = cfg.out
 
-    def collect(name: str, world_seed: int, episodes: int, driver: str | None) -> dict:
+    def collect(name: str, world_seed: int, episodes: int, driver: str | None,
+                only: list[str] | None = None) -> dict:  # fmt: skip
         def go():
             folder = out / "data" / name
             # a stage that a stopped run left unfinished goes on where it stopped
@@ -259,7 +272,7 @@ def _run_recipe(cfg: Config) -> dict:
             done = collect_keys.run(
                 collect_keys.Config(
                     out=folder,
-                    tests=",".join(tests),
+                    tests=",".join(only or tests),
                     episodes=episodes,
                     seconds=cfg.seconds,
                     lag_frames=0,
@@ -274,7 +287,8 @@ def _run_recipe(cfg: Config) -> dict:
                     progress=cfg.progress,
                 )
             )
-            keep = ("episodes", "frames", "keys", "key_switch_hz_mean", "outcomes")
+            keep = ("episodes", "frames", "keys", "key_switch_hz_mean", "outcomes",
+                    "test_outcomes")  # fmt: skip
             return {"path": str(folder), "driver": driver, **{k: done[k] for k in keep}}
 
         return recipe.stage(f"data-{name}", go)
@@ -336,6 +350,12 @@ def _run_recipe(cfg: Config) -> dict:
         data = collect(f"round{r}", cfg.world_seed + ROUND_SEED_STEP * r, cfg.round_episodes,
                        driver)  # fmt: skip
         extra.append(data["path"])
+        missed = failed_tests(data["test_outcomes"], cfg.round_episodes) if cfg.focus else []
+        if missed:
+            # more of the same pilot's drives where it failed: the labels it lacks most
+            more = collect(f"round{r}-focus", cfg.world_seed + ROUND_SEED_STEP * r
+                           + FOCUS_SEED_OFFSET, cfg.focus, driver, only=missed)  # fmt: skip
+            extra.append(more["path"])
         model = fit(f"r{r}", list(extra))
         scores[f"r{r}"] = validate(f"r{r}", model["model"], by_trials)
         if _better(scores[f"r{r}"], scores[best]):
@@ -407,6 +427,16 @@ def _run_recipe(cfg: Config) -> dict:
         f"{kept['switch_rate_hz']:.2f} key switches/s); {stopped}; pilot at {pilot}"
     )
     return summary
+
+
+def failed_tests(outcomes: dict, drives: int) -> list[str]:
+    """The tests (in order) of a round's `test_outcomes` whose `drives` drives did not all
+    reach the goal.
+
+    >>> failed_tests({"gate": {"goal": 2}, "wall90": {"goal": 1, "collision": 1}}, 2)
+    ['wall90']
+    """
+    return [t for t, ends in outcomes.items() if ends.get("goal", 0) < drives]
 
 
 def _configure(model: Path, switch_margin: float = 0.0) -> None:
