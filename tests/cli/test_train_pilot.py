@@ -266,6 +266,9 @@ def test_a_finished_imitation_run_takes_a_fine_tune_on_resume(recipe, tmp_path, 
     assert calls == [summary["imitation"]] and "rl" in again["validation"]
     with pytest.raises(ConfigError, match="--rl-steps 30"):
         tp.run(replace(cfg, out=out, resume=True, rl_steps=40))
+    # a fine-tune recorded before the critic's warm-up (two settings) had none
+    with pytest.raises(ConfigError, match="--rl-critic-steps 0"):
+        tp.run(replace(cfg, out=out, resume=True, rl_steps=30, rl_critic_steps=100))
 
 
 def summary_stage(cfg) -> dict:

@@ -83,6 +83,42 @@ def test_the_fine_tune_writes_a_model_the_cnn_policy_runs(pilot, tmp_path):
     assert len(result.keys) == 20 and (result.keys >= 0).all()  # it drives, in int8 too
 
 
+def test_the_critic_warms_up_alone_with_the_actor_frozen(pilot, tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from visavoid.fumebot import rl
+
+    seen = {}
+
+    def spy(ppo_pilot, env, config):  # the PPO fine_tune builds, its learn() watched
+        ppo = pilot_ppo(ppo_pilot, env, config)
+        learn = ppo.learn
+
+        def watched(total_timesteps, **kw):
+            actor = ppo.policy.pi_features_extractor.net.state_dict()
+            critic = ppo.policy.vf_features_extractor.net.state_dict()
+            before = [{k: v.clone() for k, v in net.items()} for net in (actor, critic)]
+            out = learn(total_timesteps, **kw)
+            moved = [any(not np.allclose(v.numpy(), was[k].numpy()) for k, v in now.items())
+                     for now, was in zip((actor, critic), before, strict=True)]  # fmt: skip
+            seen.setdefault("calls", []).append((total_timesteps, *moved))
+            return out
+
+        ppo.learn = watched
+        return ppo
+
+    monkeypatch.setattr(rl, "pilot_ppo", spy)
+    config = replace(TINY, critic_steps=12)
+    report = fine_tune(pilot, tmp_path / "w", tests=["gate-0.6m"], world_seed=3000,
+                       config=config, progress=False)  # fmt: skip
+    # first 12 frames where only the critic learns, then 24 where both do
+    assert seen["calls"] == [(12, False, True), (24, True, True)]
+    assert report["steps"] == 24 and report["critic_steps"] == 12
+    assert report["critic_episodes"] >= 1  # 0.5 s episodes of 10 frames
+    with pytest.raises(ConfigError, match="critic_steps"):
+        FineTuneConfig(critic_steps=-1)
+
+
 def test_the_same_seed_gives_the_same_fine_tune(pilot, tmp_path, monkeypatch):
     import tempfile
 

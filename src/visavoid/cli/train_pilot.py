@@ -116,6 +116,11 @@ class Config:
         0, "frames of reinforcement-learning fine-tune (PPO) after the rounds (0: none)"
     )
     rl_lr: float = opt(1e-5, "the fine-tune's learning rate")
+    rl_critic_steps: int = opt(
+        0,
+        "frames on which the fine-tune's critic learns alone first, the imitation pilot "
+        "driving (0: none; its value then starts at zero)",
+    )
     margins: str = opt(
         "",
         "key switch margins to try on the kept pilot, comma-separated (the key pressed stays "
@@ -152,6 +157,7 @@ def _check(cfg: Config) -> None:
     check_count("--focus", cfg.focus, 0, MAX_FOCUS)
     check_count("--epochs", cfg.epochs, 1, 10_000)
     check_count("--rl-steps", cfg.rl_steps, 0)
+    check_count("--rl-critic-steps", cfg.rl_critic_steps, 0)
     check_count("--val-trials", cfg.val_trials, 1)
     check_seconds("--seconds", cfg.seconds, "per drive and trial")
     check_workers(cfg.workers, ray=cfg.ray)
@@ -249,6 +255,7 @@ def _options(cfg: Config) -> dict:
     margins' may differ: `--resume --rl-steps N` adds a fine-tune to a finished imitation
     run, `--resume --margins 0.1,0.2` the hysteresis."""
     skip = {"out", "resume", "progress", "workers", "ray", "threads", "rl_steps", "rl_lr",
+            "rl_critic_steps",
             "margins"}  # fmt: skip
     return {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(cfg).items()
             if k not in skip}  # fmt: skip
@@ -369,12 +376,12 @@ def _run_recipe(cfg: Config) -> dict:
     imitation = best
     if cfg.rl_steps:
         done = recipe.doc["stages"].get("model-rl")
-        if done is not None and (done["settings"] != [cfg.rl_steps, cfg.rl_lr]
+        if done is not None and (_rl_settings(done) != _rl_settings(cfg)
                                  or done["from"] != best):  # fmt: skip
             raise ConfigError(
                 f"--resume: the run at {cfg.out} fine-tuned {done['from']} with --rl-steps "
-                f"{done['settings'][0]} --rl-lr {done['settings'][1]}; give those, or another "
-                f"--out for another fine-tune."
+                "{} --rl-lr {} --rl-critic-steps {}; give those, or another --out for another "
+                "fine-tune.".format(*_rl_settings(done))
             )
         rl = recipe.stage("model-rl", lambda: _fine_tune(cfg, tests, recipe, best))
         scores["rl"] = validate("rl", rl["model"])
@@ -550,15 +557,30 @@ def _fine_tune(cfg: Config, tests: list[str], recipe: _Recipe, start: str) -> di
     report = fine_tune(
         model, out, tests=tests,
         world_seed=cfg.world_seed + ROUND_SEED_STEP * (cfg.rounds + 1) - 500,
-        config=FineTuneConfig(steps=cfg.rl_steps, rollout=min(512, max(2, cfg.rl_steps)),
+        config=FineTuneConfig(steps=cfg.rl_steps, critic_steps=cfg.rl_critic_steps,
+                              rollout=min(512, max(2, cfg.rl_steps)),
                               batch_size=min(128, max(2, cfg.rl_steps)), lr=cfg.rl_lr,
                               seconds=cfg.seconds, seed=cfg.seed),
         world_options={"randomize": True} if cfg.randomize else None, progress=cfg.progress,
     )  # fmt: skip
     keep = ("steps", "episodes", "completed", "collided", "first_half_completed",
             "second_half_completed", "seconds")  # fmt: skip
-    return {"model": str(out), "from": start, "settings": [cfg.rl_steps, cfg.rl_lr],
-            **{k: report[k] for k in keep}}  # fmt: skip
+    warm = ("critic_steps", "critic_episodes", "critic_completed")  # with --rl-critic-steps
+    return {
+        "model": str(out),
+        "from": start,
+        "settings": _rl_settings(cfg),
+        **{k: report[k] for k in keep},
+        **{k: report[k] for k in warm if k in report},
+    }
+
+
+def _rl_settings(of) -> list:
+    """[--rl-steps, --rl-lr, --rl-critic-steps] of a config, or of a fine-tune's record (one
+    recorded before the critic's warm-up had two: its warm-up was 0)."""
+    if isinstance(of, dict):
+        return [*of["settings"], 0][:3]
+    return [of.rl_steps, of.rl_lr, of.rl_critic_steps]
 
 
 def _markdown(doc: dict) -> str:

@@ -10,6 +10,11 @@ critic is a copy of the same network with a value layer of its own. The fine-tun
 a `visavoid train cnn` model like any other: the `cnn` policy, int8, ONNX Runtime, the link
 and the web UI's autopilot run it unchanged.
 
+The critic starts at zero: its first advantages are the returns themselves, and PPO's first
+updates push the actor by them. `critic_steps` first trains the critic alone on that many
+frames of the imitation pilot's driving (the actor frozen), so that the actor's updates
+read advantages against a value that has learnt the courses.
+
 Dropout is off while fine-tuning (PPO's ratio needs the same policy in rollout and update).
 
 Needs the `rl` extra (`pip install 'visavoid[rl]'`; `./setup.sh` installs it).
@@ -37,7 +42,9 @@ class FineTuneConfig:
     """PPO's settings for the fine-tune (small steps: the start is a working pilot).
 
     Attributes:
-        steps: environment steps in all (frames).
+        steps: environment steps in all (frames), the critic's warm-up not counted.
+        critic_steps: frames of driving on which the critic trains alone first (the actor,
+            the imitation pilot, frozen); 0: none.
         rollout: steps collected per environment between updates (SB3's `n_steps`).
         envs: environments stepped side by side (in this process).
         batch_size: minibatch of an update.
@@ -54,6 +61,7 @@ class FineTuneConfig:
     """
 
     steps: int = 20_000
+    critic_steps: int = 0
     rollout: int = 512
     envs: int = 1
     batch_size: int = 128
@@ -72,6 +80,7 @@ class FineTuneConfig:
         for name, low, high in (("steps", 1, 10**9), ("rollout", 2, 10**6), ("envs", 1, 64),
                                 ("batch_size", 2, 10**6), ("epochs", 1, 100)):  # fmt: skip
             check_range("FineTuneConfig", name, getattr(self, name), low, high, kind=int)
+        check_range("FineTuneConfig", "critic_steps", self.critic_steps, 0, 10**9, kind=int)
         check_range("FineTuneConfig", "lr", self.lr, 0.0, 1.0, low_open=True)
         check_range("FineTuneConfig", "clip", self.clip, 0.0, 1.0, low_open=True)
         check_range("FineTuneConfig", "gamma", self.gamma, 0.0, 1.0)
@@ -248,18 +257,36 @@ def fine_tune(
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    with tqdm(total=config.steps, unit="frame", desc="rl fine-tune", disable=not progress) as bar:
-        ppo.learn(total_timesteps=config.steps, callback=Episodes(bar))
+    warm = config.critic_steps
+    with tqdm(total=warm + config.steps, unit="frame", desc="rl fine-tune",
+              disable=not progress) as bar:  # fmt: skip
+        if warm:
+            actor = ppo.policy.pi_features_extractor
+            actor.requires_grad_(False)  # Adam skips parameters without gradients
+            ppo.learn(total_timesteps=warm, callback=Episodes(bar))
+            actor.requires_grad_(True)
+            warm_episodes = len(episodes)
+        ppo.learn(total_timesteps=config.steps, callback=Episodes(bar),
+                  reset_num_timesteps=not warm)  # fmt: skip
     env.close()
     seconds = time.perf_counter() - t0
     tuned = trained_pilot(pilot, ppo)
+    critic = {}
+    if warm:  # the warm-up's drives are the imitation pilot's: reported apart
+        critic = {
+            "critic_steps": warm,
+            "critic_episodes": warm_episodes,
+            "critic_completed": sum(e["completed"] for e in episodes[:warm_episodes]),
+        }
+        episodes = episodes[warm_episodes:]
     report = {
         "from": str(model),
         "tests": list(tests),
         "world_seed": world_seed,
         "world_options": dict(world_options or {}),
         "settings": config.to_dict(),
-        "steps": int(ppo.num_timesteps),
+        "steps": int(ppo.num_timesteps) - warm,
+        **critic,
         "episodes": len(episodes),
         "completed": sum(e["completed"] for e in episodes),
         "collided": sum(e["collided"] for e in episodes),
