@@ -38,6 +38,8 @@ def pilot(tmp_path_factory):
 
 
 def test_before_any_update_the_ppo_policy_is_the_imitation_pilot(pilot):
+    from dataclasses import replace
+
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     model = CNNPilot.load(pilot)
@@ -51,6 +53,11 @@ def test_before_any_update_the_ppo_policy_is_the_imitation_pilot(pilot):
     probs = ppo.policy.get_distribution(obs).distribution.probs.detach().numpy()
     np.testing.assert_allclose(probs, model.scores_of_inputs(x), atol=1e-5)
     assert not ppo.policy.action_net.weight.requires_grad  # it keeps reading the logits
+    # at temperature 0.5 the keys are drawn from softmax(2 logits): the same key, surer
+    cold = pilot_ppo(model, DummyVecEnv([lambda: env]), replace(TINY, temperature=0.5))
+    sharp = cold.policy.get_distribution(obs).distribution.probs.detach().numpy()
+    p = model.scores_of_inputs(x).astype(float)
+    np.testing.assert_allclose(sharp, p**2 / (p**2).sum(1, keepdims=True), atol=1e-5)
     env.close()
 
 
@@ -117,6 +124,8 @@ def test_the_critic_warms_up_alone_with_the_actor_frozen(pilot, tmp_path, monkey
     assert report["critic_episodes"] >= 1  # 0.5 s episodes of 10 frames
     with pytest.raises(ConfigError, match="critic_steps"):
         FineTuneConfig(critic_steps=-1)
+    with pytest.raises(ConfigError, match="temperature"):
+        FineTuneConfig(temperature=0.0)
 
 
 def test_the_same_seed_gives_the_same_fine_tune(pilot, tmp_path, monkeypatch):

@@ -5,10 +5,11 @@ Stable-Baselines3's PPO trains on `CourseEnv` (the course tests, a reward for pr
 goal, a cost for contact and for key switching). The actor is the pilot's own network,
 unchanged: SB3's features extractor runs it whole and its action layer is fixed to read the
 network's three key logits, so before the first update the PPO policy is the imitation pilot
-exactly, and after the last one its weights go back into the pilot's model files. The
-critic is a copy of the same network with a value layer of its own. The fine-tuned model is
-a `visavoid train cnn` model like any other: the `cnn` policy, int8, ONNX Runtime, the link
-and the web UI's autopilot run it unchanged.
+exactly (at `temperature` 1; below, the same keys more surely), and after the last one its
+weights go back into the pilot's model files. The critic is a copy of the same network with
+a value layer of its own. The fine-tuned model is a `visavoid train cnn` model like any
+other: the `cnn` policy, int8, ONNX Runtime, the link and the web UI's autopilot run it
+unchanged.
 
 The critic starts at zero: its first advantages are the returns themselves, and PPO's first
 updates push the actor by them. `critic_steps` first trains the critic alone on that many
@@ -54,6 +55,10 @@ class FineTuneConfig:
         gamma: discount per frame (0.99 at 20 fps: a horizon of about 5 s).
         gae_lambda: GAE's lambda.
         ent_coef: entropy bonus.
+        temperature: the PPO policy's keys are drawn from softmax(logits / temperature):
+            1, the imitation pilot's own probabilities; below 1, closer to the key it
+            presses (the argmax, which every trial and the robot drive by), so that the
+            rollouts' drives are the pilot's and not a noisier sampled copy of it.
         vf_coef: weight of the value loss.
         seconds: longest episode, simulated s.
         seed: PPO's seed (sampling, minibatch order).
@@ -71,6 +76,7 @@ class FineTuneConfig:
     gamma: float = 0.99
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
+    temperature: float = 1.0
     vf_coef: float = 0.5
     seconds: float = 60.0
     seed: int = 0
@@ -87,6 +93,7 @@ class FineTuneConfig:
         check_range("FineTuneConfig", "gae_lambda", self.gae_lambda, 0.0, 1.0)
         check_range("FineTuneConfig", "ent_coef", self.ent_coef, 0.0, 10.0)
         check_range("FineTuneConfig", "vf_coef", self.vf_coef, 0.0, 100.0)
+        check_range("FineTuneConfig", "temperature", self.temperature, 0.0, 10.0, low_open=True)
         check_range("FineTuneConfig", "seconds", self.seconds, 0.0, 3600.0, low_open=True)
 
     def to_dict(self) -> dict:
@@ -175,7 +182,7 @@ def pilot_ppo(pilot, env, config: FineTuneConfig):
     policy = ppo.policy
     with torch.no_grad():  # the action layer reads the key logits, and stays so
         weight = torch.zeros_like(policy.action_net.weight)
-        weight[:, : len(KEYS)] = torch.eye(len(KEYS))
+        weight[:, : len(KEYS)] = torch.eye(len(KEYS)) / config.temperature
         policy.action_net.weight.copy_(weight)
         policy.action_net.bias.zero_()
         policy.value_net.weight.zero_()
@@ -265,7 +272,7 @@ def fine_tune(
             actor.requires_grad_(False)  # Adam skips parameters without gradients
             ppo.learn(total_timesteps=warm, callback=Episodes(bar))
             actor.requires_grad_(True)
-            warm_episodes = len(episodes)
+            warm, warm_episodes = int(ppo.num_timesteps), len(episodes)  # whole rollouts
         ppo.learn(total_timesteps=config.steps, callback=Episodes(bar),
                   reset_num_timesteps=not warm)  # fmt: skip
     env.close()
