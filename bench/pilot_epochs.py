@@ -38,7 +38,6 @@ def main() -> None:
 
     args.out.mkdir(parents=True, exist_ok=True)
     cfg = train_pilot.Config(out=args.out, val_trials=args.trials, progress=False)
-    train_pilot.VALIDATION_COURSE_SEED += args.skip  # seeds the run's choice never read
     done = {}
     for choice in args.choices:
         first, _, last = choice.partition("-")
@@ -56,7 +55,8 @@ def main() -> None:
             weights[0][k].dtype) for k in weights[0].files})  # fmt: skip
         shutil.copyfile(f"{models[0]}.json", f"{path}.json")
         train_pilot._configure(path)
-        s = train_pilot._validate(cfg, course_tests("all"), str(path), choice)
+        # on seeds after the run's own validation: ones its choices never read
+        s = train_pilot._validate(cfg, course_tests("all"), str(path), choice, skip=args.skip)
         done[choice] = s
         print(f"{choice}: {s['completed']}/{s['trials']} completed, {s['collided']} collisions "
               f"({s['unseen_collisions']} out of view), {s['switch_rate_hz']:.2f} switches/s",

@@ -346,9 +346,9 @@ def _run_command(cfg: Config) -> dict:
     bar = tqdm(total=target, unit="frame", desc="collect-keys", disable=not cfg.progress)
     with rec, bar:
         for specs in _rounds(cfg, courses, fields):
-            # with --tests a round plans its episodes test by test, as many for each
-            per = max(1, len(specs) // len(courses))
-            test_of = {id(spec): courses[i // per] for i, spec in enumerate(specs)}
+            if cfg.tests:  # a round plans its episodes test by test, as many for each
+                per = max(1, len(specs) // len(courses))
+                test_of = {id(spec): courses[i // per] for i, spec in enumerate(specs)}
             # with --resume, the episodes the stopped run finished are read back, not driven
             kept = [spec for spec in specs if _episode_key(spec) in done]
             todo = [spec for spec in specs if _episode_key(spec) not in done]

@@ -469,13 +469,13 @@ def _choose_margin(cfg: Config, tests: list[str], model: str, plain: dict,
 
 
 def _validate(cfg: Config, tests: list[str], model: str, label: str,
-              options: dict | None = None) -> dict:  # fmt: skip
-    """The pilot at `model` on every test, `--val-trials` validation world seeds each (its
-    saved policy config, `options` on top)."""
+              options: dict | None = None, skip: int = 0) -> dict:  # fmt: skip
+    """The pilot at `model` on every test, `--val-trials` validation world seeds each, after
+    the first `skip` (its saved policy config, `options` on top)."""
     from visavoid.evaluation.course_trials import CourseTrialSpec, run_course_trials
 
     specs = [
-        CourseTrialSpec(policy="cnn", test=test, world_seed=VALIDATION_COURSE_SEED + i,
+        CourseTrialSpec(policy="cnn", test=test, world_seed=VALIDATION_COURSE_SEED + skip + i,
                         seed=cfg.seed + i, seconds=cfg.seconds,
                         policy_options={"model": model, **(options or {})},
                         label=label)
