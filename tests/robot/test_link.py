@@ -279,6 +279,13 @@ def test_curve_keys_let_only_the_known_client_in(tmp_path):
                 if msg is not None and msg.type == "telemetry":
                     break
             assert msg is not None and msg.type == "telemetry"
+            # the notice sent as the command was taken can go out before the subscription's
+            # handshake is done (a slow joiner, under load); the agent repeats it each second
+            for _ in range(60):
+                if client.controlling:
+                    break
+                agent.send_telemetry({"battery": 1.0})
+                client.recv(timeout_s=0.05)
             assert client.controlling and client.superseded_by is None  # the agent said so
     with pytest.raises(LinkError, match="not found"):
         AgentLink(address, server_key=tmp_path / "none.key_secret", client_keys=allowed)
